@@ -1,0 +1,227 @@
+"""The square residual ``H(X, F; L0, E)`` of the robot statics, with analytic Jacobians.
+
+Unknowns ``y = (X, Fx_1..Fx_n, Fz_1..Fz_n)`` (pose in the robot's dof order, then the
+forces on the cables at B, N). Equations (rows), in this order:
+
+- ``x(Fx_i, Fz_i; L0_i, E_i) - x_i(X) = 0`` for every cable (Irvine, horizontal),
+- ``z(Fx_i, Fz_i; L0_i, E_i) - z_i(X) = 0`` for every cable (Irvine, vertical),
+- the equilibrium of the platform under gravity: ``sum f_i + m g = 0`` and
+  ``sum (R b_i) x f_i = 0`` (moments about C), with ``f_i = -(Fx_i u_i + Fz_i e_z)``
+  the force of cable i on the platform and ``u_i`` the horizontal unit vector from
+  A_i towards B_i.
+
+Everything is evaluated on a batch: arrays have a leading batch axis of size B,
+so the walk over status codes can solve many codes with one call. The planar
+robot is the spatial one restricted to ``y = 0, rx = rz = 0`` (see
+:mod:`cdpr_accuracy.model.robot` for the sign of ``theta``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.cable import CableState, evaluate_cable
+from ..model.robot import RobotModel
+
+__all__ = ["Residual", "ResidualEval", "rotation_matrix", "left_jacobian_so3",
+           "rotation_log"]
+
+# Spatial pose columns used by the planar robot and their signs (theta = -ry).
+_PLANAR_POSE_COLS = np.array([0, 2, 4])
+_PLANAR_POSE_SIGN = np.array([1.0, 1.0, -1.0])
+# Equilibrium rows kept for the planar robot: force x, force z, moment about y.
+_PLANAR_EQ_ROWS = np.array([0, 2, 4])
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """Batched cross-product matrices ``[v]x`` of shape (..., 3, 3)."""
+    o = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([o, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], o, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], o], -1)], -2)
+
+
+def _rot_coeffs(r: np.ndarray):
+    th2 = np.sum(r * r, axis=-1)
+    th = np.sqrt(th2)
+    small = th2 < 1e-8
+    ths = np.where(small, 1.0, th)
+    # sin(t)/t, (1-cos t)/t^2, (t - sin t)/t^3 with Taylor series near 0
+    s1 = np.where(small, 1.0 - th2 / 6.0 + th2 * th2 / 120.0, np.sin(ths) / ths)
+    s2 = np.where(small, 0.5 - th2 / 24.0 + th2 * th2 / 720.0,
+                  (1.0 - np.cos(ths)) / (ths * ths))
+    s3 = np.where(small, 1.0 / 6.0 - th2 / 120.0 + th2 * th2 / 5040.0,
+                  (ths - np.sin(ths)) / (ths ** 3))
+    return s1, s2, s3
+
+
+def rotation_matrix(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``exp([r]x)`` of rotation vectors r (..., 3) (rad)."""
+    r = np.asarray(r, dtype=float)
+    s1, s2, _ = _rot_coeffs(r)
+    k = _skew(r)
+    return np.eye(3) + s1[..., None, None] * k + s2[..., None, None] * (k @ k)
+
+
+def left_jacobian_so3(r: np.ndarray) -> np.ndarray:
+    """Left Jacobian ``J_l(r)`` of SO(3): ``d exp([r]x) = [J_l(r) dr]x exp([r]x)``."""
+    _, s2, s3 = _rot_coeffs(r)
+    k = _skew(r)
+    return np.eye(3) + s2[..., None, None] * k + s3[..., None, None] * (k @ k)
+
+
+def rotation_log(rot: np.ndarray) -> np.ndarray:
+    """Rotation vector (..., 3) of rotation matrices (..., 3, 3), angle in [0, pi)."""
+    rot = np.asarray(rot, dtype=float)
+    tr = np.clip((np.trace(rot, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    th = np.arccos(tr)
+    v = np.stack([rot[..., 2, 1] - rot[..., 1, 2], rot[..., 0, 2] - rot[..., 2, 0],
+                  rot[..., 1, 0] - rot[..., 0, 1]], -1)
+    small = th < 1e-6
+    scale = np.where(small, 0.5 + th * th / 12.0, th / (2.0 * np.sin(np.where(small, 1.0, th))))
+    return scale[..., None] * v
+
+
+@dataclass
+class ResidualEval:
+    """Residual evaluated on a batch (B = batch size, N = 2n + dof, n cables).
+
+    ``h`` (B, N); ``jac`` (B, N, N) = dH/dy; ``jac_l0`` and ``jac_e`` (B, N, n) =
+    dH/dL0 and dH/dE; ``cable`` the Irvine state (arrays (B, n)); ``horizontal``
+    (B, n) the horizontal distance x_i(X) from A_i to B_i (m), ``vertical`` z_i(X).
+    """
+
+    h: np.ndarray
+    jac: np.ndarray | None
+    jac_l0: np.ndarray | None
+    jac_e: np.ndarray | None
+    cable: CableState
+    horizontal: np.ndarray
+    vertical: np.ndarray
+
+
+class Residual:
+    """``H(X, F; L0, E)`` for one robot description; batched evaluation."""
+
+    def __init__(self, robot: RobotModel):
+        self.robot = robot
+        self.n = robot.n_cables
+        self.dof = robot.dof
+        self.size = 2 * self.n + self.dof
+
+    # -- layout helpers --------------------------------------------------------------
+    def split(self, y: np.ndarray):
+        """Split unknowns (B, N) into pose (B, dof), Fx (B, n), Fz (B, n)."""
+        d, n = self.dof, self.n
+        return y[..., :d], y[..., d:d + n], y[..., d + n:d + 2 * n]
+
+    def pack(self, pose, fx, fz) -> np.ndarray:
+        return np.concatenate([np.asarray(pose, float), np.asarray(fx, float),
+                               np.asarray(fz, float)], axis=-1)
+
+    def spatial_pose(self, pose: np.ndarray) -> np.ndarray:
+        """(B, 6) spatial pose (position, rotation vector) of robot poses (B, dof)."""
+        pose = np.asarray(pose, dtype=float)
+        if not self.robot.planar:
+            return pose
+        out = np.zeros(pose.shape[:-1] + (6,))
+        out[..., _PLANAR_POSE_COLS] = pose * _PLANAR_POSE_SIGN
+        return out
+
+    def platform_points(self, pose: np.ndarray):
+        """World positions of the attachments B_i (B, n, 3) and R b_i (B, n, 3)."""
+        sp = self.spatial_pose(pose)
+        rot = rotation_matrix(sp[..., 3:6])
+        rb = np.einsum("...jk,ik->...ij", rot, self.robot.attachments)
+        return sp[..., None, 0:3] + rb, rb
+
+    # -- evaluation ------------------------------------------------------------------
+    def evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
+                 jacobian: bool = True, parameter_jacobian: bool = False) -> ResidualEval:
+        """Evaluate H (and Jacobians) at unknowns ``y`` (B, N), rest lengths ``l0`` (B, n)
+        (m) and moduli ``young`` (B, n) (Pa)."""
+        robot = self.robot
+        n = self.n
+        y = np.atleast_2d(np.asarray(y, dtype=float))
+        batch = y.shape[0]
+        l0 = np.broadcast_to(np.asarray(l0, dtype=float), (batch, n))
+        young = np.broadcast_to(np.asarray(young, dtype=float), (batch, n))
+        pose, fx, fz = self.split(y)
+        sp = self.spatial_pose(pose)
+        rot = rotation_matrix(sp[:, 3:6])
+        rb = np.einsum("bjk,ik->bij", rot, robot.attachments)           # (B, n, 3)
+        delta = sp[:, None, 0:3] + rb - robot.anchors                    # B_i - A_i
+        xh = np.hypot(delta[..., 0], delta[..., 1])                      # (B, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = delta[..., 0:2] / xh[..., None]                          # (B, n, 2)
+        zi = delta[..., 2]
+        cs = evaluate_cable(fx, fz, l0, young, robot.areas, robot.weights)
+        # forces of the cables on the platform
+        f = np.concatenate([-fx[..., None] * u, -fz[..., None]], axis=-1)  # (B, n, 3)
+        force = f.sum(axis=1) + np.array([0.0, 0.0, -robot.mass * robot.gravity])
+        moment = np.cross(rb, f).sum(axis=1)
+        eq6 = np.concatenate([force, moment], axis=-1)                   # (B, 6)
+        eq = eq6[:, _PLANAR_EQ_ROWS] if robot.planar else eq6
+        h = np.concatenate([cs.x - xh, cs.z - zi, eq], axis=-1)
+        if not jacobian:
+            return ResidualEval(h, None, None, None, cs, xh, zi)
+
+        nsz = self.size
+        jac = np.zeros((batch, 2 * n + 6, 2 * n + 6))   # spatial layout, reduced below
+        # d(B_i - A_i)/d(pose6): [I | -[R b_i]x J_l(r)]
+        jl = left_jacobian_so3(sp[:, 3:6])                                # (B, 3, 3)
+        d_rb_dr = -_skew(rb) @ jl[:, None]                                 # (B, n, 3, 3)
+        d_delta = np.concatenate([np.broadcast_to(np.eye(3), d_rb_dr.shape), d_rb_dr], -1)
+        # row blocks: x-eqs, z-eqs, equilibrium; column blocks: pose6, Fx, Fz
+        u3 = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)  # (B, n, 3)
+        jac[:, 0:n, 0:6] = -np.einsum("bik,bikl->bil", u3, d_delta)
+        jac[:, n:2 * n, 0:6] = -d_delta[:, :, 2, :]
+        idx = np.arange(n)
+        jac[:, idx, 6 + idx] = cs.dx_dfx
+        jac[:, idx, 6 + n + idx] = cs.dx_dfz
+        jac[:, n + idx, 6 + idx] = cs.dx_dfz
+        jac[:, n + idx, 6 + n + idx] = cs.dz_dfz
+        # d u3 / d pose6 = P (I2 - u u^T)/x_h P^T d_delta
+        with np.errstate(divide="ignore", invalid="ignore"):
+            proj = np.zeros((batch, n, 3, 3))
+            proj[..., 0:2, 0:2] = (np.eye(2) - u[..., :, None] * u[..., None, :]) \
+                / xh[..., None, None]
+        du = proj @ d_delta                                                # (B, n, 3, 6)
+        df_dpose = -fx[..., None, None] * du                               # (B, n, 3, 6)
+        df_dfx = -u3                                                       # (B, n, 3)
+        df_dfz = np.broadcast_to(np.array([0.0, 0.0, -1.0]), u3.shape)
+        r0 = 2 * n
+        jac[:, r0:r0 + 3, 0:6] = df_dpose.sum(axis=1)
+        jac[:, r0:r0 + 3, 6:6 + n] = np.swapaxes(df_dfx, 1, 2)
+        jac[:, r0:r0 + 3, 6 + n:6 + 2 * n] = np.swapaxes(df_dfz, 1, 2)
+        # moments m_i = (R b_i) x f_i
+        skew_rb = _skew(rb)                                                # (B, n, 3, 3)
+        d_rb = np.concatenate([np.zeros_like(d_rb_dr), d_rb_dr], -1)       # (B, n, 3, 6)
+        dm_dpose = skew_rb @ df_dpose - _skew(f) @ d_rb
+        jac[:, r0 + 3:r0 + 6, 0:6] = dm_dpose.sum(axis=1)
+        jac[:, r0 + 3:r0 + 6, 6:6 + n] = np.swapaxes(
+            np.einsum("bikl,bil->bik", skew_rb, df_dfx), 1, 2)
+        jac[:, r0 + 3:r0 + 6, 6 + n:6 + 2 * n] = np.swapaxes(
+            np.einsum("bikl,bil->bik", skew_rb, df_dfz), 1, 2)
+        # reduce spatial layout (pose6 first, eq6 last) to the robot's layout
+        if robot.planar:
+            rows = np.concatenate([np.arange(2 * n), 2 * n + _PLANAR_EQ_ROWS])
+            cols = np.concatenate([_PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
+            jac = jac[:, rows][:, :, cols]
+            jac[:, :, 0:3] *= _PLANAR_POSE_SIGN
+        else:
+            cols = np.arange(2 * n + 6)
+            jac = jac[:, np.concatenate([np.arange(2 * n), 2 * n + np.arange(6)])][:, :, cols]
+        # reorder columns to (pose, Fx, Fz) is already the layout; rows are (x, z, eq)
+        assert jac.shape[1:] == (nsz, nsz)
+        jac_l0 = jac_e = None
+        if parameter_jacobian:
+            jac_l0 = np.zeros((batch, nsz, n))
+            jac_e = np.zeros((batch, nsz, n))
+            jac_l0[:, idx, idx] = cs.dx_dl0
+            jac_l0[:, n + idx, idx] = cs.dz_dl0
+            jac_e[:, idx, idx] = cs.dx_de
+            jac_e[:, n + idx, idx] = cs.dz_de
+        return ResidualEval(h, jac, jac_l0, jac_e, cs, xh, zi)

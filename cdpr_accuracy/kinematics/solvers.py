@@ -1,0 +1,367 @@
+"""Direct and inverse kinematics of the sagging-cable robot (Newton on the one residual).
+
+Failures are values, not exceptions: every solver returns a :class:`KinematicsResult`
+with ``success``, a ``status`` string, a human ``message`` and iteration counts, in
+the manner of ``scipy.optimize.OptimizeResult``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model.robot import RobotModel
+from ..model.scenario import Redundancy
+from .residual import Residual
+
+__all__ = ["KinematicsResult", "solve_direct_kinematics", "solve_inverse_kinematics",
+           "straight_line_forces", "check_taut", "MIN_FX"]
+
+# Below this horizontal force (N) a cable counts as vertical or slack: the Irvine
+# model degenerates and the solution is reported, never used.
+MIN_FX = 1e-9
+
+
+@dataclass
+class KinematicsResult:
+    """Result of a DK/IK solve. Units: m, rad, N, Pa.
+
+    ``pose`` in the robot's dof order; ``fx``/``fz`` the forces on the cables at B;
+    ``lengths`` the rest lengths L0; ``tau_a``/``tau_b`` the tensions at the winch
+    exit point A and at the platform attachment B; ``y`` the packed unknowns of the
+    residual. ``status`` is one of ``converged``, ``slack``, ``vertical``,
+    ``singular``, ``max_iterations``, ``invalid_input``, ``inconsistent``.
+    """
+
+    success: bool
+    status: str
+    message: str
+    pose: np.ndarray | None = None
+    fx: np.ndarray | None = None
+    fz: np.ndarray | None = None
+    lengths: np.ndarray | None = None
+    young_moduli: np.ndarray | None = None
+    tau_a: np.ndarray | None = None
+    tau_b: np.ndarray | None = None
+    y: np.ndarray | None = None
+    iterations: int = 0
+    residual_norm: float = float("nan")
+    redundancy: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def _fail(status: str, message: str, **kw) -> KinematicsResult:
+    return KinematicsResult(False, status, message, **kw)
+
+
+def straight_line_forces(robot: RobotModel, pose: np.ndarray,
+                         min_tension: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Initial guess of (Fx, Fz) at ``pose`` from straight cables: the minimum-norm
+    tension distribution of the equilibrium, lifted to at least ``min_tension`` (N)."""
+    res = Residual(robot)
+    b, _ = res.platform_points(np.asarray(pose, float)[None])
+    b = b[0]
+    delta = b - robot.anchors
+    length = np.linalg.norm(delta, axis=1)
+    d = delta / length[:, None]                       # unit vector A -> B
+    rb = b - res.spatial_pose(np.asarray(pose, float)[None])[0, 0:3]
+    wrench = np.concatenate([-d.T, np.cross(rb, -d).T], axis=0)   # per unit tension
+    g = np.array([0, 0, robot.mass * robot.gravity, 0, 0, 0], dtype=float)
+    if robot.planar:
+        wrench, g = wrench[[0, 2, 4]], g[[0, 2, 4]]
+    t, *_ = np.linalg.lstsq(wrench, g, rcond=None)
+    if np.any(t < min_tension):
+        # shift along the null space (if any) to make all tensions positive
+        _, s, vt = np.linalg.svd(wrench)
+        null = vt[len(s[s > 1e-12 * s[0]]):]
+        if len(null):
+            from scipy.optimize import linprog
+            k = null.shape[0]
+            # maximise the smallest tension: t + N^T c >= s, maximise s
+            cost = np.zeros(k + 1)
+            cost[-1] = -1.0
+            a_ub = np.hstack([-null.T, np.ones((len(t), 1))])
+            lp = linprog(cost, A_ub=a_ub, b_ub=t, bounds=[(-1e6, 1e6)] * k + [(None, 1e6)])
+            if lp.success:
+                t = t + null.T @ lp.x[:k]
+                if t.min() < min_tension:
+                    t = t * (min_tension / max(t.min(), 1e-12)) if t.min() > 0 else t
+        t = np.maximum(t, min_tension)
+    horiz = np.hypot(delta[:, 0], delta[:, 1])
+    return t * horiz / length, t * delta[:, 2] / length
+
+
+def check_taut(fx: np.ndarray, horizontal: np.ndarray, names) -> str:
+    """Empty string when every cable is taut and not vertical, else the reason."""
+    bad = [names[i] for i in np.flatnonzero(~(fx > MIN_FX))]
+    if bad:
+        return f"slack cable(s) {', '.join(bad)}: horizontal force at B <= {MIN_FX:g} N"
+    vert = [names[i] for i in np.flatnonzero(~(horizontal > 1e-12))]
+    if vert:
+        return f"vertical cable(s) {', '.join(vert)}: the cable plane is undefined"
+    return ""
+
+
+def _newton(res: Residual, y0: np.ndarray, l0: np.ndarray, young: np.ndarray,
+            tol: float, max_iter: int):
+    """Damped Newton on H(y) = 0 for one problem; returns (y, iterations, status, msg)."""
+    y = y0.copy()
+    ev = res.evaluate(y[None], l0[None], young[None])
+    norm = np.linalg.norm(ev.h[0])
+    if not np.isfinite(norm):
+        return y, 0, "slack", "residual not finite at the initial guess (slack cable)"
+    for it in range(1, max_iter + 1):
+        try:
+            step = np.linalg.solve(ev.jac[0], -ev.h[0])
+        except np.linalg.LinAlgError:
+            return y, it, "singular", "singular Jacobian (singular configuration)"
+        if not np.all(np.isfinite(step)):
+            return y, it, "singular", "singular Jacobian (singular configuration)"
+        lam = 1.0
+        while lam > 1e-6:
+            y_new = y + lam * step
+            ev_new = res.evaluate(y_new[None], l0[None], young[None])
+            n_new = np.linalg.norm(ev_new.h[0])
+            if np.isfinite(n_new) and n_new < (1.0 - 1e-4 * lam) * norm or n_new < tol:
+                break
+            lam *= 0.5
+        else:
+            return y, it, "max_iterations", ("Newton line search failed: no decrease of the "
+                                             "residual (no equilibrium near the initial guess)")
+        y, ev, norm = y_new, ev_new, n_new
+        if norm < tol or np.max(np.abs(lam * step)) < 1e-15 * (1 + np.max(np.abs(y))):
+            return y, it, "converged", "converged"
+    return y, max_iter, "max_iterations", f"no convergence in {max_iter} iterations"
+
+
+def _result_from_y(res: Residual, y, l0, young, status, message, it, redundancy=""):
+    ev = res.evaluate(y[None], l0[None], young[None], jacobian=False)
+    pose, fx, fz = res.split(y)
+    norm = float(np.linalg.norm(ev.h[0]))
+    ok = status == "converged"
+    if ok:
+        why = check_taut(fx, ev.horizontal[0], res.robot.cable_names)
+        if why:
+            ok, status, message = False, ("vertical" if "vertical" in why else "slack"), why
+    return KinematicsResult(ok, status, message, pose=pose.copy(), fx=fx.copy(),
+                            fz=fz.copy(), lengths=np.array(l0, float),
+                            young_moduli=np.array(young, float),
+                            tau_a=ev.cable.tau_a[0].copy(), tau_b=ev.cable.tau_b[0].copy(),
+                            y=y.copy(), iterations=it, residual_norm=norm,
+                            redundancy=redundancy)
+
+
+def _validate_vector(v, size: int, what: str, positive: bool = False):
+    arr = np.asarray(v, dtype=float).reshape(-1)
+    if arr.size != size:
+        return None, f"{what}: expected {size} values, got {arr.size}"
+    if not np.all(np.isfinite(arr)):
+        return None, f"{what}: contains NaN or infinity"
+    if positive and np.any(arr <= 0):
+        i = int(np.flatnonzero(arr <= 0)[0])
+        return None, f"{what}[{i}]: must be positive, got {arr[i]!r}"
+    return arr, ""
+
+
+def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
+                            initial_pose=None, initial_forces=None,
+                            tol: float = 1e-11, max_iter: int = 60) -> KinematicsResult:
+    """Equilibrium pose and cable forces for given rest lengths (m).
+
+    ``young_moduli`` (Pa, default: the robot's nominal moduli). The solution is the
+    one Newton reaches from ``initial_pose`` (default: least-squares fit of straight
+    cables of the given lengths, started below the anchors' centroid) with
+    ``initial_forces`` ``(fx, fz)`` (default: straight-cable tension distribution).
+    """
+    n = robot.n_cables
+    l0, why = _validate_vector(lengths, n, "lengths", positive=True)
+    if why:
+        return _fail("invalid_input", why)
+    young = robot.young_moduli if young_moduli is None else young_moduli
+    young, why = _validate_vector(young, n, "young_moduli", positive=True)
+    if why:
+        return _fail("invalid_input", why)
+    res = Residual(robot)
+    if initial_pose is None:
+        pose0 = _straight_cable_pose(robot, l0)
+    else:
+        pose0, why = _validate_vector(initial_pose, robot.dof, "initial_pose")
+        if why:
+            return _fail("invalid_input", why)
+    if initial_forces is None:
+        fx0, fz0 = straight_line_forces(robot, pose0)
+    else:
+        fx0, fz0 = (np.asarray(f, float) for f in initial_forces)
+    y0 = res.pack(pose0, fx0, fz0)
+    y, it, status, msg = _newton(res, y0, l0, young, tol, max_iter)
+    return _result_from_y(res, y, l0, young, status, msg, it)
+
+
+def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
+    """Pose whose straight-cable distances best match the rest lengths (guess)."""
+    from scipy.optimize import least_squares
+
+    res = Residual(robot)
+    start = np.zeros(robot.dof)
+    c = robot.anchors.mean(axis=0)
+    if robot.planar:
+        start[0], start[1] = c[0], c[2] - 0.1 * np.ptp(robot.anchors[:, 2] + 1.0)
+    else:
+        start[0:3] = c - np.array([0.0, 0.0, 0.1])
+
+    def fun(p):
+        b, _ = res.platform_points(p[None])
+        return np.linalg.norm(b[0] - robot.anchors, axis=1) - l0
+
+    sol = least_squares(fun, start)
+    return sol.x
+
+
+def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
+                             young_moduli=None, tol: float = 1e-11,
+                             max_iter: int = 60) -> KinematicsResult:
+    """Rest lengths and forces that hold the platform in equilibrium at ``pose``.
+
+    Unknowns: L0, Fx, Fz of every cable (3n) for 2n + dof equations; the robot is
+    redundant when n > dof and ``redundancy`` adds the missing equations (see
+    :class:`~cdpr_accuracy.model.scenario.Redundancy`). Gauss-Newton on the
+    residual of :class:`Residual` with columns for (L0, F).
+    """
+    n, dof = robot.n_cables, robot.dof
+    pose, why = _validate_vector(pose, dof, "pose")
+    if why:
+        return _fail("invalid_input", why)
+    young = robot.young_moduli if young_moduli is None else young_moduli
+    young, why = _validate_vector(young, n, "young_moduli", positive=True)
+    if why:
+        return _fail("invalid_input", why)
+    res = Residual(robot)
+    b, _ = res.platform_points(pose[None])
+    delta = b[0] - robot.anchors
+    horizontal = np.hypot(delta[:, 0], delta[:, 1])
+    vert = [robot.cable_names[i] for i in np.flatnonzero(horizontal <= 1e-12)]
+    if vert:
+        return _fail("vertical", f"vertical cable(s) {', '.join(vert)} at this pose")
+    if redundancy.kind == "min_tension_norm":
+        return _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter)
+    try:
+        idx = np.array([robot.cable_index(c) for c in redundancy.cables], dtype=int)
+    except KeyError as exc:
+        return _fail("invalid_input", str(exc.args[0]))
+    values = np.asarray(redundancy.values, dtype=float)
+    n_eq = 2 * n + dof + len(idx)
+    if n_eq < 3 * n:
+        return _fail("invalid_input",
+                     f"{redundancy.describe()} fixes {len(idx)} value(s) but the robot has "
+                     f"{n - dof} redundant degree(s) of freedom: underdetermined IK")
+    fx0, fz0 = straight_line_forces(robot, pose)
+    l00 = np.linalg.norm(delta, axis=1)
+    if redundancy.kind == "fixed_vertical_force":
+        # scale the straight-line distribution to match the prescribed Fz
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.nanmean(values / fz0[idx])
+        if np.isfinite(s) and s > 0:
+            fx0, fz0 = fx0 * s, fz0 * s
+    else:
+        l00[idx] = values
+    z = np.concatenate([l00, fx0, fz0])
+    rhs_target = values
+
+    def system(z):
+        l0, fx, fz = z[:n], z[n:2 * n], z[2 * n:]
+        ev = res.evaluate(res.pack(pose, fx, fz)[None], l0[None], young[None],
+                          parameter_jacobian=True)
+        jac = np.zeros((n_eq, 3 * n))
+        jac[:2 * n + dof, :n] = ev.jac_l0[0]
+        jac[:2 * n + dof, n:] = ev.jac[0][:, dof:]
+        extra = np.zeros(len(idx))
+        if redundancy.kind == "fixed_vertical_force":
+            extra = fz[idx] - rhs_target
+            jac[2 * n + dof + np.arange(len(idx)), 2 * n + idx] = 1.0
+        else:
+            extra = l0[idx] - rhs_target
+            jac[2 * n + dof + np.arange(len(idx)), idx] = 1.0
+        return np.concatenate([ev.h[0], extra]), jac
+
+    r, jac = system(z)
+    norm = np.linalg.norm(r)
+    it = 0
+    status, msg = "max_iterations", f"no convergence in {max_iter} iterations"
+    for it in range(1, max_iter + 1):
+        step, _, rank, _ = np.linalg.lstsq(jac, -r, rcond=None)
+        if rank < 3 * n:
+            status, msg = "singular", (f"IK Jacobian has rank {rank} < {3 * n}: "
+                                       f"{redundancy.describe()} does not determine the IK")
+            break
+        lam = 1.0
+        while lam > 1e-6:
+            z_new = z + lam * step
+            r_new, jac_new = system(z_new)
+            n_new = np.linalg.norm(r_new)
+            if np.isfinite(n_new) and (n_new < (1 - 1e-4 * lam) * norm or n_new < tol):
+                break
+            lam *= 0.5
+        else:
+            status, msg = "inconsistent", (
+                f"IK with {redundancy.describe()} has no solution near the initial guess "
+                f"(residual {norm:.3g})")
+            break
+        z, r, jac, norm = z_new, r_new, jac_new, n_new
+        if norm < tol:
+            status, msg = "converged", "converged"
+            break
+    l0, fx, fz = z[:n], z[n:2 * n], z[2 * n:]
+    out = _result_from_y(res, res.pack(pose, fx, fz), l0, young, status, msg, it,
+                         redundancy.describe())
+    if out.success and np.any(l0 <= 0):
+        out.success, out.status, out.message = False, "inconsistent", "negative rest length"
+    return out
+
+
+def _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter):
+    """Minimum 2-norm of the platform-end tensions subject to the IK equations."""
+    from scipy.optimize import minimize
+
+    n, dof = robot.n_cables, robot.dof
+    b, _ = res.platform_points(pose[None])
+    l00 = np.linalg.norm(b[0] - robot.anchors, axis=1)
+    fx0, fz0 = straight_line_forces(robot, pose, min_tension=max(redundancy.min_tension, 1.0))
+    z0 = np.concatenate([l00, fx0, fz0])
+    scale = max(1.0, robot.mass * robot.gravity)
+
+    def eqs(z):
+        ev = res.evaluate(res.pack(pose, z[n:2 * n], z[2 * n:])[None], z[None, :n],
+                          young[None], parameter_jacobian=True)
+        return ev.h[0], np.hstack([ev.jac_l0[0], ev.jac[0][:, dof:]])
+
+    cons = [{"type": "eq", "fun": lambda z: eqs(z)[0], "jac": lambda z: eqs(z)[1]},
+            {"type": "ineq", "fun": lambda z: (z[n:2 * n] ** 2 + z[2 * n:] ** 2) / scale
+             - redundancy.min_tension ** 2 / scale,
+             "jac": lambda z: np.hstack([np.zeros((n, n)), np.diag(2 * z[n:2 * n]),
+                                         np.diag(2 * z[2 * n:])]) / scale},
+            {"type": "ineq", "fun": lambda z: z[n:2 * n] - MIN_FX,
+             "jac": lambda z: np.hstack([np.zeros((n, n)), np.eye(n), np.zeros((n, n))])}]
+
+    def obj(z):
+        f = np.concatenate([z[n:2 * n], z[2 * n:]])
+        return float(f @ f) / scale ** 2, np.concatenate([np.zeros(n), 2 * f / scale ** 2])
+
+    sol = minimize(obj, z0, jac=True, constraints=cons, method="SLSQP",
+                   options={"maxiter": 500, "ftol": 1e-15})
+    z = sol.x
+    # polish the equations with minimum-norm Gauss-Newton steps (moves the optimum by
+    # O(residual) only)
+    it = sol.nit
+    for _ in range(max_iter):
+        h, jac = eqs(z)
+        if np.linalg.norm(h) < tol:
+            break
+        z = z + np.linalg.lstsq(jac, -h, rcond=None)[0]
+        it += 1
+    h, _ = eqs(z)
+    ok = np.linalg.norm(h) < tol
+    status = "converged" if ok else "max_iterations"
+    msg = "converged" if ok else f"min_tension_norm IK did not converge: {sol.message}"
+    return _result_from_y(res, res.pack(pose, z[n:2 * n], z[2 * n:]), z[:n], young, status,
+                          msg, it, redundancy.describe())

@@ -1,0 +1,317 @@
+"""Scenario files: robot description, uncertainty model, nominal state, analysis options.
+
+The YAML contract is documented in the README ("Scenario file"). Every error is a
+:class:`ScenarioError` whose message starts with the dotted path of the bad key,
+e.g. ``robot.cables[2].diameter: must be a positive number, got -0.006``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .robot import CableSpec, RobotModel, UncertaintyModel
+
+__all__ = ["ScenarioError", "Scenario", "NominalSpec", "Redundancy", "AnalysisSpec",
+           "load_scenario", "scenario_from_dict", "parse_yaml", "REDUNDANCY_KINDS"]
+
+REDUNDANCY_KINDS = ("fixed_vertical_force", "fixed_lengths", "min_tension_norm")
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe loader that reads ``5.0e6`` and ``1e-5`` as floats (YAML 1.2 style);
+    PyYAML's YAML 1.1 resolver would return them as strings."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def parse_yaml(text: str):
+    """Parse YAML text with the scenario loader (floats in exponent notation)."""
+    return yaml.load(text, Loader=_Loader)
+
+
+class ScenarioError(ValueError):
+    """A scenario (file, dict or message) that does not describe a valid problem."""
+
+
+@dataclass(frozen=True)
+class Redundancy:
+    """How the inverse kinematics of a redundant robot is resolved.
+
+    ``fixed_vertical_force``: ``Fz`` at B (N) of the named cables is fixed to ``values``;
+    ``fixed_lengths``: rest lengths (m) of the named cables are fixed;
+    ``min_tension_norm``: minimum 2-norm of the platform-end tensions, each at least
+    ``min_tension`` (N).
+    """
+
+    kind: str
+    cables: tuple[str, ...] = ()
+    values: tuple[float, ...] = ()
+    min_tension: float = 0.0
+
+    def describe(self) -> str:
+        if self.kind == "min_tension_norm":
+            return f"min_tension_norm(min_tension={self.min_tension:g} N)"
+        pairs = ", ".join(f"{c}={v:g}" for c, v in zip(self.cables, self.values))
+        return f"{self.kind}({pairs})"
+
+
+@dataclass(frozen=True)
+class NominalSpec:
+    """Nominal state: a pose with an IK resolution, or rest lengths (DK)."""
+
+    pose: tuple[float, ...] | None
+    lengths: tuple[float, ...] | None
+    redundancy: Redundancy | None
+
+
+@dataclass(frozen=True)
+class AnalysisSpec:
+    alpha: float = 1e-5
+    certify: bool = True
+
+
+@dataclass(frozen=True)
+class Scenario:
+    robot: RobotModel
+    uncertainty: UncertaintyModel
+    nominal: NominalSpec
+    analysis: AnalysisSpec
+    source: str = "<dict>"
+
+    @property
+    def nominal_moduli(self) -> np.ndarray:
+        """Moduli of the nominal state (Pa): the upper bound of each range."""
+        return self.uncertainty.young_modulus_bounds[:, 1].copy()
+
+
+# -- validation helpers ------------------------------------------------------------------
+def _get(d: dict, key: str, path: str, default: Any = ...) -> Any:
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{path or '<root>'}: must be a mapping, got {type(d).__name__}")
+    if key not in d:
+        if default is ...:
+            raise ScenarioError(f"{_join(path, key)}: missing required key")
+        return default
+    return d[key]
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _number(v: Any, path: str, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{path}: must be a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{path}: must be finite, got {v!r}")
+    if positive and x <= 0:
+        raise ScenarioError(f"{path}: must be a positive number, got {v!r}")
+    if nonneg and x < 0:
+        raise ScenarioError(f"{path}: must be >= 0, got {v!r}")
+    return x
+
+
+def _vector(v: Any, size: int, path: str) -> list[float]:
+    if not isinstance(v, (list, tuple)):
+        raise ScenarioError(f"{path}: must be a list of {size} numbers, got {v!r}")
+    if len(v) != size:
+        raise ScenarioError(f"{path}: must have {size} components, got {len(v)}")
+    return [_number(x, f"{path}[{i}]") for i, x in enumerate(v)]
+
+
+def _check_keys(d: dict, allowed: set[str], path: str) -> None:
+    extra = sorted(set(d) - allowed)
+    if extra:
+        raise ScenarioError(f"{_join(path, extra[0])}: unknown key (allowed: "
+                            f"{', '.join(sorted(allowed))})")
+
+
+def _per_cable(v: Any, n: int, path: str, pair: bool):
+    """A value for all cables or a list with one value per cable."""
+    def one(x, p):
+        if pair:
+            lo, hi = _vector(x, 2, p)
+            if lo <= 0:
+                raise ScenarioError(f"{p}: lower bound must be positive, got {lo!r}")
+            if lo > hi:
+                raise ScenarioError(f"{p}: lower bound {lo!r} > upper bound {hi!r}")
+            return (lo, hi)
+        return _number(x, p, nonneg=True)
+
+    if pair and isinstance(v, (list, tuple)) and len(v) and isinstance(v[0], (list, tuple)):
+        if len(v) != n:
+            raise ScenarioError(f"{path}: per-cable list must have {n} entries, got {len(v)}")
+        return [one(x, f"{path}[{i}]") for i, x in enumerate(v)]
+    if not pair and isinstance(v, (list, tuple)):
+        if len(v) != n:
+            raise ScenarioError(f"{path}: per-cable list must have {n} entries, got {len(v)}")
+        return [one(x, f"{path}[{i}]") for i, x in enumerate(v)]
+    return [one(v, path)] * n
+
+
+# -- loading -----------------------------------------------------------------------------
+def _robot_from_dict(d: dict) -> RobotModel:
+    path = "robot"
+    _check_keys(d, {"name", "planar", "gravity", "platform", "cables"}, path)
+    name = str(_get(d, "name", path, "robot"))
+    planar = _get(d, "planar", path, False)
+    if not isinstance(planar, bool):
+        raise ScenarioError(f"robot.planar: must be true or false, got {planar!r}")
+    gravity = _number(_get(d, "gravity", path, 9.81), "robot.gravity", positive=True)
+    platform = _get(d, "platform", path)
+    _check_keys(platform, {"mass", "center_of_mass"}, "robot.platform")
+    mass = _number(_get(platform, "mass", "robot.platform"), "robot.platform.mass",
+                   positive=True)
+    dim = 2 if planar else 3
+    com = _vector(platform.get("center_of_mass", [0.0] * dim), dim,
+                  "robot.platform.center_of_mass")
+    cables_raw = _get(d, "cables", path)
+    if not isinstance(cables_raw, list) or not cables_raw:
+        raise ScenarioError("robot.cables: must be a non-empty list of cables")
+    dof = 3 if planar else 6
+    if len(cables_raw) < dof:
+        raise ScenarioError(f"robot.cables: a {'planar' if planar else 'spatial'} robot needs "
+                            f"at least {dof} cables, got {len(cables_raw)}")
+    cables = []
+    seen = set()
+    for i, c in enumerate(cables_raw):
+        p = f"robot.cables[{i}]"
+        _check_keys(c, {"name", "anchor", "attachment", "diameter", "linear_density",
+                        "young_modulus"}, p)
+        cname = str(_get(c, "name", p, f"cable_{i + 1}"))
+        if cname in seen:
+            raise ScenarioError(f"{p}.name: duplicate cable name {cname!r}")
+        seen.add(cname)
+        anchor = _vector(_get(c, "anchor", p), dim, f"{p}.anchor")
+        att = _vector(_get(c, "attachment", p), dim, f"{p}.attachment")
+        att = [a - o for a, o in zip(att, com)]
+        if planar:
+            anchor = [anchor[0], 0.0, anchor[1]]
+            att = [att[0], 0.0, att[1]]
+        cables.append(CableSpec(
+            name=cname, anchor=np.array(anchor), attachment=np.array(att),
+            diameter=_number(_get(c, "diameter", p), f"{p}.diameter", positive=True),
+            linear_density=_number(_get(c, "linear_density", p), f"{p}.linear_density",
+                                   nonneg=True),
+            young_modulus=_number(_get(c, "young_modulus", p), f"{p}.young_modulus",
+                                  positive=True),
+        ))
+    return RobotModel.build(name, planar, gravity, mass, cables)
+
+
+def _uncertainty_from_dict(d: dict, robot: RobotModel) -> UncertaintyModel:
+    n = robot.n_cables
+    if d is None:
+        d = {}
+    _check_keys(d, {"young_modulus", "length_tolerance"}, "uncertainty")
+    e_raw = d.get("young_modulus")
+    if e_raw is None:
+        bounds = [(c.young_modulus, c.young_modulus) for c in robot.cables]
+    else:
+        bounds = _per_cable(e_raw, n, "uncertainty.young_modulus", pair=True)
+    tol = _per_cable(d.get("length_tolerance", 0.0), n, "uncertainty.length_tolerance",
+                     pair=False)
+    return UncertaintyModel(np.array(bounds, dtype=float), np.array(tol, dtype=float))
+
+
+def _nominal_from_dict(d: dict, robot: RobotModel) -> NominalSpec:
+    path = "nominal"
+    _check_keys(d, {"pose", "inverse_kinematics", "lengths"}, path)
+    pose = d.get("pose")
+    if pose is not None:
+        pose = tuple(_vector(pose, robot.dof, "nominal.pose"))
+    lengths = d.get("lengths")
+    ik = d.get("inverse_kinematics")
+    if lengths is not None and ik is not None:
+        raise ScenarioError("nominal: give either 'inverse_kinematics' or 'lengths', not both")
+    if lengths is not None:
+        vals = _vector(lengths, robot.n_cables, "nominal.lengths")
+        for i, v in enumerate(vals):
+            if v <= 0:
+                raise ScenarioError(f"nominal.lengths[{i}]: rest length must be positive, "
+                                    f"got {v!r}")
+        return NominalSpec(pose, tuple(vals), None)
+    if pose is None:
+        raise ScenarioError("nominal.pose: missing required key (needed with "
+                            "inverse_kinematics)")
+    if ik is None:
+        raise ScenarioError("nominal: missing 'inverse_kinematics' or 'lengths'")
+    return NominalSpec(pose, None, redundancy_from_dict(ik, robot, "nominal.inverse_kinematics"))
+
+
+def redundancy_from_dict(d: dict, robot: RobotModel, path: str) -> Redundancy:
+    """Parse and validate an IK redundancy resolution."""
+    _check_keys(d, {"resolution", "cables", "value", "values", "min_tension"}, path)
+    kind = _get(d, "resolution", path)
+    if kind not in REDUNDANCY_KINDS:
+        raise ScenarioError(f"{path}.resolution: unknown resolution {kind!r} (one of "
+                            f"{', '.join(REDUNDANCY_KINDS)})")
+    if kind == "min_tension_norm":
+        mt = _number(d.get("min_tension", 0.0), f"{path}.min_tension", nonneg=True)
+        return Redundancy(kind, min_tension=mt)
+    cables = _get(d, "cables", path)
+    if not isinstance(cables, list) or not cables:
+        raise ScenarioError(f"{path}.cables: must be a non-empty list of cable names")
+    for i, c in enumerate(cables):
+        if c not in robot.cable_names:
+            raise ScenarioError(f"{path}.cables[{i}]: unknown cable name {c!r}; known cables: "
+                                f"{', '.join(robot.cable_names)}")
+    if "values" in d:
+        values = _vector(d["values"], len(cables), f"{path}.values")
+    else:
+        values = [_number(_get(d, "value", path), f"{path}.value")] * len(cables)
+    if kind == "fixed_lengths":
+        for i, v in enumerate(values):
+            if v <= 0:
+                raise ScenarioError(f"{path}.values[{i}]: rest length must be positive, "
+                                    f"got {v!r}")
+    return Redundancy(kind, tuple(cables), tuple(values))
+
+
+def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
+    """Build and validate a :class:`Scenario` from a parsed YAML mapping."""
+    if not isinstance(d, dict):
+        raise ScenarioError(f"<root>: a scenario must be a mapping, got {type(d).__name__}")
+    _check_keys(d, {"robot", "uncertainty", "nominal", "analysis"}, "")
+    robot = _robot_from_dict(_get(d, "robot", ""))
+    unc = _uncertainty_from_dict(d.get("uncertainty"), robot)
+    nominal = _nominal_from_dict(_get(d, "nominal", ""), robot)
+    an = d.get("analysis") or {}
+    _check_keys(an, {"alpha", "certify"}, "analysis")
+    alpha = _number(an.get("alpha", 1e-5), "analysis.alpha", positive=True)
+    certify = an.get("certify", True)
+    if not isinstance(certify, bool):
+        raise ScenarioError(f"analysis.certify: must be true or false, got {certify!r}")
+    # the nominal robot uses the upper modulus bounds
+    robot = robot.replace_moduli(unc.young_modulus_bounds[:, 1])
+    return Scenario(robot, unc, nominal, AnalysisSpec(alpha, certify), source)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {str(p)!r}: {exc.strerror}") from None
+    try:
+        data = parse_yaml(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{p}: invalid YAML: {exc}") from None
+    return scenario_from_dict(data, source=str(p))
