@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import least_squares, linprog, minimize
 
 from ..model.robot import RobotModel
 from ..model.scenario import Redundancy
@@ -76,7 +77,6 @@ def straight_line_forces(robot: RobotModel, pose: np.ndarray,
         _, s, vt = np.linalg.svd(wrench)
         null = vt[len(s[s > 1e-12 * s[0]]):]
         if len(null):
-            from scipy.optimize import linprog
             k = null.shape[0]
             # maximise the smallest tension: t + N^T c >= s, maximise s
             cost = np.zeros(k + 1)
@@ -200,8 +200,6 @@ def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
 
 def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
     """Pose whose straight-cable distances best match the rest lengths (guess)."""
-    from scipy.optimize import least_squares
-
     res = Residual(robot)
     start = np.zeros(robot.dof)
     c = robot.anchors.mean(axis=0)
@@ -321,8 +319,6 @@ def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
 
 def _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter):
     """Minimum 2-norm of the platform-end tensions subject to the IK equations."""
-    from scipy.optimize import minimize
-
     n, dof = robot.n_cables, robot.dof
     b, _ = res.platform_points(pose[None])
     l00 = np.linalg.norm(b[0] - robot.anchors, axis=1)

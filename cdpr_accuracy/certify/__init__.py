@@ -1,0 +1,1 @@
+"""Rigorous certification tools (interval arithmetic, existence tests)."""

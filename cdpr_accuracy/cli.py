@@ -1,0 +1,67 @@
+"""Command line tool ``cdpr-accuracy``.
+
+``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A]``
+
+Exit status: 0 analysis done, 1 analysis failed (the report says why), 2 bad
+scenario file or bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["main"]
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from .model.scenario import ScenarioError, load_scenario
+    from .uncertainty.analysis import analyze_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"cdpr-accuracy: error: {exc}", file=sys.stderr)
+        return 2
+    if args.alpha is not None and not args.alpha > 0:
+        print(f"cdpr-accuracy: error: --alpha must be positive, got {args.alpha}",
+              file=sys.stderr)
+        return 2
+    report = analyze_scenario(scenario, alpha=args.alpha,
+                              certify=False if args.no_certify else None)
+    if args.json:
+        print(report.to_json())
+    else:
+        print(report.format_table())
+    if not report.success:
+        print(f"cdpr-accuracy: analysis failed: {report.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cdpr-accuracy",
+        description="Guaranteed pose-error and tension bounds of cable-driven parallel "
+                    "robots with uncertain cable modulus and rest lengths.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("analyze", help="analyse the scenario of a YAML file")
+    p.add_argument("scenario", help="scenario YAML file (see README: Scenario file)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-certify", action="store_true",
+                   help="skip step 2 (interval verification); report step-1 estimates")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="accuracy of the certified bounds (m, rad); default: the "
+                        "scenario's analysis.alpha")
+    p.set_defaults(func=_cmd_analyze)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

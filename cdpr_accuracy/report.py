@@ -1,0 +1,136 @@
+"""The result object every front end shares (CLI, ROS node, bag replay).
+
+``AnalysisReport`` is plain data: numbers in SI units (m, rad, N, s), pose errors
+``X_r - X_n`` in the world frame (z up), sign codes as lists of +1/-1 in
+``parameter_names`` order.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+__all__ = ["AnalysisReport", "TensionReport", "format_code"]
+
+
+def format_code(code: list[int]) -> str:
+    return "(" + ", ".join(f"{c:+d}" for c in code) + ")"
+
+
+@dataclass
+class TensionReport:
+    """Tensions (N) per cable at the winch end A and the platform end B: at the
+    nominal state, and min/max over the analysed parameter box."""
+
+    cable_names: list[str]
+    winch_nominal: list[float]
+    winch_min: list[float]
+    winch_max: list[float]
+    platform_nominal: list[float]
+    platform_min: list[float]
+    platform_max: list[float]
+
+    def to_dict(self) -> dict:
+        return {"cable_names": self.cable_names,
+                "winch": {"nominal": self.winch_nominal, "min": self.winch_min,
+                          "max": self.winch_max},
+                "platform": {"nominal": self.platform_nominal, "min": self.platform_min,
+                             "max": self.platform_max}}
+
+
+@dataclass
+class AnalysisReport:
+    """Outcome of one accuracy analysis.
+
+    ``status``: ``ok`` (all bounds certified), ``estimate`` (step 1 only: candidate
+    extrema, not certified), ``failed`` (no result; ``message`` says why).
+    ``lower``/``upper``: bounds of ``X_r - X_n`` per dof; ``certified`` is true only
+    when every side was proven to accuracy ``alpha``.
+    """
+
+    success: bool
+    status: str
+    message: str
+    robot: str = ""
+    dof_names: list[str] = field(default_factory=list)
+    cable_names: list[str] = field(default_factory=list)
+    nominal_pose: list[float] = field(default_factory=list)
+    lengths: list[float] = field(default_factory=list)
+    redundancy_resolution: str = ""
+    parameter_names: list[str] = field(default_factory=list)
+    lower: list[float] = field(default_factory=list)
+    upper: list[float] = field(default_factory=list)
+    lower_codes: list[list[int]] = field(default_factory=list)
+    upper_codes: list[list[int]] = field(default_factory=list)
+    certified: bool = False
+    alpha: float = math.nan
+    tensions: TensionReport | None = None
+    codes_total: int = 0
+    codes_solved: int = 0
+    continuation_certified: bool = False
+    continuation_stats: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["tensions"] = self.tensions.to_dict() if self.tensions else None
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(_finite(self.to_dict()), indent=2)
+
+    def format_table(self) -> str:
+        """Human-readable tables (pose-error extrema with codes, tensions, timings)."""
+        lines = [f"robot {self.robot}: {self.status.upper()}"
+                 + (f" - {self.message}" if self.message else "")]
+        if not self.success:
+            return "\n".join(lines)
+        lines.append(f"nominal pose ({', '.join(self.dof_names)}) = "
+                     f"({', '.join(f'{v:.10g}' for v in self.nominal_pose)})")
+        lines.append("rest lengths L0 = " + ", ".join(
+            f"{n}: {v:.9f} m" for n, v in zip(self.cable_names, self.lengths)))
+        if self.redundancy_resolution:
+            lines.append(f"IK redundancy resolution: {self.redundancy_resolution}")
+        lines.append(f"uncertain parameters ({len(self.parameter_names)}, "
+                     f"{self.codes_total} extremal combinations): "
+                     + ", ".join(self.parameter_names))
+        lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
+                     f"continuation {'certified (Krawczyk)' if self.continuation_certified else 'NOT certified'}")
+        lines.append(f"bounds certified to alpha = {self.alpha:g}: "
+                     f"{'yes' if self.certified else 'no'}")
+        lines.append("")
+        w = max(len(n) for n in self.dof_names)
+        hdr = f"{'dof':<{w}}  {'min X_r - X_n':>14}  {'code':<{6 * len(self.parameter_names)}}" \
+              f"  {'max X_r - X_n':>14}  code"
+        lines.append(hdr)
+        lines.append("-" * len(hdr))
+        for i, name in enumerate(self.dof_names):
+            lines.append(f"{name:<{w}}  {self.lower[i]:>14.7f}  "
+                         f"{format_code(self.lower_codes[i]):<{6 * len(self.parameter_names)}}"
+                         f"  {self.upper[i]:>14.7f}  {format_code(self.upper_codes[i])}")
+        if self.tensions:
+            t = self.tensions
+            lines.append("")
+            lines.append(f"{'cable':<10} {'winch (A) nominal':>18} {'min':>10} {'max':>10}"
+                         f"   {'platform (B) nominal':>20} {'min':>10} {'max':>10}  [N]")
+            for i, name in enumerate(t.cable_names):
+                lines.append(f"{name:<10} {t.winch_nominal[i]:>18.4f} {t.winch_min[i]:>10.4f} "
+                             f"{t.winch_max[i]:>10.4f}   {t.platform_nominal[i]:>20.4f} "
+                             f"{t.platform_min[i]:>10.4f} {t.platform_max[i]:>10.4f}")
+        if self.timings:
+            lines.append("")
+            lines.append("timings: " + ", ".join(f"{k} {v * 1e3:.2f} ms"
+                                                 for k, v in self.timings.items()))
+        return "\n".join(lines)
+
+
+def _finite(obj):
+    """JSON has no NaN/inf: map them to None."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj

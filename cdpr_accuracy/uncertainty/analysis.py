@@ -1,0 +1,126 @@
+"""The analysis pipeline: nominal state -> step 1 walk -> :class:`AnalysisReport`.
+
+Plain Python objects in, a report out; no ROS. Failures (bad input, slack or
+unreachable nominal configuration, incomplete walk) are reports with
+``success = False`` / ``status = "failed"`` and a message naming the problem.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
+                                  solve_inverse_kinematics)
+from ..model.robot import RobotModel, UncertaintyModel
+from ..model.scenario import Redundancy, Scenario
+from ..report import AnalysisReport, TensionReport
+from .parameters import ParameterSpace
+from .walk import ExtremalWalk, WalkResult
+
+__all__ = ["analyze_scenario", "analyze", "nominal_state"]
+
+
+def nominal_state(robot: RobotModel, pose=None, lengths=None,
+                  redundancy: Redundancy | None = None) -> KinematicsResult:
+    """Nominal state at the robot's nominal moduli: IK at ``pose`` with ``redundancy``,
+    or DK at rest ``lengths`` (started from ``pose`` when given)."""
+    if lengths is not None:
+        return solve_direct_kinematics(robot, lengths, initial_pose=pose)
+    if pose is None or redundancy is None:
+        return KinematicsResult(False, "invalid_input",
+                                "give rest lengths, or a pose with an IK redundancy resolution")
+    return solve_inverse_kinematics(robot, pose, redundancy)
+
+
+def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose=None, lengths=None,
+            redundancy: Redundancy | None = None, alpha: float = 1e-5,
+            certify: bool = True, certified_continuation: bool = True) -> AnalysisReport:
+    """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
+
+    Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
+    ``pose`` + ``redundancy`` (IK). ``certify`` requests step 2 (the interval
+    verification, not yet available: the report then says ``certified = False``).
+    ``certified_continuation=False`` runs step 1 without Krawczyk certificates
+    (baseline for benchmarks only).
+    """
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    base = AnalysisReport(False, "failed", "", robot=robot.name,
+                          dof_names=list(robot.dof_names),
+                          cable_names=list(robot.cable_names), alpha=float(alpha))
+    if not (np.isfinite(alpha) and alpha > 0):
+        base.message = f"alpha must be a positive number, got {alpha!r}"
+        return base
+    nom = nominal_state(robot, pose, lengths, redundancy)
+    timings["nominal"] = time.perf_counter() - t0
+    if not nom.success:
+        base.message = f"nominal state: {nom.message}"
+        base.timings = timings
+        return base
+    space = ParameterSpace(robot, uncertainty, nom.lengths, robot.young_moduli)
+    certifier = None
+    if certified_continuation:
+        from ..certify.krawczyk import SegmentCertifier
+
+        certifier = SegmentCertifier(space)
+        t1 = time.perf_counter()
+        if not certifier.certify_point(nom.y[None], space.nominal_vector()[None])[0]:
+            base.message = ("nominal state: Krawczyk test could not prove a unique "
+                            "solution near the nominal state (singular or ill-conditioned)")
+            timings["certify_nominal"] = time.perf_counter() - t1
+            base.timings = timings
+            return base
+        timings["certify_nominal"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    walk = ExtremalWalk(space, nom, certifier).run()
+    timings["step1"] = time.perf_counter() - t1
+    rep = _report_from_walk(base, robot, nom, space, walk)
+    rep.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
+    if rep.success and certify:
+        rep.message = ("step 2 (interval verification) is not implemented yet: bounds are the "
+                       "step-1 candidate extrema, not certified")
+    timings["total"] = time.perf_counter() - t0
+    rep.timings = timings
+    return rep
+
+
+def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
+                      space: ParameterSpace, walk: WalkResult) -> AnalysisReport:
+    rep = base
+    rep.nominal_pose = nom.pose.tolist()
+    rep.lengths = nom.lengths.tolist()
+    rep.parameter_names = space.names
+    rep.codes_total = len(walk.codes)
+    rep.codes_solved = int(walk.solved.sum())
+    rep.continuation_certified = walk.certified_path
+    rep.continuation_stats = dict(walk.stats)
+    if not walk.success:
+        rep.status, rep.success = "failed", False
+        rep.message = f"step 1: {walk.message}"
+        return rep
+    rep.success = True
+    rep.status = "estimate"
+    rep.lower = walk.lower.tolist()
+    rep.upper = walk.upper.tolist()
+    rep.lower_codes = [space.signs(c)[0].tolist() for c in walk.lower_code]
+    rep.upper_codes = [space.signs(c)[0].tolist() for c in walk.upper_code]
+    rep.tensions = TensionReport(
+        cable_names=list(robot.cable_names),
+        winch_nominal=nom.tau_a.tolist(), winch_min=walk.tau_a_min.tolist(),
+        winch_max=walk.tau_a_max.tolist(), platform_nominal=nom.tau_b.tolist(),
+        platform_min=walk.tau_b_min.tolist(), platform_max=walk.tau_b_max.tolist())
+    return rep
+
+
+def analyze_scenario(scenario: Scenario, alpha: float | None = None,
+                     certify: bool | None = None,
+                     certified_continuation: bool = True) -> AnalysisReport:
+    """:func:`analyze` with everything taken from a scenario (overrides optional)."""
+    nom = scenario.nominal
+    return analyze(scenario.robot, scenario.uncertainty, pose=nom.pose, lengths=nom.lengths,
+                   redundancy=nom.redundancy,
+                   alpha=scenario.analysis.alpha if alpha is None else alpha,
+                   certify=scenario.analysis.certify if certify is None else certify,
+                   certified_continuation=certified_continuation)

@@ -1,0 +1,148 @@
+"""Certified continuation of solutions of ``H(y; p) = 0`` along straight parameter paths.
+
+Algorithm A of the method (MODEL.md section 4), batched: every element of a batch
+moves its parameter vector from ``p_from`` to ``p_to`` in steps ``eps`` of the path
+parameter ``s in [0, 1]``. A step is an Euler predictor along the solution tangent
+``dy/ds = -J_y^-1 J_p (p_to - p_from)`` followed by Newton corrections; it is
+accepted only if a *certifier* proves that one solution branch connects the two
+ends (see :func:`cdpr_accuracy.certify.krawczyk.certify_segments`); otherwise the
+step is halved. Elements whose step falls below ``min_step`` are reported as failed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..kinematics.residual import Residual
+from .parameters import ParameterSpace
+
+__all__ = ["ContinuationResult", "continue_batch", "Certifier"]
+
+# certifier(y_a, y_b, p_a, p_b) -> bool array: one branch joins y_a (at p_a) to y_b (p_b)
+Certifier = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class ContinuationResult:
+    """``y`` (B, N) final unknowns, ``success`` (B,), ``steps`` accepted steps,
+    ``halvings`` rejected steps, ``newton_iterations`` total corrector iterations,
+    ``certified_steps`` steps accepted with a certificate."""
+
+    y: np.ndarray
+    success: np.ndarray
+    steps: int
+    halvings: int
+    newton_iterations: int
+    certified_steps: int
+    message: str = ""
+
+
+def _newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
+                  tol: float, max_iter: int):
+    """Undamped Newton corrections on a batch; returns (y, converged mask, iterations)."""
+    l0, e = space.cable_parameters(p)
+    conv = np.zeros(len(y), dtype=bool)
+    alive = np.ones(len(y), dtype=bool)
+    its = 0
+    for _ in range(max_iter):
+        idx = np.flatnonzero(alive & ~conv)
+        if idx.size == 0:
+            break
+        its += 1
+        ev = res.evaluate(y[idx], l0[idx], e[idx])
+        hnorm = np.max(np.abs(ev.h), axis=1)
+        ok = np.isfinite(hnorm)
+        alive[idx[~ok]] = False
+        try:
+            step = np.linalg.solve(ev.jac[ok], -ev.h[ok][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.full_like(y[idx[ok]], np.nan)
+            for k, (jk, hk) in enumerate(zip(ev.jac[ok], ev.h[ok])):
+                try:
+                    step[k] = np.linalg.solve(jk, -hk)
+                except np.linalg.LinAlgError:
+                    pass
+        good = np.all(np.isfinite(step), axis=1)
+        sel = idx[ok]
+        alive[sel[~good]] = False
+        sel, step = sel[good], step[good]
+        y[sel] = y[sel] + step
+        small = np.max(np.abs(step) / (1.0 + np.abs(y[sel])), axis=1) < tol
+        conv[sel[small]] = True
+    return y, conv & alive, its
+
+
+def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
+                   p_from: np.ndarray, p_to: np.ndarray, certifier: Certifier | None,
+                   min_step: float = 1.0 / 2 ** 20, tol: float = 1e-13,
+                   max_newton: int = 12) -> ContinuationResult:
+    """Continue solutions ``y0`` (B, N) at parameters ``p_from`` (B, m) to ``p_to``.
+
+    With ``certifier=None`` steps are accepted on Newton convergence alone (the
+    uncertified baseline; results are then never called certified).
+    """
+    y0 = np.atleast_2d(np.array(y0, dtype=float))
+    batch = y0.shape[0]
+    p_from = np.broadcast_to(np.asarray(p_from, float), (batch, space.m))
+    p_to = np.broadcast_to(np.asarray(p_to, float), (batch, space.m))
+    dp = p_to - p_from
+    y = y0.copy()
+    s = np.zeros(batch)
+    eps = np.ones(batch)
+    done = np.all(dp == 0, axis=1)
+    failed = np.zeros(batch, dtype=bool)
+    steps = halvings = newton_its = certified = 0
+    while True:
+        act = np.flatnonzero(~done & ~failed)
+        if act.size == 0:
+            break
+        e_step = np.minimum(eps[act], 1.0 - s[act])
+        s_new = np.where(1.0 - s[act] - e_step <= 1e-15, 1.0, s[act] + e_step)
+        pa = p_from[act] + s[act, None] * dp[act]
+        pb = np.where((s_new >= 1.0)[:, None], p_to[act], p_from[act] + s_new[:, None] * dp[act])
+        # Euler predictor along the tangent
+        l0a, ea = space.cable_parameters(pa)
+        ev = res.evaluate(y[act], l0a, ea, parameter_jacobian=True)
+        jp = _parameter_jacobian(ev, space)                       # (b, N, m)
+        rhs = -np.einsum("bnm,bm->bn", jp, pb - pa)
+        try:
+            tangent = np.linalg.solve(ev.jac, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            tangent = np.zeros_like(rhs)
+        tangent = np.where(np.isfinite(tangent), tangent, 0.0)
+        y_pred = y[act] + tangent
+        y_new, conv, its = _newton_batch(res, space, y_pred, pb, tol, max_newton)
+        newton_its += its
+        ok = conv.copy()
+        if certifier is not None and np.any(ok):
+            cert = np.zeros_like(ok)
+            cert[ok] = certifier(y[act][ok], y_new[ok], pa[ok], pb[ok])
+            ok = cert
+            certified += int(ok.sum())
+        acc = act[ok]
+        rej = act[~ok]
+        y[acc] = y_new[ok]
+        s[acc] = s_new[ok]
+        eps[acc] = np.minimum(2.0 * eps[acc], 1.0)
+        done[acc[s[acc] >= 1.0]] = True
+        steps += int(ok.sum())
+        halvings += int((~ok).sum())
+        eps[rej] *= 0.5
+        failed[rej[eps[rej] < min_step]] = True
+    msg = "" if not failed.any() else (f"{int(failed.sum())} continuation(s) failed: step "
+                                       f"below {min_step:g} of the path")
+    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg)
+
+
+def _parameter_jacobian(ev, space: ParameterSpace) -> np.ndarray:
+    """dH/dp (B, N, m) from the per-cable parameter Jacobians."""
+    cols = []
+    for par in space.parameters:
+        src = ev.jac_e if par.kind == "E" else ev.jac_l0
+        cols.append(src[:, :, par.cable])
+    if not cols:
+        return np.zeros(ev.h.shape + (0,))
+    return np.stack(cols, axis=-1)
