@@ -26,7 +26,8 @@ from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
 from .interval import log1p_over_x, stack
 
-__all__ = ["IntervalCable", "interval_means", "IntervalResidual", "PI"]
+__all__ = ["IntervalCable", "interval_cable", "interval_means", "IntervalResidual",
+           "IntervalResidualEval", "PI"]
 
 PI = IA(np.pi, np.nextafter(np.pi, np.inf))   # np.pi < pi < next double
 
@@ -60,7 +61,10 @@ def interval_means(a: IA, b: IA, d: IA):
     ``a``, ``b``, ``d`` enclose ``Fz/Fx``, ``(Fz - w L0)/Fx`` and ``w L0 / Fx``
     (so ``b <= a`` pointwise, ``d >= 0``).
     """
-    tl, th = b.lo, a.hi                                # [b, a] is inside [tl, th]
+    # [b, a] lies inside [tl, th]; clipping to +-1e300 keeps the ranges below rigorous
+    # (the integrands are within one ulp of their limits beyond)
+    tl = np.clip(b.lo, -1e300, 1e300)
+    th = np.clip(a.hi, -1e300, 1e300)
     t_all = IA(np.minimum(tl, th), np.maximum(tl, th))
     u_all = t_all.sqr() + 1.0
     sa = (a.sqr() + 1.0).sqrt()
@@ -116,6 +120,10 @@ class IntervalCable:
     dx_dfx: IA
     dx_dfz: IA
     dz_dfz: IA
+    dx_dl0: IA
+    dz_dl0: IA
+    dx_de: IA
+    dz_de: IA
 
 
 def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCable:
@@ -130,12 +138,69 @@ def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCa
     x = l0 * (fx * c + m0)
     z = l0 * ((fz - 0.5 * wl) * c + m1)
     lf = l0 / fx
-    out = IntervalCable(x, z, l0 * c + lf * m4, -(lf * m3), l0 * c + lf * m2)
+    vz_a = fz - wl                                    # vertical force at A
+    k = c + 1.0 / (fx.sqr() + vz_a.sqr()).sqrt()      # c + 1/tau_A
+    dc_de = -(c / e)
+    parts = [x, z, l0 * c + lf * m4, -(lf * m3), l0 * c + lf * m2, fx * k, vz_a * k,
+             fx * l0 * dc_de, (fz - 0.5 * wl) * l0 * dc_de]
     bad = ~(fx.lo > 0.0)
     if np.any(bad):
-        ent = np.where(bad, np.inf, np.nan)
-        out = IntervalCable(*[IA(np.where(bad, -ent, v.lo), np.where(bad, ent, v.hi))
-                              for v in (out.x, out.z, out.dx_dfx, out.dx_dfz, out.dz_dfz)])
+        parts = [IA(np.where(bad, -np.inf, v.lo), np.where(bad, np.inf, v.hi)) for v in parts]
+    return IntervalCable(*parts)
+
+
+def _second_derivative_means(a: IA, b: IA):
+    """Ranges over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2 t^2)/s^5, t/s^5
+    (natural interval extension over the hull of [b, a]; crude but rigorous)."""
+    tl = np.clip(b.lo, -1e300, 1e300)
+    th = np.clip(a.hi, -1e300, 1e300)
+    t = IA(np.minimum(tl, th), np.maximum(tl, th))
+    t2 = t.sqr()
+    u = t2 + 1.0
+    inv_s5 = 1.0 / (u.sqr() * u.sqrt())
+    return t2 * inv_s5, t * (2.0 - t2) * inv_s5, (1.0 - 2.0 * t2) * inv_s5, t * inv_s5
+
+
+def interval_cable_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> list[IA]:
+    """Tight enclosures of (dx/dFx, dx/dFz, dz/dFz) over a box.
+
+    Natural interval extension intersected with the mean-value form around the box
+    midpoint, ``J(box) in J(mid) + grad J(box) . (box - mid)``, whose second
+    derivatives are the integrals (``V = Fz - w s``, ``T = sqrt(Fx^2 + V^2)``)
+
+        d(dx/dFx)/dFx = -3 Fx int V^2/T^5,   d(dx/dFx)/dFz = d(dx/dFz)/dFx = int V (2Fx^2 - V^2)/T^5,
+        d(dx/dFz)/dFz = d(dz/dFz)/dFx = -Fx int (Fx^2 - 2V^2)/T^5,   d(dz/dFz)/dFz = -3 Fx^2 int V/T^5,
+
+    plus the integrands at ``s = L0`` for the L0 derivatives and ``-L0 c / E`` for E.
+    """
+    natural = interval_cable(fx, fz, l0, e, area, w)
+    mids = [IA(v.mid()) for v in (fx, fz, l0, e)]
+    centre = interval_cable(*mids, area, w)
+    c = 1.0 / (e * area)
+    wl = w * l0
+    a = fz / fx
+    b = (fz - wl) / fx
+    q2, q21, q12, q1 = _second_derivative_means(a, b)
+    k = l0 / fx.sqr()
+    d_fx = [-3.0 * k * q2, k * q21, -(k * q12)]             # d/dFx of (x_Fx, x_Fz, z_Fz)
+    d_fz = [k * q21, -(k * q12), -3.0 * k * q1]             # d/dFz
+    va = fz - wl
+    ta2 = fx.sqr() + va.sqr()
+    ta3 = ta2 * ta2.sqrt()
+    d_l0 = [c + va.sqr() / ta3, -(fx * va) / ta3, c + fx.sqr() / ta3]
+    dc_de = -(c / e)
+    zero = IA(np.zeros(np.broadcast_shapes(fx.shape, l0.shape)))
+    d_e = [l0 * dc_de, zero, l0 * dc_de]
+    deltas = [fx - mids[0], fz - mids[1], l0 - mids[2], e - mids[3]]
+    out = []
+    for j, (nat, cen) in enumerate(zip((natural.dx_dfx, natural.dx_dfz, natural.dz_dfz),
+                                       (centre.dx_dfx, centre.dx_dfz, centre.dz_dfz))):
+        mv = cen + d_fx[j] * deltas[0] + d_fz[j] * deltas[1] + d_l0[j] * deltas[2] \
+            + d_e[j] * deltas[3]
+        both = nat.intersect(mv)
+        # an empty intersection can only come from NaN (Fx <= 0): keep the natural one
+        out.append(IA(np.where(np.isnan(both.lo), nat.lo, both.lo),
+                      np.where(np.isnan(both.hi), nat.hi, both.hi)))
     return out
 
 
@@ -174,6 +239,17 @@ def _mat_stack(m) -> IA:
     return stack([stack(row, axis=-1) for row in m], axis=-2)
 
 
+@dataclass
+class IntervalResidualEval:
+    """Enclosures over a box: ``h`` (B, N), ``jac`` = dH/dy (B, N, N), ``jac_l0`` and
+    ``jac_e`` = dH/dL0, dH/dE (B, N, n)."""
+
+    h: IA
+    jac: IA | None
+    jac_l0: IA
+    jac_e: IA
+
+
 class IntervalResidual:
     """Interval extension of :class:`~cdpr_accuracy.kinematics.residual.Residual`."""
 
@@ -191,8 +267,8 @@ class IntervalResidual:
         self.attachments = _pt(robot.attachments)
 
     def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True):
-        """Enclosures of H (B, N) and dH/dy (B, N, N) over boxes ``y`` (B, N) and
-        parameter boxes ``l0``, ``e`` (B, n)."""
+        """Enclosures of H and its Jacobians (:class:`IntervalResidualEval`) over boxes
+        ``y`` (B, N) of unknowns and parameter boxes ``l0``, ``e`` (B, n)."""
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
         pose, fx, fz = y[:, :dof], y[:, dof:dof + n], y[:, dof + n:]
@@ -221,6 +297,9 @@ class IntervalResidual:
         u = [delta[0] / xh, delta[1] / xh]
         l0b = l0
         cab = interval_cable(fx, fz, l0b, e, self.area[None, :], self.weight[None, :])
+        if jacobian:
+            cab.dx_dfx, cab.dx_dfz, cab.dz_dfz = interval_cable_partials(
+                fx, fz, l0b, e, self.area[None, :], self.weight[None, :])
         f = [-(fx * u[0]), -(fx * u[1]), -fz]
         force = [f[0].sum(axis=1), f[1].sum(axis=1), f[2].sum(axis=1) - self.mass_g]
         mom = [(rb[1] * f[2] - rb[2] * f[1]).sum(axis=1),
@@ -229,8 +308,16 @@ class IntervalResidual:
         eq6 = force + mom
         eq = [eq6[i] for i in _PLANAR_EQ_ROWS] if robot.planar else eq6
         h = _concat_cols([cab.x - xh, cab.z - delta[2]] + [v[:, None] for v in eq])
+        nsz = self.size
+        plo = np.zeros((2, batch, nsz, n))
+        phi = np.zeros((2, batch, nsz, n))
+        idx = np.arange(n)
+        for j, (dx, dz) in enumerate(((cab.dx_dl0, cab.dz_dl0), (cab.dx_de, cab.dz_de))):
+            plo[j][:, idx, idx], phi[j][:, idx, idx] = dx.lo, dx.hi
+            plo[j][:, n + idx, idx], phi[j][:, n + idx, idx] = dz.lo, dz.hi
+        jac_l0, jac_e = IA(plo[0], phi[0]), IA(plo[1], phi[1])
         if not jacobian:
-            return h, None
+            return IntervalResidualEval(h, None, jac_l0, jac_e)
         N6 = 2 * n + 6
         lo = np.zeros((batch, N6, N6))
         hi = np.zeros((batch, N6, N6))
@@ -249,7 +336,6 @@ class IntervalResidual:
                      + skrb[i][2] * jl[2][j][:, None]) for j in range(3)] for i in range(3)]
         one = _pt(np.ones((batch, n)))
         dd = [[(one if i == j else zero) for j in range(3)] + drb_dr[i] for i in range(3)]
-        idx = np.arange(n)
         for c in range(6):
             put(idx, c, -(u[0] * dd[0][c] + u[1] * dd[1][c]))
             put(n + idx, c, -dd[2][c])
@@ -292,7 +378,7 @@ class IntervalResidual:
             lo3, hi3 = lo[:, :, 0:3].copy(), hi[:, :, 0:3].copy()
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
-        return h, IA(lo, hi)
+        return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e)
 
 
 def _concat_cols(parts) -> IA:

@@ -42,18 +42,36 @@ class KrawczykResult:
 
 def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e: IA,
                   precond: np.ndarray) -> KrawczykResult:
-    """Batched Krawczyk test on boxes (B, N) with parameter boxes (B, n)."""
-    h_c, _ = ires.evaluate(IA(center), l0, e, jacobian=False)
-    _, jac = ires.evaluate(box, l0, e, jacobian=True)
-    size = center.shape[1]
+    """Batched Krawczyk test on boxes ``box`` (B, N) with parameter boxes ``l0``, ``e``
+    (B, n) and preconditioners ``precond`` (B, N, N).
+
+    The parameter dependence uses the mean-value form
+    ``H(c, P) in H(c, p_m) + J_p(c, P) (P - p_m)`` with the product ``C J_p`` formed
+    first, so that the correlation of the residual components along P is kept.
+    """
+    batch, size = center.shape
+    l0_m, e_m = l0.mid(), e.mid()
+    pt_c = IA(center)
+    ys = _stack_rows([pt_c, pt_c, box])
+    l0s = _stack_rows([IA(l0_m), l0, l0])
+    es = _stack_rows([IA(e_m), e, e])
+    ev = ires.evaluate(ys, l0s, es, jacobian=True)
+    h_c = ev.h[:batch]
+    jp_l0, jp_e = ev.jac_l0[batch:2 * batch], ev.jac_e[batch:2 * batch]
+    jac = ev.jac[2 * batch:]
     eye = np.broadcast_to(np.eye(size), precond.shape)
-    m = eye - precond @ jac                                      # (B, N, N)
-    ch = precond @ h_c[..., None]                                 # (B, N, 1)
+    m = eye - precond @ jac                                       # (B, N, N)
+    ch = (precond @ h_c[..., None])[..., 0]
+    cp = (precond @ jp_l0) @ (l0 - l0_m)[..., None] + (precond @ jp_e) @ (e - e_m)[..., None]
     dy = (box - center)[..., None]
-    kimg = (center[..., None] - ch + m @ dy)[..., 0]
+    kimg = center - ch - cp[..., 0] + (m @ dy)[..., 0]
     ok = (box.lo < kimg.lo) & (kimg.hi < box.hi)
     ok = np.all(ok, axis=1) & ~np.any(kimg.is_nan(), axis=1)
     return KrawczykResult(ok, kimg, box)
+
+
+def _stack_rows(parts) -> IA:
+    return IA(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
 
 
 class SegmentCertifier:
@@ -64,12 +82,13 @@ class SegmentCertifier:
     """
 
     def __init__(self, space: ParameterSpace, inflation: float = 0.25,
-                 end_radius: float = 1e-9):
+                 end_radius: float = 1e-9, inflation_rounds: int = 3):
         self.space = space
         self.res = Residual(space.robot)
         self.ires = IntervalResidual(space.robot)
         self.inflation = inflation
         self.end_radius = end_radius
+        self.inflation_rounds = inflation_rounds
         self.tests = 0
 
     def parameter_boxes(self, p_a: np.ndarray, p_b: np.ndarray) -> tuple[IA, IA]:
@@ -84,34 +103,64 @@ class SegmentCertifier:
         return IA(y - r, y + r)
 
     def __call__(self, y_a, y_b, p_a, p_b) -> np.ndarray:
+        """True where one solution branch provably joins ``y_a`` (at ``p_a``) to ``y_b``."""
         batch = len(y_a)
-        self.tests += 3 * batch
         za, zb = self.end_box(y_a), self.end_box(y_b)
         step = np.abs(y_b - y_a)
         pad = self.inflation * step + 4.0 * self.end_radius * (1.0 + np.abs(y_a) + np.abs(y_b))
         ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
         centers = np.concatenate([0.5 * (y_a + y_b), y_a, y_b])
-        boxes = IA(np.concatenate([ybox.lo, za.lo, zb.lo]),
-                   np.concatenate([ybox.hi, za.hi, zb.hi]))
-        l0s, es = self.parameter_boxes(p_a, p_b)
-        l0a, ea = self.parameter_boxes(p_a, p_a)
-        l0b, eb = self.parameter_boxes(p_b, p_b)
-        l0 = IA(np.concatenate([l0s.lo, l0a.lo, l0b.lo]), np.concatenate([l0s.hi, l0a.hi, l0b.hi]))
-        e = IA(np.concatenate([es.lo, ea.lo, eb.lo]), np.concatenate([es.hi, ea.hi, eb.hi]))
-        pmid_l0 = 0.5 * (l0.lo + l0.hi)
-        pmid_e = 0.5 * (e.lo + e.hi)
-        ev = self.res.evaluate(centers, pmid_l0, pmid_e)
-        try:
-            precond = np.linalg.inv(ev.jac)
-        except np.linalg.LinAlgError:
-            return np.zeros(batch, dtype=bool)
-        if not np.all(np.isfinite(precond)):
-            return np.zeros(batch, dtype=bool)
-        kr = krawczyk_test(self.ires, boxes, centers, l0, e, precond)
-        seg, ok_a, ok_b = kr.ok[:batch], kr.ok[batch:2 * batch], kr.ok[2 * batch:]
+        l0 = _stack_rows([*self.parameter_boxes(p_a, p_b)[:1], self.parameter_boxes(p_a, p_a)[0],
+                          self.parameter_boxes(p_b, p_b)[0]])
+        e = _stack_rows([self.parameter_boxes(p_a, p_b)[1], self.parameter_boxes(p_a, p_a)[1],
+                         self.parameter_boxes(p_b, p_b)[1]])
+        ev = self.res.evaluate(centers, l0.mid(), e.mid())
+        with np.errstate(all="ignore"):
+            try:
+                precond = np.linalg.inv(ev.jac)
+            except np.linalg.LinAlgError:
+                return np.zeros(batch, dtype=bool)
+        good = np.all(np.isfinite(precond), axis=(1, 2))
+        precond = np.where(good[:, None, None], precond, 0.0)
+        # end boxes: fixed; segment box: epsilon-inflation from the Krawczyk image
+        ok_ab = None
+        seg_ok = np.zeros(batch, dtype=bool)
+        todo = np.arange(batch)
+        for attempt in range(self.inflation_rounds):
+            if attempt == 0:
+                rows = np.concatenate([todo, batch + np.arange(2 * batch)])
+                boxes = _stack_rows([ybox, za, zb])
+            else:
+                rows = todo
+                boxes = ybox[todo]
+            self.tests += len(rows)
+            kr = krawczyk_test(self.ires, boxes, centers[rows], l0[rows], e[rows],
+                               precond[rows])
+            k_seg = kr.ok[:len(todo)]
+            if attempt == 0:
+                ok_ab = kr.ok[batch:2 * batch] & kr.ok[2 * batch:]
+            seg_ok[todo[k_seg]] = True
+            todo_next = todo[~k_seg]
+            if todo_next.size == 0:
+                break
+            # Y <- hull(Y, K) inflated by 10 % of the image width (standard epsilon-inflation)
+            img = kr.image[:len(todo)][~k_seg]
+            old = ybox[todo_next]
+            grow = 0.1 * (img.hi - img.lo) + 1e-12 * (1.0 + np.abs(img.mid()))
+            new = IA(np.minimum(old.lo, img.lo) - grow, np.maximum(old.hi, img.hi) + grow)
+            bad = ~np.all(np.isfinite(new.lo) & np.isfinite(new.hi), axis=1)
+            todo_next = todo_next[~bad]
+            if todo_next.size == 0:
+                break
+            lo = ybox.lo.copy()
+            hi = ybox.hi.copy()
+            lo[todo_next], hi[todo_next] = new.lo[~bad], new.hi[~bad]
+            ybox = IA(lo, hi)
+            todo = todo_next
         inside = (np.all(ybox.lo <= za.lo, axis=1) & np.all(za.hi <= ybox.hi, axis=1)
                   & np.all(ybox.lo <= zb.lo, axis=1) & np.all(zb.hi <= ybox.hi, axis=1))
-        return seg & ok_a & ok_b & inside
+        good = good[:batch] & good[batch:2 * batch] & good[2 * batch:]
+        return seg_ok & ok_ab & inside & good
 
     def certify_point(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Prove a unique solution in the end box of each ``y`` (B, N) at ``p`` (B, m)."""

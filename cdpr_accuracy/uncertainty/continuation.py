@@ -19,7 +19,8 @@ import numpy as np
 from ..kinematics.residual import Residual
 from .parameters import ParameterSpace
 
-__all__ = ["ContinuationResult", "continue_batch", "Certifier"]
+__all__ = ["ContinuationResult", "Segments", "continue_batch", "certify_segments",
+           "Certifier"]
 
 # certifier(y_a, y_b, p_a, p_b) -> bool array: one branch joins y_a (at p_a) to y_b (p_b)
 Certifier = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -38,6 +39,27 @@ class ContinuationResult:
     newton_iterations: int
     certified_steps: int
     message: str = ""
+    segments: "Segments | None" = None
+
+
+@dataclass
+class Segments:
+    """Accepted steps of a continuation: ``owner`` (S,) batch index, the unknowns
+    ``y_a``/``y_b`` (S, N) and parameters ``p_a``/``p_b`` (S, m) at both ends."""
+
+    owner: np.ndarray
+    y_a: np.ndarray
+    y_b: np.ndarray
+    p_a: np.ndarray
+    p_b: np.ndarray
+
+    @staticmethod
+    def concatenate(parts: "list[Segments]") -> "Segments":
+        return Segments(*[np.concatenate([getattr(p, f) for p in parts])
+                          for f in ("owner", "y_a", "y_b", "p_a", "p_b")])
+
+    def __len__(self) -> int:
+        return len(self.owner)
 
 
 def _newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
@@ -95,6 +117,7 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
     done = np.all(dp == 0, axis=1)
     failed = np.zeros(batch, dtype=bool)
     steps = halvings = newton_its = certified = 0
+    seg_parts = []
     while True:
         act = np.flatnonzero(~done & ~failed)
         if act.size == 0:
@@ -124,6 +147,9 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
             certified += int(ok.sum())
         acc = act[ok]
         rej = act[~ok]
+        if acc.size:
+            seg_parts.append(Segments(acc.copy(), y[acc].copy(), y_new[ok].copy(),
+                                      pa[ok].copy(), pb[ok].copy()))
         y[acc] = y_new[ok]
         s[acc] = s_new[ok]
         eps[acc] = np.minimum(2.0 * eps[acc], 1.0)
@@ -134,7 +160,71 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
         failed[rej[eps[rej] < min_step]] = True
     msg = "" if not failed.any() else (f"{int(failed.sum())} continuation(s) failed: step "
                                        f"below {min_step:g} of the path")
-    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg)
+    segs = (Segments.concatenate(seg_parts) if seg_parts else
+            Segments(np.zeros(0, int), np.zeros((0, y.shape[1])), np.zeros((0, y.shape[1])),
+                     np.zeros((0, space.m)), np.zeros((0, space.m))))
+    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs)
+
+
+def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
+                     certifier: Certifier, pieces: int = 8, max_depth: int = 5,
+                     tol: float = 1e-13, max_newton: int = 12) -> tuple[np.ndarray, dict]:
+    """Certify accepted continuation steps a posteriori, all in a few batched calls.
+
+    Each step is cut into ``pieces`` sub-steps whose interior solutions are found by
+    Newton from the chord; every sub-step must pass ``certifier``. A step with a
+    failed sub-step is cut again into twice as many pieces, up to ``max_depth``
+    times. Returns ``ok`` (S,): the step is proven to follow one branch from ``y_a``
+    to ``y_b``, and statistics.
+    """
+    n_seg = len(segs)
+    ok = np.ones(n_seg, dtype=bool)
+    stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0}
+    if n_seg == 0:
+        return ok, stats
+    # work items: (segment id, y_a, y_b, p_a, p_b) to be cut into k pieces
+    sid = np.arange(n_seg)
+    ya, yb, pa, pb = segs.y_a, segs.y_b, segs.p_a, segs.p_b
+    k = pieces
+    for depth in range(max_depth + 1):
+        if sid.size == 0:
+            break
+        stats["subdivision_depth"] = depth
+        t = np.arange(k + 1) / k
+        pts_p = pa[:, None, :] + t[None, :, None] * (pb - pa)[:, None, :]        # (W, k+1, m)
+        pts_y = ya[:, None, :] + t[None, :, None] * (yb - ya)[:, None, :]
+        inner = pts_y[:, 1:-1].reshape(-1, ya.shape[1])
+        if inner.size:
+            y_in, conv, _ = _newton_batch(res, space, inner.copy(),
+                                          pts_p[:, 1:-1].reshape(-1, space.m), tol, max_newton)
+            pts_y[:, 1:-1] = y_in.reshape(len(sid), k - 1, -1)
+            conv = conv.reshape(len(sid), k - 1)
+        else:
+            conv = np.ones((len(sid), 0), dtype=bool)
+        w = len(sid)
+        sub_ya = pts_y[:, :-1].reshape(w * k, -1)
+        sub_yb = pts_y[:, 1:].reshape(w * k, -1)
+        sub_pa = pts_p[:, :-1].reshape(w * k, -1)
+        sub_pb = pts_p[:, 1:].reshape(w * k, -1)
+        # a sub-step whose end did not converge is a failed sub-step
+        end_ok = np.concatenate([conv, np.ones((w, 1), dtype=bool)], axis=1)
+        start_ok = np.concatenate([np.ones((w, 1), dtype=bool), conv], axis=1)
+        valid = (end_ok & start_ok).reshape(-1)
+        good = np.zeros(w * k, dtype=bool)
+        if valid.any():
+            stats["certifier_calls"] += 1
+            stats["certificates"] += int(valid.sum())
+            good[valid] = certifier(sub_ya[valid], sub_yb[valid], sub_pa[valid], sub_pb[valid])
+        item_bad = ~good.reshape(w, k).all(axis=1)
+        if not item_bad.any():
+            break
+        if depth == max_depth:
+            ok[sid[item_bad]] = False
+            break
+        sid, ya, yb, pa, pb = (sid[item_bad], ya[item_bad], yb[item_bad], pa[item_bad],
+                               pb[item_bad])
+        k *= 2
+    return ok, stats
 
 
 def _parameter_jacobian(ev, space: ParameterSpace) -> np.ndarray:

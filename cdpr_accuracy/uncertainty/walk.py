@@ -18,7 +18,7 @@ import numpy as np
 
 from ..kinematics.residual import Residual, rotation_log, rotation_matrix
 from ..kinematics.solvers import MIN_FX, KinematicsResult
-from .continuation import Certifier, continue_batch
+from .continuation import Certifier, Segments, certify_segments, continue_batch
 from .parameters import ParameterSpace
 
 __all__ = ["ExtremalWalk", "WalkResult", "pose_error"]
@@ -61,6 +61,7 @@ class WalkResult:
     tau_b: np.ndarray
     solved: np.ndarray
     certified_path: bool
+    certified_codes: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     lower_code: np.ndarray
@@ -93,14 +94,17 @@ class ExtremalWalk:
         full = n_codes - 1
         y = np.full((n_codes, res.size), np.nan)
         solved = np.zeros(n_codes, dtype=bool)
-        stats = {"steps": 0, "halvings": 0, "newton_iterations": 0, "certified_steps": 0}
+        stats = {"steps": 0, "halvings": 0, "newton_iterations": 0}
         messages = []
+        parent_of = np.full(n_codes, -1)
+        seg_parts: list[Segments] = []
 
-        def account(cr):
+        def account(cr, owner_codes):
+            s = cr.segments
+            seg_parts.append(Segments(owner_codes[s.owner], s.y_a, s.y_b, s.p_a, s.p_b))
             stats["steps"] += cr.steps
             stats["halvings"] += cr.halvings
             stats["newton_iterations"] += cr.newton_iterations
-            stats["certified_steps"] += cr.certified_steps
             if cr.message:
                 messages.append(cr.message)
 
@@ -108,8 +112,8 @@ class ExtremalWalk:
         p_nom = space.nominal_vector()
         p_top = space.upper
         cr = continue_batch(res, space, self.nominal.y[None], p_nom[None], p_top[None],
-                            self.certifier)
-        account(cr)
+                            None)
+        account(cr, np.array([full]))
         if cr.success[0]:
             y[full] = cr.y[0]
             solved[full] = True
@@ -126,13 +130,31 @@ class ExtremalWalk:
             if layer.size == 0:
                 continue
             cr = continue_batch(res, space, y[parent], space.values_at_codes(parent),
-                                space.values_at_codes(layer), self.certifier)
-            account(cr)
+                                space.values_at_codes(layer), None)
+            account(cr, layer)
+            parent_of[layer] = parent
             y[layer[cr.success]] = cr.y[cr.success]
             solved[layer[cr.success]] = True
-        return self._summarise(y, solved, stats, messages, time.perf_counter() - t0)
+        certified = np.zeros(n_codes, dtype=bool)
+        if self.certifier is not None:
+            t_c = time.perf_counter()
+            segs = Segments.concatenate(seg_parts)
+            ok, cstats = certify_segments(res, space, segs, self.certifier)
+            stats.update(cstats)
+            stats["certify_time"] = time.perf_counter() - t_c
+            seg_ok = np.ones(n_codes, dtype=bool)
+            np.logical_and.at(seg_ok, segs.owner, ok)
+            # a code is certified when its own steps and its parent's chain are
+            for c in sorted(range(n_codes), key=lambda c: -bin(c).count("1")):
+                par = parent_of[c]
+                certified[c] = solved[c] and seg_ok[c] and (par < 0 or certified[par])
+            if solved.any() and not certified[solved].all():
+                messages.append(f"{int((solved & ~certified).sum())} code(s) reached without "
+                                "a continuation certificate")
+        return self._summarise(y, solved, certified, stats, messages,
+                               time.perf_counter() - t0)
 
-    def _summarise(self, y, solved, stats, messages, elapsed) -> WalkResult:
+    def _summarise(self, y, solved, certified, stats, messages, elapsed) -> WalkResult:
         space, res = self.space, self.res
         n_codes = len(y)
         codes = np.arange(n_codes)
@@ -171,7 +193,8 @@ class ExtremalWalk:
             success=success, status=status, message=message,
             parameter_names=space.names, codes=codes, signs=space.signs(codes), y=y,
             pose=pose, error=err, tau_a=tau_a, tau_b=tau_b, solved=solved,
-            certified_path=self.certifier is not None and success,
+            certified_path=bool(self.certifier is not None and success and certified.all()),
+            certified_codes=certified,
             lower=lower, upper=upper, lower_code=codes[lo_i], upper_code=codes[hi_i],
             tau_a_min=ta_min, tau_a_max=ta_max, tau_b_min=tb_min, tau_b_max=tb_max,
             stats=stats, elapsed=elapsed)
