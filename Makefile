@@ -15,8 +15,10 @@ demo: bootstrap
 test: bootstrap
 	$(PYTHON) -m pytest test
 
-test-slow: bootstrap
-	$(PYTHON) -m pytest test -m slow
+# The slow tests include a colcon workspace build, so colcon is installed first.
+test-slow:
+	tools/bootstrap.sh --colcon
+	CDPR_SLOW_TESTS=1 $(PYTHON) -m pytest test -m slow
 
 lint: bootstrap
 	$(PYTHON) -m ruff check cdpr_accuracy test

@@ -8,6 +8,8 @@
 # stamp it left last time, so a second run with nothing changed takes seconds.
 #
 # Usage: tools/bootstrap.sh            create / update .venv
+#        tools/bootstrap.sh --colcon   the same, plus colcon (tools/requirements-colcon.txt)
+#                                      for the slow workspace-build test
 #        tools/bootstrap.sh --relock   re-resolve tools/requirements.in into
 #                                      tools/requirements-py3XX.lock (network)
 # Environment: CDPR_VENV (default <repo>/.venv), CDPR_PYTHON (interpreter to
@@ -78,8 +80,13 @@ EOF
     rm -f "$report"
 }
 
-if [[ "${1:-}" == "--relock" ]]; then relock; exit 0; fi
-[[ $# -eq 0 ]] || die "unknown argument: $1"
+WITH_COLCON=0
+case "${1:-}" in
+    "") ;;
+    --relock) relock; exit 0 ;;
+    --colcon) WITH_COLCON=1 ;;
+    *) die "unknown argument: $1" ;;
+esac
 
 # One bootstrap at a time per venv (parallel make targets, CI retries).
 mkdir -p "$(dirname "$VENV")"
@@ -116,7 +123,10 @@ fi
 stamp_set deps "$DEPS_HASH"
 
 # --- 3. cdpr_accuracy_msgs: plain CMake into the venv prefix ----------------------
-MSGS_HASH="$(printf '%s %s' "$DEPS_HASH" "$(hash_tree "$ROOT/msg_defs")" | sha256sum | cut -d' ' -f1)"
+# Keyed on the msg sources and on what the build links against (ROS wheels,
+# numpy, the interpreter), not on unrelated pins.
+BUILD_DEPS="$(grep -iE '^(ros-|numpy=|catkin)' "$LOCK"; "$PY" -c 'import sys; print(sys.version)')"
+MSGS_HASH="$(printf '%s %s' "$BUILD_DEPS" "$(hash_tree "$ROOT/msg_defs")" | sha256sum | cut -d' ' -f1)"
 if ! stamp_ok msgs "$MSGS_HASH"; then
     log "building msg_defs (cdpr_accuracy_msgs) into $VENV"
     BUILD="$VENV/.cdpr-build/cdpr_accuracy_msgs"
@@ -149,11 +159,13 @@ PKG_HASH="$(printf '%s %s' "$DEPS_HASH" \
     | sha256sum | cut -d' ' -f1)"
 if ! stamp_ok pkg "$PKG_HASH"; then
     log "installing cdpr_accuracy (editable) into $VENV"
+    mkdir -p "$VENV/.cdpr-build"
     # PEP 660 editable install: pip writes the console scripts to $VENV/bin
     # (setup.cfg's script_dir/install_scripts apply to `setup.py develop` and
     # colcon only) and installs no data_files; both are laid out below.
     "$PY" -m pip install --no-input --disable-pip-version-check --quiet \
-        --no-deps --no-build-isolation -e "$ROOT"
+        --no-deps --no-build-isolation -e "$ROOT" >"$VENV/.cdpr-build/editable.log" 2>&1 \
+        || { cat "$VENV/.cdpr-build/editable.log" >&2; die "editable install failed"; }
     # The layout `ros2 run` and ament_index expect, as symlinks into the work
     # tree so edits of config/ and launch/ need no reinstall.
     mkdir -p "$VENV/lib/cdpr_accuracy" "$VENV/share/cdpr_accuracy" \
@@ -169,7 +181,20 @@ if ! stamp_ok pkg "$PKG_HASH"; then
     CHANGED=1
 fi
 
-# --- 5. smoke check after any change -------------------------------------------------
+# --- 5. optional: colcon, to verify the workspace build --------------------------------
+if [[ "$WITH_COLCON" == 1 ]]; then
+    COLCON_HASH="$(printf '%s %s' "$DEPS_HASH" "$(hash_files "$TOOLS/requirements-colcon.txt")" \
+        | sha256sum | cut -d' ' -f1)"
+    if ! stamp_ok colcon "$COLCON_HASH"; then
+        log "installing colcon ($(basename "$TOOLS/requirements-colcon.txt"))"
+        "$PY" -m pip install --no-input --disable-pip-version-check --quiet \
+            -r "$TOOLS/requirements-colcon.txt" -c "$LOCK"
+        stamp_set colcon "$COLCON_HASH"
+        CHANGED=1
+    fi
+fi
+
+# --- 6. smoke check after any change -------------------------------------------------
 if [[ "$CHANGED" == 1 ]]; then
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "$PY" - <<'EOF' || die "post-install check failed"
 import rclpy

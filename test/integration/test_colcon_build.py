@@ -1,0 +1,65 @@
+"""A plain `colcon build` from the repository root builds both packages against
+the venv underlay, and the installed node and messages work from the overlay.
+
+Slow (about a minute): `make test-slow` installs colcon first
+(tools/bootstrap.sh --colcon); `make test` needs no colcon.
+"""
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+WORKSPACE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'colcon_defaults.yaml',
+                   'resource', 'cdpr_accuracy', 'config', 'launch', 'msg_defs']
+
+
+@pytest.fixture
+def workspace(tmp_path):
+    """A copy of the repository's package files, without caches or build output."""
+    root = tmp_path / 'cdpr_accuracy'
+    root.mkdir()
+    ignore = shutil.ignore_patterns('__pycache__', '*.egg-info')
+    for name in WORKSPACE_FILES:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, root / name, ignore=ignore)
+        else:
+            shutil.copy2(src, root / name)
+    return root
+
+
+def test_colcon_build_from_root(workspace, tmp_path):
+    colcon = os.path.join(sys.prefix, 'bin', 'colcon')
+    assert os.access(colcon, os.X_OK), 'colcon missing: run tools/bootstrap.sh --colcon'
+    env = dict(os.environ)
+    env.update(PATH=os.path.join(sys.prefix, 'bin') + os.pathsep + env['PATH'],
+               AMENT_PREFIX_PATH=sys.prefix, COLCON_HOME=str(tmp_path / 'colcon_home'))
+    build = subprocess.run([colcon, 'build', '--event-handlers', 'console_direct-'],
+                           cwd=workspace, env=env, capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stdout[-5000:] + build.stderr[-5000:]
+    assert '2 packages finished' in build.stdout, build.stdout
+
+    install = workspace / 'install'
+    node = install / 'cdpr_accuracy' / 'lib' / 'cdpr_accuracy' / 'cdpr_accuracy_node'
+    assert os.access(node, os.X_OK)
+    assert (install / 'cdpr_accuracy' / 'share' / 'cdpr_accuracy' / 'config'
+            / 'merlet2019_planar_node.yaml').is_file()
+
+    # The overlay's message package and library shadow the venv's once sourced.
+    check = (
+        'import cdpr_accuracy, cdpr_accuracy_msgs.msg as m; '
+        'from ament_index_python.packages import get_package_share_directory as share; '
+        'print(m.__file__); print(cdpr_accuracy.__file__); print(share("cdpr_accuracy"))')
+    script = f'source "{install}/setup.bash" && "{sys.executable}" -c \'{check}\''
+    run = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    lines = run.stdout.split()
+    assert all(line.startswith(str(install)) for line in lines[-3:]), run.stdout
