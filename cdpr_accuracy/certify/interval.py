@@ -19,23 +19,34 @@ the entire real line).  ``+inf``/``-inf`` point values are rejected
 
 Rounding model (basic operations)
 ---------------------------------
-numpy's float64 ``+ - * /`` and ``sqrt`` are IEEE-754 correctly rounded to
-nearest (numpy never enables flush-to-zero; the x86-64 SSE/AVX units are used).
-If ``c = RN(y)`` then ``pred(c) <= y <= succ(c)``.  Every computed lower bound
-is therefore replaced by a float ``<= pred(c)`` and every upper bound by a
-float ``>= succ(c)``.  Instead of the slow ``np.nextafter`` (~17 ns/element
-here) we use the branch-free formula of Rump, Zimmermann, Boldo & Melquiond
-("Computing predecessor and successor in rounding to nearest", BIT 49, 2009)::
+numpy's float64 ``+ - * /`` and ``sqrt`` are IEEE-754 correctly rounded in
+the *current* rounding mode.  In every IEEE mode (nearest, up, down, toward
+zero) ``c = fl(y)`` is one of the two floats bracketing ``y``, hence
+``pred(c) <= y <= succ(c)``.  Every computed lower bound is therefore
+replaced by a float ``<= pred(c)`` and every upper bound by a float
+``>= succ(c)``.  Instead of the slow ``np.nextafter`` (~10-17 ns/element) we
+use a branch-free variant of Rump, Zimmermann, Boldo & Melquiond ("Computing
+predecessor and successor in rounding to nearest", BIT 49, 2009)::
 
-    e    = fl(fl(|c| * phi) + eta),  phi = 2^-53 (1 + 2^-52),  eta = 2^-1074
-    down = fl(c - e) <= pred(c),     up  = fl(c + e) >= succ(c)
+    e    = fl(fl(|c| * phi) + 2 eta),  phi = 2^-52 (1 + 2^-50),  eta = 2^-1074
+    down = fl(c - e) <= pred(c),       up  = fl(c + e) >= succ(c)
 
-(``fl(|c|*phi) > ulp(c)/2`` so ``c -/+ e`` lies strictly beyond the midpoint
-between ``c`` and its neighbour).  It returns exactly pred/succ except in a few
-subnormal corner cases, where it is one ulp wider.  Overflowed bounds are
-handled by first clamping ``c`` to ``[-MAX, MAX]`` on the side being moved, so
-``up(-inf) = -MAX + e`` and ``down(+inf) = MAX - e``; ``+-inf`` on the outward
-side stays infinite.  ``tests`` compare this to ``np.nextafter`` on hard values.
+Proof sketch: the spacing of floats next to ``c`` is at most
+``2^-52 |c| + eta``; in any rounding mode each of the two operations computing
+``e`` loses at most a relative ``2^-52`` (or ``eta`` absolutely when the
+result is subnormal, where additions are exact), so ``e >= c - pred(c)``;
+then ``c - e <= pred(c)`` and rounding in any direction cannot cross the float
+``pred(c)``.  The result is ``pred(c)`` or ``pred(pred(c))`` (at most three
+ulps in the directed modes and a few ``eta`` near underflow): a mode-proof
+bound costs up to one extra ulp per operation compared to ``np.nextafter``.
+The tests check this against ``np.nextafter`` on hard values in all four
+rounding modes.  The mode matters in practice: ``import codac`` switches the
+SSE rounding mode of the process to *upward*.
+Overflowed bounds: ``c`` is first clamped to ``[-MAX, MAX]`` on the side
+being moved, so ``up(-inf) = -MAX + e`` and ``down(+inf) = MAX - e``, while
+``+-inf`` on the outward side stays infinite; ``up(MAX) = inf`` and
+``down(-MAX) = -inf`` because in the modes toward zero an overflow returns
+``MAX``.
 
 Transcendental functions (ulp budget)
 -------------------------------------
@@ -45,12 +56,13 @@ correctly rounded.  We assume the model
     |f(x) - c| <= K * (2^-52 |c| + 2^-1074),   K = ``TRANSCENDENTAL_ULPS`` = 4
 
 for the returned ``c`` ("K ulps of the computed value"), evaluate the
-(monotone) function at the endpoints and widen outward by
+(monotone) function at the endpoints and widen outward by about
 ``(K + 1) * (2^-52 |c| + 2^-1074)`` (the extra unit absorbs the rounding of
-the widening itself).  The published accuracy of glibc / numpy SIMD kernels
-for these functions is <= 1-3 ulp; the test-suite checks the model against
-python-flint ``arb`` (200-bit balls) on many random and hard points (tiny,
-subnormal, huge, near 0, near 1, near -1) and reports the observed maximum.
+the widening itself, in any rounding mode).  The published accuracy of
+glibc / numpy SIMD kernels for these functions is <= 1-3 ulp; the test-suite
+checks the model against python-flint ``arb`` (200-bit balls) on many random and hard points (tiny,
+subnormal, huge, near 0, near 1, near -1), in all four IEEE rounding modes,
+and asserts the observed error is at most K/2.
 This is the only non-proved ingredient for transcendental functions.
 Results are additionally clipped to the known range of the function
 (``exp >= 0``, ``expm1 >= -1``, ``|atan| <= pi/2`` upper-rounded, ...), which
@@ -58,24 +70,30 @@ is rigorous.
 
 Matrix products
 ---------------
-``A @ B`` has two rigorous methods (:func:`matmul`):
+``A @ B`` (:func:`matmul`, numpy.matmul shapes and batching) has three
+rigorous methods:
 
-* ``"loop"``: k-loop over the inner dimension with interval products and
-  outward-rounded accumulation after every step (only elementwise IEEE ops;
-  tight).  Default when the inner dimension is at most 8.
-* ``"midrad"``: midpoint-radius form evaluated with ``np.matmul`` (BLAS)
-  and Higham's a-priori bound, valid for *any* summation order and FMA use:
-  ``|fl(A@B) - A@B| <= gamma_k |A||B| + k*eta``, ``gamma_k = k u / (1 - k u)``.
-  ``A@B subset mA@mB +- (|mA| rB + rA (|mB| + rB))`` (radius overestimation
-  at most a factor 1.5 for interval x interval; exact range for
-  point x interval up to rounding).  This method assumes the BLAS behind
-  ``np.matmul`` uses IEEE round-to-nearest float64 operations (any order,
-  FMA allowed), no flush-to-zero / denormals-are-zero and no Strassen-like
-  algorithm -- true for OpenBLAS / MKL dgemm.
+* ``"loop"``: loop over the inner dimension k (<= ~30) with interval
+  products and an outward rounding after *every* product and accumulation
+  step (only elementwise IEEE ops; tightest).  Default, except for
+  point x interval with k > 16.
+* ``"midrad"``: midpoint-radius form with a *proven a-priori bound*
+  (Higham, "Accuracy and Stability", eq. 3.5, valid for any summation order
+  and with FMA): ``|fl(A@B) - A@B| <= gamma_k |A||B| + k*eta`` with
+  ``gamma_k = k u / (1 - k u)``, taking ``u = 2^-52`` so that the bound holds
+  in every rounding mode; ``A@B subset mA@mB +- (|mA| rB + rA (|mB| +
+  rB))`` (exact range up to rounding for point x interval, radius
+  overestimation <= 1.5 for interval x interval).  The sums are evaluated by
+  an explicit numpy loop over k with the batch on the contiguous axis (no
+  BLAS).  Default for point x interval when k > 16.
+* ``"midrad-blas"``: the same bound with ``np.matmul``; assumes the BLAS uses
+  IEEE float64 operations (any rounding mode) in any order (FMA allowed), no
+  flush-to-zero / denormals-are-zero and no Strassen-like algorithm (true for
+  OpenBLAS/MKL dgemm).  Fastest for large 2-D matrices.
 
 Sums (:meth:`IntervalArray.sum`) use ``np.sum`` with the a-priori bound
-``|fl(sum) - sum| <= gamma_{n-1} sum|x_i|`` (any order; additions are exact on
-underflow).
+``|fl(sum) - sum| <= gamma_{n-1} sum|x_i|`` (any order, u = 2^-52; additions
+are exact on underflow).
 
 NaN / empty
 -----------
@@ -126,9 +144,15 @@ __all__ = [
 _F = np.float64
 _MAX = float(np.finfo(np.float64).max)
 _ETA = 2.0**-1074  # smallest positive subnormal
-_U = 2.0**-53  # unit roundoff
-_PHI = 2.0**-53 * (1.0 + 2.0**-52)
+# relative error bound of one operation in *any* IEEE rounding mode (2 u)
+_U = 2.0**-52
+_PHI = 2.0**-52 * (1.0 + 2.0**-50)
 _INF = math.inf
+
+# Overflow/underflow are legitimate (they give infinite / outward-rounded
+# bounds), so public operations do not emit numpy warnings for them.
+_quiet = np.errstate(over="ignore", under="ignore", invalid="ignore",
+                     divide="ignore")
 
 #: ulp budget assumed for numpy's transcendental functions (see module doc).
 TRANSCENDENTAL_ULPS = 4
@@ -139,47 +163,52 @@ Operand = Union["IntervalArray", float, int, np.ndarray, Sequence[float]]
 # ---------------------------------------------------------------------------
 # directed rounding helpers (all return new arrays, never modify the input)
 # ---------------------------------------------------------------------------
+def _outward(c: Any, k: float, b: float, up: bool) -> np.ndarray:
+    """c +- fl(fl(|c| * k) + b) with the overflow clamps (see module doc).
+
+    On the moving side ``MAX`` is first mapped to ``inf``: in the directed
+    modes toward 0 an overflowed result is returned as ``MAX``, so a bound
+    equal to ``MAX`` may stand for any larger real.
+    """
+    if up:
+        m = np.asarray(np.maximum(c, -_MAX))
+        np.putmask(m, m == _MAX, _INF)
+    else:
+        m = np.asarray(np.minimum(c, _MAX))
+        np.putmask(m, m == -_MAX, -_INF)
+    e = np.abs(m)
+    e *= k
+    e += b
+    if up:
+        m += e
+    else:
+        m -= e
+    return m
+
+
 def round_down(c: Any) -> np.ndarray:
-    """Float ``<= pred(c)`` elementwise (``c`` a round-to-nearest result).
+    """Float ``<= pred(c)`` elementwise, valid in every IEEE rounding mode.
 
     NaN stays NaN, ``-inf`` stays ``-inf``, ``+inf`` becomes ``< MAX``.
     """
-    m = np.minimum(c, _MAX)
-    e = np.abs(m)
-    e *= _PHI
-    e += _ETA
-    m -= e
-    return m
+    return _outward(np.asarray(c, dtype=_F), _PHI, 2.0 * _ETA, False)
 
 
 def round_up(c: Any) -> np.ndarray:
     """Float ``>= succ(c)`` elementwise (mirror of :func:`round_down`)."""
-    m = np.maximum(c, -_MAX)
-    e = np.abs(m)
-    e *= _PHI
-    e += _ETA
-    m += e
-    return m
+    return _outward(np.asarray(c, dtype=_F), _PHI, 2.0 * _ETA, True)
 
 
 def widen_down(c: Any, ulps: float = TRANSCENDENTAL_ULPS) -> np.ndarray:
-    """Float ``<= c - ulps*(2^-52|c| + 2^-1074)`` (rigorously rounded)."""
-    m = np.minimum(c, _MAX)
-    e = np.abs(m)
-    e *= (ulps + 1.0) * 2.0**-52
-    e += (ulps + 1.0) * _ETA
-    m -= e
-    return m
+    """Float ``<= c - ulps*(2^-52|c| + 2^-1074)`` (any rounding mode)."""
+    return _outward(np.asarray(c, dtype=_F), (ulps + 1.0) * _PHI,
+                    (ulps + 2.0) * _ETA, False)
 
 
 def widen_up(c: Any, ulps: float = TRANSCENDENTAL_ULPS) -> np.ndarray:
-    """Float ``>= c + ulps*(2^-52|c| + 2^-1074)`` (rigorously rounded)."""
-    m = np.maximum(c, -_MAX)
-    e = np.abs(m)
-    e *= (ulps + 1.0) * 2.0**-52
-    e += (ulps + 1.0) * _ETA
-    m += e
-    return m
+    """Float ``>= c + ulps*(2^-52|c| + 2^-1074)`` (any rounding mode)."""
+    return _outward(np.asarray(c, dtype=_F), (ulps + 1.0) * _PHI,
+                    (ulps + 2.0) * _ETA, True)
 
 
 def _float_up(q: Fraction) -> float:
@@ -191,10 +220,10 @@ def _float_up(q: Fraction) -> float:
 
 
 def _gamma_up(n: int) -> float:
-    """Upper bound of gamma_n = n u / (1 - n u) as a float (n u < 1)."""
+    """Upper bound of gamma_n = n u / (1 - n u), u = 2^-52 (any rounding mode)."""
     if n <= 0:
         return 0.0
-    nu = Fraction(n) * Fraction(1, 2**53)
+    nu = Fraction(n) * Fraction(_U)
     if nu >= Fraction(1, 2):
         return _INF
     return _float_up(nu / (1 - nu))
@@ -209,14 +238,21 @@ def _check_no_inf(a: np.ndarray) -> None:
                          "use IntervalArray(lo, hi) with infinite bounds instead")
 
 
-def _point_bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Enclosure (lo, hi) of exact point value(s) ``x``; ``lo is hi`` if exact."""
+def _convert(x: Any, allow_inf: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosure (lo, hi) of the real value(s) ``x``; ``lo is hi`` if exact.
+
+    Python/numpy floats (<= 64 bit) are exact; integers beyond 2^53 and long
+    doubles get a one-ulp enclosure.  Infinite values raise ``ValueError``
+    unless ``allow_inf`` (used for interval *bounds*).
+    """
+    if isinstance(x, IntervalArray):
+        return x.lo, x.hi
     if isinstance(x, float):  # includes np.float64
-        if math.isinf(x):
+        if math.isinf(x) and not allow_inf:
             _check_no_inf(np.asarray(x))
         a = np.asarray(x, dtype=_F)
         return a, a
-    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+    if isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)):
         xi = int(x)
         try:
             f = float(xi)
@@ -228,18 +264,15 @@ def _point_bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
             return a, a
         return (np.asarray(math.nextafter(f, -_INF)),
                 np.asarray(math.nextafter(f, _INF)))
-    if isinstance(x, IntervalArray):
-        return x.lo, x.hi
     arr = np.asarray(x)
     kind = arr.dtype.kind
     if kind == "f":
-        if arr.dtype.itemsize <= 8:
-            a = arr.astype(_F, copy=False)
+        a = arr.astype(_F, copy=False)
+        if not allow_inf:
             _check_no_inf(a)
+        if arr.dtype.itemsize <= 8:
             return a, a
-        # long double: convert with a one-ulp enclosure where inexact
-        a = arr.astype(_F)
-        _check_no_inf(a)
+        # long double: one-ulp enclosure where the conversion is inexact
         inexact = a.astype(arr.dtype) != arr
         if not inexact.any():
             return a, a
@@ -254,7 +287,12 @@ def _point_bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
         return (np.where(inexact, np.nextafter(a, -_INF), a),
                 np.where(inexact, np.nextafter(a, _INF), a))
     raise TypeError(f"cannot use {type(x).__name__} (dtype {arr.dtype}) "
-                    "as exact real point values")
+                    "as exact real values")
+
+
+def _point_bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosure of finite (or NaN) exact point value(s)."""
+    return _convert(x, allow_inf=False)
 
 
 def _bounds(x: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -298,50 +336,43 @@ class IntervalArray:
     # -- construction ------------------------------------------------------
     def __init__(self, lo: Any, hi: Any = None) -> None:
         if hi is None:
-            if isinstance(lo, IntervalArray):
-                l, h = lo.lo, lo.hi
-            else:
-                l, h = _point_bounds(lo)
+            lo_, h = _point_bounds(lo)
         else:
-            l = _point_bounds(lo)[0]
-            h = _point_bounds(hi)[1] if not isinstance(hi, float) else None
-            if h is None:  # python float hi may be +inf legitimately
-                h = np.asarray(hi, dtype=_F)
-            if l is h:
-                pass
-            elif l.shape != h.shape:
-                l, h = np.broadcast_arrays(l, h)
-        self._check(l, h)
-        if l is not h:
-            l, h = _sync_nan(l, h)
-        self._set(l, h)
+            lo_ = _convert(lo, allow_inf=True)[0]
+            h = _convert(hi, allow_inf=True)[1]
+            if lo_.shape != h.shape:
+                lo_, h = np.broadcast_arrays(lo_, h)
+        self._check(lo_, h)
+        if lo_ is not h:
+            lo_, h = _sync_nan(lo_, h)
+        self._set(lo_, h)
 
     @staticmethod
-    def _check(l: np.ndarray, h: np.ndarray) -> None:
+    def _check(lo_: np.ndarray, h: np.ndarray) -> None:
         with np.errstate(invalid="ignore"):
-            bad = (l > h) | (l == _INF) | (h == -_INF)
+            bad = (lo_ > h) | (lo_ == _INF) | (h == -_INF)
         if bad.any():
             raise ValueError("invalid interval bounds: need lo <= hi, "
                              "lo < +inf, hi > -inf")
 
-    def _set(self, l: Any, h: Any) -> None:
-        same = l is h
-        l = np.asarray(l, dtype=_F)
-        h = l if same else np.asarray(h, dtype=_F)
-        if l.flags.writeable:
-            l = l.view()
-            l.flags.writeable = False
+    def _set(self, lo_: Any, h: Any) -> None:
+        same = lo_ is h
+        lo_ = np.asarray(lo_, dtype=_F)
+        h = lo_ if same else np.asarray(h, dtype=_F)
+        if lo_.flags.writeable:
+            lo_ = lo_.view()
+            lo_.flags.writeable = False
         if not same and h.flags.writeable:
             h = h.view()
             h.flags.writeable = False
-        object.__setattr__(self, "lo", l)
-        object.__setattr__(self, "hi", l if same else h)
+        object.__setattr__(self, "lo", lo_)
+        object.__setattr__(self, "hi", lo_ if same else h)
 
     @classmethod
-    def _make(cls, l: Any, h: Any) -> "IntervalArray":
+    def _make(cls, lo_: Any, h: Any) -> "IntervalArray":
         """Trusted constructor (no validation)."""
         obj = object.__new__(cls)
-        obj._set(l, h)
+        obj._set(lo_, h)
         return obj
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -356,8 +387,8 @@ class IntervalArray:
     @classmethod
     def point(cls, x: Any) -> "IntervalArray":
         """Degenerate intervals ``[x, x]`` (one-ulp enclosure for inexact ints)."""
-        l, h = _point_bounds(x)
-        return cls._make(l, h)
+        lo_, h = _point_bounds(x)
+        return cls._make(lo_, h)
 
     @classmethod
     def entire(cls, shape: Union[int, tuple[int, ...]]) -> "IntervalArray":
@@ -394,7 +425,7 @@ class IntervalArray:
 
     def __repr__(self) -> str:
         if self.size <= 20:
-            items = [f"[{l!r}, {h!r}]" for l, h in
+            items = [f"[{lo_!r}, {h!r}]" for lo_, h in
                      zip(self.lo.ravel().tolist(), self.hi.ravel().tolist())]
             return f"IntervalArray(shape={self.shape}, {', '.join(items)})"
         return (f"IntervalArray(shape={self.shape},\n lo={self.lo!r},\n"
@@ -434,6 +465,7 @@ class IntervalArray:
             return IntervalArray._make(a, a)
         return IntervalArray._make(-self.hi, -self.lo)
 
+    @_quiet
     def __add__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
@@ -443,6 +475,7 @@ class IntervalArray:
 
     __radd__ = __add__
 
+    @_quiet
     def __sub__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
@@ -450,6 +483,7 @@ class IntervalArray:
         return IntervalArray._make(round_down(self.lo - bh),
                                    round_up(self.hi - bl))
 
+    @_quiet
     def __rsub__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
@@ -457,6 +491,7 @@ class IntervalArray:
         return IntervalArray._make(round_down(bl - self.hi),
                                    round_up(bh - self.lo))
 
+    @_quiet
     def __mul__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
@@ -465,12 +500,14 @@ class IntervalArray:
 
     __rmul__ = __mul__
 
+    @_quiet
     def __truediv__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
         bl, bh = _bounds(other)
         return IntervalArray._make(*_div(self.lo, self.hi, bl, bh))
 
+    @_quiet
     def __rtruediv__(self, other: Operand) -> "IntervalArray":
         if not _is_operand(other):
             return NotImplemented
@@ -487,6 +524,7 @@ class IntervalArray:
             return NotImplemented
         return matmul(other, self)
 
+    @_quiet
     def __pow__(self, n: int) -> "IntervalArray":
         """Integer power ``n >= 0`` with the exact range (rounded outward)."""
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 0:
@@ -509,6 +547,7 @@ class IntervalArray:
         hi = _pow_pt(self.hi, n)[1]
         return IntervalArray._make(lo, hi)
 
+    @_quiet
     def sqr(self) -> "IntervalArray":
         """Exact range of x^2 (``[0, max^2]`` if the interval contains 0)."""
         mg = self.mig()
@@ -527,6 +566,7 @@ class IntervalArray:
 
     __abs__ = abs
 
+    @_quiet
     def recip(self) -> "IntervalArray":
         """1/x; ``[-inf, inf]`` if the interval contains 0."""
         one = np.asarray(1.0)
@@ -543,6 +583,7 @@ class IntervalArray:
         return IntervalArray._make(np.minimum(self.lo, bl), np.minimum(self.hi, bh))
 
     # -- metrics -----------------------------------------------------------
+    @_quiet
     def mid(self) -> np.ndarray:
         """A finite float inside each interval (approximately the midpoint).
 
@@ -551,7 +592,7 @@ class IntervalArray:
         """
         lo, hi = self.lo, self.hi
         with np.errstate(invalid="ignore"):
-            m = 0.5 * lo + 0.5 * hi
+            m = np.asarray(0.5 * lo + 0.5 * hi)
             ent = (lo == -_INF) & (hi == _INF)
             if ent.any():
                 m[ent] = 0.0
@@ -560,11 +601,13 @@ class IntervalArray:
             np.clip(m, -_MAX, _MAX, out=m)
         return m
 
+    @_quiet
     def rad(self) -> np.ndarray:
         """Upper bound r with ``[lo, hi] subset [mid() - r, mid() + r]``."""
         m = self.mid()
         return np.maximum(round_up(m - self.lo), round_up(self.hi - m))
 
+    @_quiet
     def width(self) -> np.ndarray:
         """Upper bound of ``hi - lo``."""
         return round_up(self.hi - self.lo)
@@ -611,6 +654,7 @@ class IntervalArray:
             hi = np.where(emp, np.nan, hi)
         return IntervalArray._make(lo, hi)
 
+    @_quiet
     def inflate(self, rel: Any, abs_: Any = 0.0) -> "IntervalArray":
         """Widen each side by ``rel*|bound| + abs_`` (rounded outward)."""
         rel = np.asarray(rel, dtype=_F)
@@ -625,6 +669,7 @@ class IntervalArray:
             hi = round_up(self.hi + dh)
         return IntervalArray._make(lo, hi)
 
+    @_quiet
     def sum(self, axis: Union[int, tuple[int, ...], None] = None) -> "IntervalArray":
         """Rigorous sum (np.sum + a-priori bound gamma_{n-1} * sum|x|)."""
         n = self.size if axis is None else int(
@@ -738,8 +783,8 @@ def _pow_pt(x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _as_interval(x: Operand) -> IntervalArray:
     if isinstance(x, IntervalArray):
         return x
-    l, h = _point_bounds(x)
-    return IntervalArray._make(l, h)
+    lo_, h = _point_bounds(x)
+    return IntervalArray._make(lo_, h)
 
 
 def stack(seq: Iterable[Operand], axis: int = 0) -> IntervalArray:
@@ -763,6 +808,7 @@ def where(cond: Any, a: Operand, b: Operand) -> IntervalArray:
     return IntervalArray._make(np.where(cond, al, bl), np.where(cond, ah, bh))
 
 
+@_quiet
 def monotone(f: Callable[[np.ndarray], np.ndarray], x: Operand,
              increasing: bool, ulps: float = TRANSCENDENTAL_ULPS) -> IntervalArray:
     """Range of an elementwise function monotone on every interval of ``x``.
@@ -838,6 +884,7 @@ def log1p(x: Operand) -> IntervalArray:
     return monotone(np.log1p, _domain_restrict(_as_interval(x), -1.0), True)
 
 
+@_quiet
 def sqrt(x: Operand) -> IntervalArray:
     """sqrt of the nonnegative part of x; NaN if x is entirely negative."""
     x = _as_interval(x)
@@ -860,8 +907,9 @@ def _psi_bound(x: np.ndarray, upper: bool) -> np.ndarray:
     """Lower/upper bound of psi(t) = log1p(t)/t at float points t > -1.
 
     |t| < 1e-8: psi = 1 - t/2 + t^2/3 + R, |R| <= |t|^3/(4(1-|t|)) < 2^-79;
-    the float evaluation of 1 - t/2 + t^2/3 has error < 2^-51.9 (two roundings
-    of a value ~1 plus negligible terms), so +-2^-50 is a rigorous bound.
+    the float evaluation of 1 - t/2 + t^2/3 has error < 2^-50.9 in any
+    rounding mode (two roundings of a value ~1, each < 2^-52(1 + 1e-8), plus
+    terms < 1e-31), so +-2^-50 is a rigorous bound.
     Otherwise log1p(t) is enclosed with the transcendental ulp budget and the
     division is rounded outward (t < 0 flips the bounds).
     """
@@ -880,6 +928,7 @@ def _psi_bound(x: np.ndarray, upper: bool) -> np.ndarray:
     return np.where(small, ser, direct)
 
 
+@_quiet
 def log1p_over_x(x: Operand) -> IntervalArray:
     """Range of psi(x) = log1p(x)/x, psi(0) = 1, on the part of x in (-1, inf).
 
@@ -900,6 +949,7 @@ def log1p_over_x(x: Operand) -> IntervalArray:
 _BIG_T = 2.0**27
 
 
+@_quiet
 def sqrt1p_sq(t: Operand) -> IntervalArray:
     """Exact range of sqrt(1 + t^2), rounded outward (even, increasing in |t|).
 
@@ -921,98 +971,183 @@ def sqrt1p_sq(t: Operand) -> IntervalArray:
 # ---------------------------------------------------------------------------
 # matrix products
 # ---------------------------------------------------------------------------
-def _matmul_loop(a: IntervalArray, b: IntervalArray) -> IntervalArray:
-    """k-loop with outward rounding after every product and accumulation."""
+def _promote(a: IntervalArray, b: IntervalArray):
+    """numpy.matmul vector promotion and shape checks."""
+    if a.ndim == 0 or b.ndim == 0:
+        raise ValueError("matmul: scalar operands are not allowed")
     va, vb = a.ndim == 1, b.ndim == 1
     A = a.reshape(1, -1) if va else a
     B = b.reshape(-1, 1) if vb else b
-    k = A.shape[-1]
-    if B.shape[-2] != k:
-        raise ValueError(f"matmul: inner dimensions differ ({k} vs {B.shape[-2]})")
-    if k == 0:
-        shape = np.broadcast_shapes(A.shape[:-2], B.shape[:-2]) + (
-            A.shape[-2], B.shape[-1])
-        acc = IntervalArray._make(np.zeros(shape), np.zeros(shape))
-    else:
-        acc = A[..., :, 0:1] * B[..., 0:1, :]
-        for j in range(1, k):
-            acc = acc + A[..., :, j:j + 1] * B[..., j:j + 1, :]
+    n, k = A.shape[-2:]
+    k2, m = B.shape[-2:]
+    if k != k2:
+        raise ValueError(f"matmul: inner dimensions differ ({k} vs {k2})")
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
+    return A, B, va, vb, batch, n, k, m
+
+
+def _to_batch_last(z: np.ndarray, batch: tuple, r: int, c: int) -> np.ndarray:
+    """(..., r, c) -> contiguous (r, c, P): the batch is the fast axis."""
+    P = math.prod(batch)
+    z = np.broadcast_to(z, batch + (r, c)).reshape((P, r, c))
+    return np.ascontiguousarray(np.moveaxis(z, 0, -1))
+
+
+def _from_batch_last(z: np.ndarray, batch: tuple, va: bool, vb: bool) -> np.ndarray:
+    r, c, _ = z.shape
+    z = np.ascontiguousarray(np.moveaxis(z, -1, 0)).reshape(batch + (r, c))
     if va and vb:
-        return acc[..., 0, 0]
+        return z[..., 0, 0]
     if va:
-        return acc[..., 0, :]
+        return z[..., 0, :]
     if vb:
-        return acc[..., :, 0]
-    return acc
+        return z[..., :, 0]
+    return z
 
 
-def _matmul_midrad(a: IntervalArray, b: IntervalArray) -> IntervalArray:
-    """Midpoint-radius product with Higham's a-priori bound (uses BLAS)."""
-    pa, pb = a.lo is a.hi, b.lo is b.hi
-    mA = a.lo if pa else a.mid()
-    mB = b.lo if pb else b.mid()
-    k = mA.shape[-1]
-    if (mB.shape[-2] if mB.ndim >= 2 else mB.shape[0]) != k:
-        raise ValueError("matmul: inner dimensions differ")
+def _bl(x: IntervalArray, batch: tuple, r: int, c: int) -> IntervalArray:
+    if x.lo is x.hi:
+        z = _to_batch_last(x.lo, batch, r, c)
+        return IntervalArray._make(z, z)
+    return IntervalArray._make(_to_batch_last(x.lo, batch, r, c),
+                               _to_batch_last(x.hi, batch, r, c))
+
+
+@_quiet
+def _matmul_loop(a: IntervalArray, b: IntervalArray) -> IntervalArray:
+    """k-loop of interval products with outward rounding after every
+    product and every accumulation (elementwise IEEE ops only; tight)."""
+    A, B, va, vb, batch, n, k, m = _promote(a, b)
+    At = _bl(A, batch, n, k)  # (n, k, P)
+    Bt = _bl(B, batch, k, m)  # (k, m, P)
+    if k == 0:
+        z = np.zeros((n, m, math.prod(batch)))
+        acc = IntervalArray._make(z, z)
+    else:
+        acc = At[:, 0:1, :] * Bt[0:1, :, :]
+        for j in range(1, k):
+            acc = acc + At[:, j:j + 1, :] * Bt[j:j + 1, :, :]
+    return IntervalArray._make(_from_batch_last(acc.lo, batch, va, vb),
+                               _from_batch_last(acc.hi, batch, va, vb))
+
+
+@_quiet
+def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
+                   ) -> IntervalArray:
+    """Midpoint-radius product with Higham's a-priori bound.
+
+    With A = mA +- rA, B = mB +- rB (rA, rB = 0 for points):
+    A@B subset mA@mB +- (|mA| rB + rA (|mB| + rB)), and for any summation
+    order |fl(mA@mB) - mA@mB| <= g_k |mA||mB| + k eta.  Hence
+    R = |mA| W1 + rA W2 + k eta with W1 >= g_k|mB| + rB, W2 >= |mB| + rB;
+    the float evaluation P of the nonnegative sum |mA| W1 + rA W2 (2k
+    products) satisfies exact <= (P + 2k eta) / (1 - g_2k).
+    ``blas=False`` evaluates the sums with an explicit numpy loop over k
+    (batch on the fast axis); ``blas=True`` uses ``np.matmul``.
+    """
+    A, B, va, vb, batch, n, k, m = _promote(a, b)
+    pa, pb = A.lo is A.hi, B.lo is B.hi
+    mA = A.lo if pa else A.mid()
+    mB = B.lo if pb else B.mid()
     g = _gamma_up(k)
-    if not g < 0.5:
+    g2 = _gamma_up(2 * k)
+    if not g2 < 0.5:
         raise ValueError("matmul: inner dimension too large")
-    c = _float_up(1 / (1 - Fraction(g)))
+    c = _float_up(1 / (1 - Fraction(g2)))
     keta = 4 * k * _ETA
-    absmB = np.abs(mB)
+    has_nan = bool(np.isnan(mA).any() or np.isnan(mB).any())
     with np.errstate(all="ignore"):
-        Cm = np.matmul(mA, mB)
-        # W1 >= g |mB| + rB ; W2 >= |mB| + rB
+        absmB = np.abs(mB)
         if pb:
             W1 = round_up(g * absmB)
             W2 = absmB
         else:
-            rB = b.rad()
+            rB = B.rad()
             W1 = round_up(round_up(g * absmB) + rB)
             W2 = round_up(absmB + rB)
-        P = np.matmul(np.abs(mA), W1)
-        if not pa:
-            P = round_up(P + np.matmul(a.rad(), W2))
+        absmA = np.abs(mA)
+        rA = None if pa else A.rad()
+        if blas:
+            Cm = np.matmul(mA, mB)
+            P = np.matmul(absmA, W1)
+            if rA is not None:
+                P = P + np.matmul(rA, W2)
+            nan = None
+            if has_nan:
+                cnt = (np.matmul(np.isnan(mA).astype(_F), np.ones(mB.shape))
+                       + np.matmul(np.ones(mA.shape), np.isnan(mB).astype(_F)))
+                nan = cnt > 0
+        else:
+            mAt = _to_batch_last(mA, batch, n, k)
+            aAt = _to_batch_last(absmA, batch, n, k)
+            mBt = _to_batch_last(mB, batch, k, m)
+            W1t = _to_batch_last(W1, batch, k, m)
+            rAt = None if rA is None else _to_batch_last(rA, batch, n, k)
+            W2t = None if rA is None else _to_batch_last(W2, batch, k, m)
+            P_ = math.prod(batch)
+            Cm = np.zeros((n, m, P_))
+            P = np.zeros((n, m, P_))
+            for j in range(k):
+                Cm += mAt[:, j:j + 1, :] * mBt[j:j + 1, :, :]
+                P += aAt[:, j:j + 1, :] * W1t[j:j + 1, :, :]
+                if rAt is not None:
+                    P += rAt[:, j:j + 1, :] * W2t[j:j + 1, :, :]
+            nan = None
+            if has_nan:
+                nA = np.isnan(mAt)
+                nB = np.isnan(mBt)
+                nan = np.zeros((n, m, P_), dtype=bool)
+                for j in range(k):
+                    nan |= nA[:, j:j + 1, :] | nB[j:j + 1, :, :]
         R = round_up(round_up(P + keta) * c)
         lo = round_down(Cm - R)
         hi = round_up(Cm + R)
         bad = ~(np.isfinite(Cm) & (R < _INF))
-    if bad.any():
-        lo = np.where(bad, -_INF, lo)
-        hi = np.where(bad, _INF, hi)
-    nA = np.isnan(mA)
-    nB = np.isnan(mB)
-    if nA.any() or nB.any():
-        one_b = np.ones(mB.shape)
-        one_a = np.ones(mA.shape)
-        cnt = np.matmul(nA.astype(_F), one_b) + np.matmul(one_a, nB.astype(_F))
-        nan = cnt > 0
-        lo = np.where(nan, np.nan, lo)
-        hi = np.where(nan, np.nan, hi)
-    return IntervalArray._make(lo, hi)
-
-
-_LOOP_MAX_K = 8
+        if bad.any():
+            lo = np.where(bad, -_INF, lo)
+            hi = np.where(bad, _INF, hi)
+        if nan is not None:
+            lo = np.where(nan, np.nan, lo)
+            hi = np.where(nan, np.nan, hi)
+    if blas:
+        res = IntervalArray._make(lo, hi)
+        if va and vb:
+            return res[..., 0, 0]
+        if va:
+            return res[..., 0, :]
+        if vb:
+            return res[..., :, 0]
+        return res
+    return IntervalArray._make(_from_batch_last(lo, batch, va, vb),
+                               _from_batch_last(hi, batch, va, vb))
 
 
 def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:
     """Rigorous batched matrix product with numpy.matmul shape semantics.
 
-    ``method``: ``"loop"`` (elementwise k-loop, no BLAS, tightest),
-    ``"midrad"`` (BLAS + a-priori bound, fast for large k or large matrices),
-    ``"auto"`` (loop if the inner dimension is <= 8, else midrad).
+    ``method``:
+
+    * ``"loop"``: interval products + outward-rounded accumulation in a loop
+      over the inner dimension k (tightest; elementwise IEEE ops only);
+    * ``"midrad"``: midpoint-radius form with Higham's a-priori error bound,
+      sums evaluated by an explicit numpy loop over k (no BLAS);
+    * ``"midrad-blas"``: same bound, sums by ``np.matmul`` (assumes an IEEE
+      round-to-nearest BLAS without flush-to-zero; fastest for big matrices);
+    * ``"auto"`` (default): ``"midrad"`` if one operand is a point matrix and
+      the inner dimension exceeds 16 (it is then as tight as the 4-product
+      form up to rounding and faster), otherwise ``"loop"``.
     """
     A = _as_interval(a)
     B = _as_interval(b)
-    if A.ndim == 0 or B.ndim == 0:
-        raise ValueError("matmul: scalar operands are not allowed")
-    k = A.shape[-1]
     if method == "auto":
-        method = "loop" if k <= _LOOP_MAX_K else "midrad"
+        point = A.lo is A.hi or B.lo is B.hi
+        method = "midrad" if point and A.shape[-1] > 16 else "loop"
     if method == "loop":
         return _matmul_loop(A, B)
     if method == "midrad":
-        return _matmul_midrad(A, B)
+        return _matmul_midrad(A, B, blas=False)
+    if method == "midrad-blas":
+        return _matmul_midrad(A, B, blas=True)
     raise ValueError(f"unknown matmul method {method!r}")
 
 
