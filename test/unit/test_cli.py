@@ -1,0 +1,325 @@
+"""The command line tool: exit codes, JSON structure, table output, error reporting.
+
+Structure and behaviour only; the published numbers are checked in test_reference.py.
+The published example is analysed once per module with --json (kept for the structure
+checks); the option tests use a scenario with one narrow modulus range (fast).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import io
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+import cdpr_accuracy.uncertainty.analysis as analysis_module
+from cdpr_accuracy.cli import main
+from cdpr_accuracy.report import format_code
+
+REQUIRED_KEYS = {"dof_names", "nominal_pose", "lengths", "parameter_names", "lower", "upper",
+                 "lower_codes", "upper_codes", "certified", "alpha", "status", "message",
+                 "tensions", "timings"}
+CODE_RE = re.compile(r"\((?:[+-]1, )*[+-]1\)")
+
+
+def _run(argv, cwd=None):
+    """main(argv) with stdout/stderr captured: (exit code, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def _strict_json(text):
+    def bad(c):
+        raise ValueError(f"non-standard JSON constant {c}")
+    return json.loads(text, parse_constant=bad)
+
+
+@pytest.fixture(scope="module")
+def planar_run(repo_root):
+    """One real run of the published example with --json; the report object is kept."""
+    calls = []
+    real = analysis_module.analyze_scenario
+
+    def spy(scenario, **kw):
+        rep = real(scenario, **kw)
+        calls.append((scenario, kw, copy.deepcopy(rep)))
+        return rep
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(analysis_module, "analyze_scenario", spy)
+        code, out, err = _run(["analyze", "config/merlet2019_planar.yaml", "--json"],
+                              cwd=repo_root)
+    assert len(calls) == 1
+    return {"code": code, "out": out, "err": err, "json": _strict_json(out),
+            "scenario": calls[0][0], "kwargs": calls[0][1], "report": calls[0][2]}
+
+
+@pytest.fixture
+def quick_scenario(planar_scenario_dict, write_scenario):
+    """The published robot with a single, narrow uncertain modulus (fast to analyse)."""
+    def make(**changes):
+        d = planar_scenario_dict()
+        d["uncertainty"]["young_modulus"] = [[4.99e6, 5.0e6]] + [[5.0e6, 5.0e6]] * 3
+        for path, value in changes.items():
+            node = d
+            *head, last = path.split(".")
+            for k in head:
+                node = node[k]
+            node[last] = value
+        return write_scenario(d)
+    return make
+
+
+# -- the published example, --json ------------------------------------------------------------
+def test_json_exit_code_and_streams(planar_run):
+    assert planar_run["code"] == 0, planar_run["err"]
+    assert planar_run["err"] == ""
+    assert planar_run["out"].lstrip().startswith("{")
+
+
+def test_json_defaults_come_from_the_scenario(planar_run):
+    assert planar_run["kwargs"] == {"alpha": None, "certify": None}
+    assert planar_run["scenario"].source == "config/merlet2019_planar.yaml"
+
+
+def test_json_keys_and_shapes(planar_run):
+    j = planar_run["json"]
+    assert REQUIRED_KEYS <= set(j), REQUIRED_KEYS - set(j)
+    assert j["dof_names"] == ["x", "z", "theta"]
+    assert len(j["nominal_pose"]) == 3
+    assert j["nominal_pose"] == pytest.approx([0.0, -0.2, 0.0], abs=1e-12)
+    assert len(j["lengths"]) == 4 and all(v > 0 for v in j["lengths"])
+    assert j["parameter_names"] == ["E_cable_1", "E_cable_2", "E_cable_3", "E_cable_4"]
+    assert len(j["lower"]) == 3 and len(j["upper"]) == 3
+    for lo, hi in zip(j["lower"], j["upper"]):
+        assert isinstance(lo, float) and isinstance(hi, float)
+        # the nominal state (upper moduli) is one corner of the box: 0 is inside
+        assert lo <= 0.0 <= hi
+        assert lo < hi
+    for key in ("lower_codes", "upper_codes"):
+        codes = j[key]
+        assert len(codes) == 3
+        for code in codes:
+            assert len(code) == 4 and set(code) <= {-1, 1}
+            assert all(isinstance(c, int) for c in code)
+    assert j["certified"] is False
+    assert j["alpha"] == 1e-5
+    assert j["status"] == "estimate"
+    assert isinstance(j["message"], str)
+    assert j["success"] is True
+
+
+def test_json_tensions(planar_run):
+    t = planar_run["json"]["tensions"]
+    assert t["cable_names"] == ["cable_1", "cable_2", "cable_3", "cable_4"]
+    for end in ("winch", "platform"):
+        assert set(t[end]) >= {"nominal", "min", "max"}
+        nom, lo, hi = t[end]["nominal"], t[end]["min"], t[end]["max"]
+        assert len(nom) == len(lo) == len(hi) == 4
+        for n, a, b in zip(nom, lo, hi):
+            assert 0.0 < a <= b
+            assert a - 1e-9 * abs(n) <= n <= b + 1e-9 * abs(n)
+    # the winch end also carries the cable weight of the upper (rising) cables
+    assert all(w > p for w, p in zip(t["winch"]["nominal"][:2], t["platform"]["nominal"][:2]))
+
+
+def test_json_timings(planar_run):
+    timings = planar_run["json"]["timings"]
+    assert isinstance(timings, dict) and "total" in timings
+    assert all(isinstance(v, float) and v >= 0.0 for v in timings.values())
+    assert timings["total"] >= max(v for k, v in timings.items() if k != "total")
+
+
+def test_json_matches_report(planar_run):
+    rep = planar_run["report"]
+    j = planar_run["json"]
+    assert j["lower"] == rep.lower and j["upper"] == rep.upper
+    assert j["lower_codes"] == rep.lower_codes
+    assert j["tensions"] == rep.tensions.to_dict()
+
+
+# -- the published example, table -----------------------------------------------------------
+def test_table_output(planar_run, repo_root):
+    code, out, err = _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
+    assert code == 0 and err == ""
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(out)
+    lines = out.splitlines()
+    assert lines[0].startswith("robot merlet2019_planar: ESTIMATE")
+    assert "nominal pose (x, z, theta)" in out
+    assert "E_cable_1, E_cable_2, E_cable_3, E_cable_4" in out
+    j = planar_run["json"]                    # the table agrees with the JSON run
+    for i, name in enumerate(["x", "z", "theta"]):
+        row = [ln for ln in lines if ln.split() and ln.split()[0] == name]
+        assert len(row) == 1, name
+        codes = CODE_RE.findall(row[0])
+        assert codes == [format_code(j["lower_codes"][i]), format_code(j["upper_codes"][i])]
+        numbers = [float(v) for v in CODE_RE.sub(" ", row[0]).split()[1:]]
+        assert numbers == pytest.approx([j["lower"][i], j["upper"][i]], abs=1e-7)
+    assert "(+1, -1, -1, +1)" in out
+    for cable in j["tensions"]["cable_names"]:
+        assert any(ln.startswith(cable) for ln in lines)
+    assert "bounds certified to alpha = 1e-05: no" in out
+
+
+def test_table_replays_the_report(planar_run, repo_root, monkeypatch):
+    """main prints exactly the report's table (no re-analysis needed)."""
+    rep = planar_run["report"]
+    monkeypatch.setattr(analysis_module, "analyze_scenario",
+                        lambda scenario, **kw: copy.deepcopy(rep))
+    code, out, err = _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
+    assert code == 0 and err == ""
+    assert out == rep.format_table() + "\n"
+
+
+def test_lengths_example_json(repo_root):
+    code, out, err = _run(["analyze", "config/merlet2019_planar_lengths.yaml", "--json"],
+                          cwd=repo_root)
+    assert code == 0, err
+    j = _strict_json(out)
+    assert j["parameter_names"] == ["L0_cable_1", "L0_cable_2", "L0_cable_3", "L0_cable_4"]
+    assert j["status"] == "estimate" and j["certified"] is False
+    assert all(len(c) == 4 and set(c) <= {-1, 1} for c in j["lower_codes"] + j["upper_codes"])
+    assert all(lo <= hi for lo, hi in zip(j["lower"], j["upper"]))
+
+
+def test_format_code():
+    assert format_code([1, -1, -1, 1]) == "(+1, -1, -1, +1)"
+    assert CODE_RE.fullmatch(format_code([-1]))
+
+
+# -- options --------------------------------------------------------------------------------
+def test_alpha_override(quick_scenario):
+    code, out, err = _run(["analyze", str(quick_scenario()), "--json", "--alpha", "1e-3"])
+    assert code == 0, err
+    j = _strict_json(out)
+    assert j["alpha"] == 1e-3
+    assert j["parameter_names"] == ["E_cable_1"]
+    assert len(j["lower_codes"]) == 3 and all(len(c) == 1 for c in j["lower_codes"])
+
+
+def test_alpha_from_scenario(quick_scenario):
+    code, out, err = _run(["analyze", str(quick_scenario(**{"analysis.alpha": 2e-4})),
+                           "--json"])
+    assert code == 0, err
+    assert _strict_json(out)["alpha"] == 2e-4
+
+
+def test_no_certify(quick_scenario):
+    code, out, err = _run(["analyze", str(quick_scenario()), "--json", "--no-certify"])
+    assert code == 0, err
+    j = _strict_json(out)
+    assert j["certified"] is False
+    assert j["status"] == "estimate"
+    assert "step 2" not in j["message"]           # nothing about a skipped verification
+
+
+@pytest.mark.parametrize("alpha", ["-1", "0", "nan", "-0.5"])
+def test_bad_alpha(quick_scenario, alpha):
+    code, out, err = _run(["analyze", str(quick_scenario()), "--alpha", alpha])
+    assert code == 2
+    assert out == ""
+    assert "--alpha must be positive" in err
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "library bug: cli accepts --alpha inf (only checks alpha > 0); analyze() then fails "
+    "with 'alpha must be a positive number, got inf' and the exit status is 1 instead of 2"))
+def test_infinite_alpha_is_a_bad_argument(quick_scenario):
+    code, out, err = _run(["analyze", str(quick_scenario()), "--alpha", "inf"])
+    assert code == 2
+    assert "--alpha" in err
+
+
+@pytest.mark.parametrize("argv", [[], ["frobnicate"], ["analyze"],
+                                  ["analyze", "x.yaml", "--alpha", "abc"],
+                                  ["analyze", "x.yaml", "--bogus"]])
+def test_bad_arguments_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    assert "usage:" in capsys.readouterr().err
+
+
+# -- bad scenarios and failed analyses ------------------------------------------------------
+def test_bad_scenario_file(planar_scenario_dict, write_scenario):
+    d = planar_scenario_dict()
+    d["robot"]["cables"][2]["diameter"] = -0.006
+    code, out, err = _run(["analyze", str(write_scenario(d)), "--json"])
+    assert code == 2
+    assert out == ""
+    assert "robot.cables[2].diameter: must be a positive number, got -0.006" in err
+    assert err.startswith("cdpr-accuracy: error:")
+
+
+def test_unknown_key_in_scenario_file(planar_scenario_dict, write_scenario):
+    d = planar_scenario_dict()
+    d["nominal"]["inverse_kinematics"]["cables"] = ["cable_1", "winch_2"]
+    code, out, err = _run(["analyze", str(write_scenario(d))])
+    assert code == 2 and out == ""
+    assert "nominal.inverse_kinematics.cables[1]: unknown cable name 'winch_2'" in err
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "missing.yaml"
+    code, out, err = _run(["analyze", str(path)])
+    assert code == 2 and out == ""
+    assert "cannot read scenario file" in err and str(path) in err
+
+
+def test_bad_yaml_file(write_scenario):
+    path = write_scenario("robot: {planar: true\n")
+    code, out, err = _run(["analyze", str(path)])
+    assert code == 2 and out == ""
+    assert "invalid YAML" in err and str(path) in err
+
+
+def test_analysis_failed_exit_1(quick_scenario):
+    path = quick_scenario(**{"nominal.pose": [5.0, 0.0, 0.0]})      # right of every winch
+    code, out, err = _run(["analyze", str(path)])
+    assert code == 1
+    assert out.startswith("robot merlet2019_planar: FAILED - nominal state:")
+    assert "cdpr-accuracy: analysis failed: nominal state:" in err
+    assert "no solution" in err
+
+
+def test_analysis_failed_json(quick_scenario):
+    path = quick_scenario(**{"nominal.pose": [5.0, 0.0, 0.0]})
+    code, out, err = _run(["analyze", str(path), "--json"])
+    assert code == 1
+    j = _strict_json(out)
+    assert REQUIRED_KEYS <= set(j)
+    assert j["success"] is False and j["status"] == "failed"
+    assert j["message"].startswith("nominal state:")
+    assert j["lower"] == [] and j["tensions"] is None and j["certified"] is False
+    assert j["dof_names"] == ["x", "z", "theta"]
+    assert "analysis failed" in err
+
+
+# -- the module entry point in a subprocess -------------------------------------------------
+def test_module_entry_point_subprocess(quick_scenario, repo_root):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(repo_root) + (os.pathsep + env["PYTHONPATH"]
+                                          if env.get("PYTHONPATH") else "")
+    proc = subprocess.run(
+        [sys.executable, "-m", "cdpr_accuracy.cli", "analyze", str(quick_scenario()),
+         "--json"], cwd=repo_root, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    j = _strict_json(proc.stdout)
+    assert REQUIRED_KEYS <= set(j)
+    assert j["status"] == "estimate" and j["parameter_names"] == ["E_cable_1"]
+    assert all(math.isfinite(v) for v in j["lower"] + j["upper"])
+    assert j["lower_codes"][0][0] in (-1, 1)
