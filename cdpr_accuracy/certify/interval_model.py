@@ -24,9 +24,10 @@ import numpy as np
 from ..kinematics.residual import _PLANAR_EQ_ROWS, _PLANAR_POSE_COLS, _PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
-from .interval import log1p_over_x, stack
+from .interval import log1p_over_x
 
-__all__ = ["IntervalCable", "interval_cable", "interval_means", "IntervalResidual",
+__all__ = ["IntervalCable", "interval_cable", "interval_cable_with_partials", "interval_means",
+           "IntervalResidual",
            "IntervalResidualEval", "PI"]
 
 PI = IA(np.pi, np.nextafter(np.pi, np.inf))   # np.pi < pi < next double
@@ -161,21 +162,29 @@ def _second_derivative_means(a: IA, b: IA):
     return t2 * inv_s5, t * (2.0 - t2) * inv_s5, (1.0 - 2.0 * t2) * inv_s5, t * inv_s5
 
 
-def interval_cable_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> list[IA]:
-    """Tight enclosures of (dx/dFx, dx/dFz, dz/dFz) over a box.
+def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA):
+    """The natural enclosure of the cable (:func:`interval_cable`) and tight
+    enclosures of its force partials ``(dx/dFx, dx/dFz, dz/dFz)`` over a box.
 
-    Natural interval extension intersected with the mean-value form around the box
-    midpoint, ``J(box) in J(mid) + grad J(box) . (box - mid)``, whose second
-    derivatives are the integrals (``V = Fz - w s``, ``T = sqrt(Fx^2 + V^2)``)
+    The partials are the natural extension intersected with the mean-value form
+    around the box midpoint, ``J(box) in J(mid) + grad J(box) . (box - mid)``, whose
+    second derivatives are the integrals (``V = Fz - w s``, ``T = sqrt(Fx^2 + V^2)``)
 
-        d(dx/dFx)/dFx = -3 Fx int V^2/T^5,   d(dx/dFx)/dFz = d(dx/dFz)/dFx = int V (2Fx^2 - V^2)/T^5,
-        d(dx/dFz)/dFz = d(dz/dFz)/dFx = -Fx int (Fx^2 - 2V^2)/T^5,   d(dz/dFz)/dFz = -3 Fx^2 int V/T^5,
+        d(x_Fx)/dFx = -3 Fx int V^2/T^5,  d(x_Fx)/dFz = d(x_Fz)/dFx = int V (2Fx^2 - V^2)/T^5,
+        d(x_Fz)/dFz = d(z_Fz)/dFx = -Fx int (Fx^2 - 2V^2)/T^5,  d(z_Fz)/dFz = -3 Fx^2 int V/T^5
 
-    plus the integrands at ``s = L0`` for the L0 derivatives and ``-L0 c / E`` for E.
+    (means over t = V/Fx enclosed by the range of the integrand), plus the integrands
+    at ``s = L0`` for the L0 derivatives and ``-L0 c / E`` for E. Box and midpoint
+    are evaluated in one stacked call.
     """
-    natural = interval_cable(fx, fz, l0, e, area, w)
-    mids = [IA(v.mid()) for v in (fx, fz, l0, e)]
-    centre = interval_cable(*mids, area, w)
+    shape = np.broadcast_shapes(fx.shape, fz.shape, l0.shape, e.shape)
+    boxes = [v.broadcast_to(shape) for v in (fx, fz, l0, e)]
+    mids = [IA(v.mid()) for v in boxes]
+    both = interval_cable(*[_cat([bx[None], md[None]], 0) for bx, md in zip(boxes, mids)],
+                          area, w)
+    natural = IntervalCable(*[getattr(both, f)[0] for f in IntervalCable.__dataclass_fields__])
+    centre = [both.dx_dfx[1], both.dx_dfz[1], both.dz_dfz[1]]
+    fx, fz, l0, e = boxes
     c = 1.0 / (e * area)
     wl = w * l0
     a = fz / fx
@@ -189,54 +198,82 @@ def interval_cable_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> l
     ta3 = ta2 * ta2.sqrt()
     d_l0 = [c + va.sqr() / ta3, -(fx * va) / ta3, c + fx.sqr() / ta3]
     dc_de = -(c / e)
-    zero = IA(np.zeros(np.broadcast_shapes(fx.shape, l0.shape)))
-    d_e = [l0 * dc_de, zero, l0 * dc_de]
+    d_e = [l0 * dc_de, None, l0 * dc_de]
     deltas = [fx - mids[0], fz - mids[1], l0 - mids[2], e - mids[3]]
     out = []
-    for j, (nat, cen) in enumerate(zip((natural.dx_dfx, natural.dx_dfz, natural.dz_dfz),
-                                       (centre.dx_dfx, centre.dx_dfz, centre.dz_dfz))):
-        mv = cen + d_fx[j] * deltas[0] + d_fz[j] * deltas[1] + d_l0[j] * deltas[2] \
-            + d_e[j] * deltas[3]
-        both = nat.intersect(mv)
+    for j, nat in enumerate((natural.dx_dfx, natural.dx_dfz, natural.dz_dfz)):
+        mv = centre[j] + d_fx[j] * deltas[0] + d_fz[j] * deltas[1] + d_l0[j] * deltas[2]
+        if d_e[j] is not None:
+            mv = mv + d_e[j] * deltas[3]
+        inter = nat.intersect(mv)
         # an empty intersection can only come from NaN (Fx <= 0): keep the natural one
-        out.append(IA(np.where(np.isnan(both.lo), nat.lo, both.lo),
-                      np.where(np.isnan(both.hi), nat.hi, both.hi)))
-    return out
+        out.append(IA(np.where(np.isnan(inter.lo), nat.lo, inter.lo),
+                      np.where(np.isnan(inter.hi), nat.hi, inter.hi)))
+    return natural, out
 
 
-# -- rotations -----------------------------------------------------------------------------
-def _series(u: IA, first_den: int, terms: int = 14) -> IA:
-    """Enclose sum_k (-u)^k / (2k + first_den)! for u in [0, 10] (with remainder)."""
+# -- rotations and small matrices (vectorised: one interval op per formula) ---------------
+_SERIES_TERMS = 14
+
+
+def _rodrigues_coefficients(u: IA) -> IA:
+    """Enclose ``sum_k (-u)^k / (2k + j)!`` for j = 1, 2, 3 (last axis), ``u = |r|^2``:
+    sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3. Valid (alternating series with
+    decreasing terms) for u <= 10; beyond, the result is the whole real line."""
     from math import factorial
 
+    dens = (1, 2, 3)
+    uu = u[..., None]
+    terms = _SERIES_TERMS
+
     def coef(kk: int) -> IA:
-        c = 1.0 / factorial(2 * kk + first_den)
-        return IA(np.full(u.shape, np.nextafter(c, -np.inf)), np.full(u.shape, np.nextafter(c, np.inf)))
+        c = np.array([1.0 / factorial(2 * kk + j) for j in dens])
+        return IA(np.nextafter(c, -np.inf), np.nextafter(c, np.inf))
 
     acc = coef(terms - 1)
     for kk in range(terms - 2, -1, -1):          # Horner: c_k - u * (...)
-        acc = coef(kk) - u * acc
-    # alternating series with decreasing terms (u <= 10): |remainder| <= first omitted term
-    umax = np.maximum(np.abs(u.lo), np.abs(u.hi))
-    rem = umax ** terms / factorial(2 * terms + first_den) * (1 + 1e-12) + 1e-300
+        acc = coef(kk) - uu * acc
+    umax = np.maximum(np.abs(uu.lo), np.abs(uu.hi))
+    rem = np.stack([umax[..., 0] ** terms / factorial(2 * terms + j) for j in dens], -1)
+    rem = rem * (1 + 1e-12) + 1e-300
     bad = ~(umax <= 10.0)
     return IA(np.where(bad, -np.inf, acc.lo - rem), np.where(bad, np.inf, acc.hi + rem))
 
 
-def _skew_ia(v: IA):
-    """[v]x as a nested list of IA components (3 x 3)."""
-    z = _pt(np.zeros(v.shape[:-1]))
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return [[z, -w, y], [w, z, -x], [-y, x, z]]
+_SKEW_ENTRIES = {(0, 1): (2, -1), (0, 2): (1, 1), (1, 0): (2, 1),
+                 (1, 2): (0, -1), (2, 0): (1, -1), (2, 1): (0, 1)}
 
 
-def _matmul3(a, b):
-    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)]
-            for i in range(3)]
+def _skew(v: IA) -> IA:
+    """Cross-product matrices [v]x (..., 3, 3); exact (only sign changes)."""
+    lo = np.zeros(v.shape[:-1] + (3, 3))
+    hi = np.zeros_like(lo)
+    for (i, j), (k, sgn) in _SKEW_ENTRIES.items():
+        if sgn > 0:
+            lo[..., i, j], hi[..., i, j] = v.lo[..., k], v.hi[..., k]
+        else:
+            lo[..., i, j], hi[..., i, j] = -v.hi[..., k], -v.lo[..., k]
+    return IA(lo, hi)
 
 
-def _mat_stack(m) -> IA:
-    return stack([stack(row, axis=-1) for row in m], axis=-2)
+def _mm(a: IA, b: IA) -> IA:
+    """Batched interval matrix product (..., i, k) @ (..., k, j) by broadcasting."""
+    return (a[..., :, :, None] * b[..., None, :, :]).sum(axis=-2)
+
+
+def _place(shape, blocks) -> IA:
+    """An interval array of zeros with the blocks ``(index, IA)`` placed in it."""
+    lo = np.zeros(shape)
+    hi = np.zeros(shape)
+    for idx, val in blocks:
+        lo[idx] = val.lo
+        hi[idx] = val.hi
+    return IA(lo, hi)
+
+
+def _cat(parts, axis) -> IA:
+    return IA(np.concatenate([p.lo for p in parts], axis=axis),
+              np.concatenate([p.hi for p in parts], axis=axis))
 
 
 @dataclass
@@ -251,7 +288,8 @@ class IntervalResidualEval:
 
 
 class IntervalResidual:
-    """Interval extension of :class:`~cdpr_accuracy.kinematics.residual.Residual`."""
+    """Interval extension of :class:`~cdpr_accuracy.kinematics.residual.Residual`
+    (same layout of unknowns and equations)."""
 
     def __init__(self, robot: RobotModel):
         self.robot = robot
@@ -266,110 +304,98 @@ class IntervalResidual:
         self.anchors = _pt(robot.anchors)
         self.attachments = _pt(robot.attachments)
 
-    def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True):
-        """Enclosures of H and its Jacobians (:class:`IntervalResidualEval`) over boxes
-        ``y`` (B, N) of unknowns and parameter boxes ``l0``, ``e`` (B, n)."""
+    def _spatial_pose(self, pose: IA) -> IA:
+        if not self.robot.planar:
+            return pose
+        lo = np.zeros(pose.shape[:-1] + (6,))
+        hi = np.zeros_like(lo)
+        for j, (c, sgn) in enumerate(zip(_PLANAR_POSE_COLS, _PLANAR_POSE_SIGN)):
+            lo[..., c], hi[..., c] = ((pose.lo[..., j], pose.hi[..., j]) if sgn > 0
+                                      else (-pose.hi[..., j], -pose.lo[..., j]))
+        return IA(lo, hi)
+
+    def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True) -> IntervalResidualEval:
+        """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
+        parameter boxes ``l0``, ``e`` (B, n)."""
+        with np.errstate(all="ignore"):
+            return self._evaluate(y, l0, e, jacobian)
+
+    def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool) -> IntervalResidualEval:
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
         pose, fx, fz = y[:, :dof], y[:, dof:dof + n], y[:, dof + n:]
-        if robot.planar:
-            zero = _pt(np.zeros(batch))
-            cols = [zero] * 6
-            for j, (c, s) in enumerate(zip(_PLANAR_POSE_COLS, _PLANAR_POSE_SIGN)):
-                cols[c] = pose[:, j] * float(s)
-            sp = stack(cols, axis=-1)
-        else:
-            sp = pose
+        sp = self._spatial_pose(pose)
         r = sp[:, 3:6]
-        uu = r.sqr().sum(axis=-1)
-        s1, s2, s3 = _series(uu, 1), _series(uu, 2), _series(uu, 3)
-        k = _skew_ia(r)
-        k2 = _matmul3(k, k)
-        eye = [[1.0 if i == j else 0.0 for j in range(3)] for i in range(3)]
-        rot = [[k[i][j] * s1 + k2[i][j] * s2 + eye[i][j] for j in range(3)] for i in range(3)]
-        jl = [[k[i][j] * s2 + k2[i][j] * s3 + eye[i][j] for j in range(3)] for i in range(3)]
-        att = self.attachments
-        # R b_i, components (B, n)
-        rb = [sum((rot[i][j][:, None] * att[:, j][None, :] for j in range(3)),
-                  _pt(np.zeros((batch, n)))) for i in range(3)]
-        delta = [sp[:, i][:, None] + rb[i] - self.anchors[:, i][None, :] for i in range(3)]
-        xh = (delta[0].sqr() + delta[1].sqr()).sqrt()
-        u = [delta[0] / xh, delta[1] / xh]
-        l0b = l0
-        cab = interval_cable(fx, fz, l0b, e, self.area[None, :], self.weight[None, :])
+        coeffs = _rodrigues_coefficients(r.sqr().sum(axis=-1))          # (B, 3)
+        k = _skew(r)                                                    # (B, 3, 3)
+        k2 = _mm(k, k)
+        eye = np.eye(3)
+        rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + eye
+        rb = (rot[:, None, :, :] * self.attachments[None, :, None, :]).sum(axis=-1)  # (B,n,3)
+        delta = sp[:, None, 0:3] + rb - self.anchors[None]
+        dx, dy, dz = delta[..., 0], delta[..., 1], delta[..., 2]
+        xh = (dx.sqr() + dy.sqr()).sqrt()
+        u0, u1 = dx / xh, dy / xh
         if jacobian:
-            cab.dx_dfx, cab.dx_dfz, cab.dz_dfz = interval_cable_partials(
-                fx, fz, l0b, e, self.area[None, :], self.weight[None, :])
-        f = [-(fx * u[0]), -(fx * u[1]), -fz]
-        force = [f[0].sum(axis=1), f[1].sum(axis=1), f[2].sum(axis=1) - self.mass_g]
-        mom = [(rb[1] * f[2] - rb[2] * f[1]).sum(axis=1),
-               (rb[2] * f[0] - rb[0] * f[2]).sum(axis=1),
-               (rb[0] * f[1] - rb[1] * f[0]).sum(axis=1)]
-        eq6 = force + mom
-        eq = [eq6[i] for i in _PLANAR_EQ_ROWS] if robot.planar else eq6
-        h = _concat_cols([cab.x - xh, cab.z - delta[2]] + [v[:, None] for v in eq])
+            cab, partials = interval_cable_with_partials(fx, fz, l0, e, self.area, self.weight)
+        else:
+            cab, partials = interval_cable(fx, fz, l0, e, self.area, self.weight), None
+        f = _cat([(-(fx * u0))[..., None], (-(fx * u1))[..., None], (-fz)[..., None]], -1)
+        force = f.sum(axis=1) - _place((3,), [((2,), self.mass_g)])
+        skrb = _skew(rb)                                                # (B, n, 3, 3)
+        mom = _mm(skrb, f[..., None])[..., 0].sum(axis=1)
+        eq6 = _cat([force, mom], -1)
+        eq = eq6[:, _PLANAR_EQ_ROWS] if robot.planar else eq6
+        h = _cat([cab.x - xh, cab.z - dz, eq], 1)
         nsz = self.size
-        plo = np.zeros((2, batch, nsz, n))
-        phi = np.zeros((2, batch, nsz, n))
         idx = np.arange(n)
-        for j, (dx, dz) in enumerate(((cab.dx_dl0, cab.dz_dl0), (cab.dx_de, cab.dz_de))):
-            plo[j][:, idx, idx], phi[j][:, idx, idx] = dx.lo, dx.hi
-            plo[j][:, n + idx, idx], phi[j][:, n + idx, idx] = dz.lo, dz.hi
-        jac_l0, jac_e = IA(plo[0], phi[0]), IA(plo[1], phi[1])
+        b_all = np.arange(batch)[:, None]
+        jac_l0 = _place((batch, nsz, n), [((b_all, idx, idx), cab.dx_dl0),
+                                          ((b_all, n + idx, idx), cab.dz_dl0)])
+        jac_e = _place((batch, nsz, n), [((b_all, idx, idx), cab.dx_de),
+                                         ((b_all, n + idx, idx), cab.dz_de)])
         if not jacobian:
             return IntervalResidualEval(h, None, jac_l0, jac_e)
-        N6 = 2 * n + 6
-        lo = np.zeros((batch, N6, N6))
-        hi = np.zeros((batch, N6, N6))
-
-        def put(rows, cols, val: IA):
-            lo[:, rows, cols] = val.lo
-            hi[:, rows, cols] = val.hi
-
-        # d delta / d pose6 = [I | -[R b]x J_l]
-        skrb = [[None] * 3 for _ in range(3)]
-        zero = _pt(np.zeros((batch, n)))
-        skrb[0] = [zero, -rb[2], rb[1]]
-        skrb[1] = [rb[2], zero, -rb[0]]
-        skrb[2] = [-rb[1], rb[0], zero]
-        drb_dr = [[-(skrb[i][0] * jl[0][j][:, None] + skrb[i][1] * jl[1][j][:, None]
-                     + skrb[i][2] * jl[2][j][:, None]) for j in range(3)] for i in range(3)]
-        one = _pt(np.ones((batch, n)))
-        dd = [[(one if i == j else zero) for j in range(3)] + drb_dr[i] for i in range(3)]
-        for c in range(6):
-            put(idx, c, -(u[0] * dd[0][c] + u[1] * dd[1][c]))
-            put(n + idx, c, -dd[2][c])
-        put(idx, 6 + idx, cab.dx_dfx)
-        put(idx, 6 + n + idx, cab.dx_dfz)
-        put(n + idx, 6 + idx, cab.dx_dfz)
-        put(n + idx, 6 + n + idx, cab.dz_dfz)
-        # du/dpose = (I - u u^T)/xh d delta_h
-        p00 = (1.0 - u[0].sqr()) / xh
-        p01 = -(u[0] * u[1]) / xh
-        p11 = (1.0 - u[1].sqr()) / xh
-        du = [[p00 * dd[0][c] + p01 * dd[1][c] for c in range(6)],
-              [p01 * dd[0][c] + p11 * dd[1][c] for c in range(6)],
-              [zero] * 6]
-        dfp = [[-(fx * du[i][c]) for c in range(6)] for i in range(3)]
-        dfx = [-u[0], -u[1], zero]
-        dfz = [zero, zero, -one]
+        dx_dfx, dx_dfz, dz_dfz = partials
+        jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + eye
+        drb_dr = -_mm(skrb, jl[:, None])                                # (B, n, 3, 3)
+        dd = _cat([IA(np.broadcast_to(eye, drb_dr.shape)), drb_dr], -1)  # (B, n, 3, 6)
+        rows_x = -(u0[..., None] * dd[..., 0, :] + u1[..., None] * dd[..., 1, :])
+        rows_z = -dd[..., 2, :]
+        inv = 1.0 / xh
+        p00 = (1.0 - u0.sqr()) * inv
+        p01 = -(u0 * u1) * inv
+        p11 = (1.0 - u1.sqr()) * inv
+        du0 = p00[..., None] * dd[..., 0, :] + p01[..., None] * dd[..., 1, :]
+        du1 = p01[..., None] * dd[..., 0, :] + p11[..., None] * dd[..., 1, :]
+        zero6 = IA(np.zeros(du0.shape))
+        dfp = -(fx[..., None, None] * _cat([du0[..., None, :], du1[..., None, :],
+                                             zero6[..., None, :]], -2))  # (B, n, 3, 6)
+        dfx = _cat([(-u0)[..., None], (-u1)[..., None], IA(np.zeros(u0.shape + (1,)))], -1)
+        drb = _cat([IA(np.zeros(drb_dr.shape)), drb_dr], -1)
+        dm_dpose = (_mm(skrb, dfp) - _mm(_skew(f), drb)).sum(axis=1)     # (B, 3, 6)
+        dm_dfx = _mm(skrb, dfx[..., None])[..., 0]                      # (B, n, 3)
+        dm_dfz = -skrb[..., :, 2]                                       # df/dFz = -e_z
         r0 = 2 * n
-        for i in range(3):
-            for c in range(6):
-                put(r0 + i, c, dfp[i][c].sum(axis=1))
-            put(r0 + i, 6 + idx, dfx[i])
-            put(r0 + i, 6 + n + idx, dfz[i])
-        drb = [[zero] * 3 + drb_dr[i] for i in range(3)]
-        skf = [[zero, -f[2], f[1]], [f[2], zero, -f[0]], [-f[1], f[0], zero]]
-        for i in range(3):
-            for c in range(6):
-                val = (skrb[i][0] * dfp[0][c] + skrb[i][1] * dfp[1][c] + skrb[i][2] * dfp[2][c]
-                       - (skf[i][0] * drb[0][c] + skf[i][1] * drb[1][c] + skf[i][2] * drb[2][c]))
-                put(r0 + 3 + i, c, val.sum(axis=1))
-            put(r0 + 3 + i, 6 + idx, skrb[i][0] * dfx[0] + skrb[i][1] * dfx[1]
-                + skrb[i][2] * dfx[2])
-            put(r0 + 3 + i, 6 + n + idx, skrb[i][0] * dfz[0] + skrb[i][1] * dfz[1]
-                + skrb[i][2] * dfz[2])
+        n6 = 2 * n + 6
+        ii = np.arange(3)[None, :, None]
+        c6 = np.arange(6)[None, None, :]
+        blocks = [
+            ((b_all[..., None], idx[None, :, None], c6), rows_x),
+            ((b_all[..., None], (n + idx)[None, :, None], c6), rows_z),
+            ((b_all, idx, 6 + idx), dx_dfx), ((b_all, idx, 6 + n + idx), dx_dfz),
+            ((b_all, n + idx, 6 + idx), dx_dfz), ((b_all, n + idx, 6 + n + idx), dz_dfz),
+            ((slice(None), slice(r0, r0 + 3), slice(0, 6)), dfp.sum(axis=1)),
+            ((b_all[..., None], r0 + ii, 6 + idx[None, None, :]), dfx.swapaxes(1, 2)),
+            ((slice(None), slice(r0 + 3, r0 + 6), slice(0, 6)), dm_dpose),
+            ((b_all[..., None], r0 + 3 + ii, 6 + idx[None, None, :]), dm_dfx.swapaxes(1, 2)),
+            ((b_all[..., None], r0 + 3 + ii, 6 + n + idx[None, None, :]),
+             dm_dfz.swapaxes(1, 2)),
+        ]
+        jac = _place((batch, n6, n6), blocks)
+        lo, hi = jac.lo.copy(), jac.hi.copy()
+        lo[:, r0 + 2, 6 + n:6 + 2 * n] = -1.0                           # d force_z / d Fz
+        hi[:, r0 + 2, 6 + n:6 + 2 * n] = -1.0
         if robot.planar:
             rows = np.concatenate([np.arange(2 * n), 2 * n + _PLANAR_EQ_ROWS])
             cols = np.concatenate([_PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
@@ -379,11 +405,6 @@ class IntervalResidual:
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
         return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e)
-
-
-def _concat_cols(parts) -> IA:
-    return IA(np.concatenate([p.lo for p in parts], axis=1),
-              np.concatenate([p.hi for p in parts], axis=1))
 
 
 def interval_cable_point(fx, fz, l0, e, area, w) -> IntervalCable:
