@@ -46,19 +46,19 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     (B, n) and preconditioners ``precond`` (B, N, N).
 
     The parameter dependence uses the mean-value form
-    ``H(c, P) in H(c, p_m) + J_p(c, P) (P - p_m)`` with the product ``C J_p`` formed
+    ``H(c, P) in H(c, p_m) + J_p(Y, P) (P - p_m)`` with the product ``C J_p`` formed
     first, so that the correlation of the residual components along P is kept.
     """
     batch, size = center.shape
     l0_m, e_m = l0.mid(), e.mid()
-    pt_c = IA(center)
-    ys = _stack_rows([pt_c, pt_c, box])
-    l0s = _stack_rows([IA(l0_m), l0, l0])
-    es = _stack_rows([IA(e_m), e, e])
+    ys = _stack_rows([IA(center), box])
+    l0s = _stack_rows([IA(l0_m), l0])
+    es = _stack_rows([IA(e_m), e])
     ev = ires.evaluate(ys, l0s, es, jacobian=True)
     h_c = ev.h[:batch]
-    jp_l0, jp_e = ev.jac_l0[batch:2 * batch], ev.jac_e[batch:2 * batch]
-    jac = ev.jac[2 * batch:]
+    # J_p over the whole box (contains J_p(c, P)); J over the box
+    jp_l0, jp_e = ev.jac_l0[batch:], ev.jac_e[batch:]
+    jac = ev.jac[batch:]
     eye = np.broadcast_to(np.eye(size), precond.shape)
     m = eye - precond @ jac                                       # (B, N, N)
     ch = (precond @ h_c[..., None])[..., 0]
@@ -105,66 +105,69 @@ class SegmentCertifier:
     def __call__(self, y_a, y_b, p_a, p_b) -> np.ndarray:
         """True where one solution branch provably joins ``y_a`` (at ``p_a``) to ``y_b``."""
         batch = len(y_a)
+        # end points: each distinct (y, p) is proven once (steps share their ends)
+        ends = np.concatenate([np.hstack([y_a, p_a]), np.hstack([y_b, p_b])])
+        uniq, inverse = np.unique(ends, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        n_y = y_a.shape[1]
+        end_ok = self.certify_point(uniq[:, :n_y], uniq[:, n_y:])
+        ok_ab = end_ok[inverse[:batch]] & end_ok[inverse[batch:]]
         za, zb = self.end_box(y_a), self.end_box(y_b)
         step = np.abs(y_b - y_a)
         pad = self.inflation * step + 4.0 * self.end_radius * (1.0 + np.abs(y_a) + np.abs(y_b))
         ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
-        centers = np.concatenate([0.5 * (y_a + y_b), y_a, y_b])
-        l0 = _stack_rows([*self.parameter_boxes(p_a, p_b)[:1], self.parameter_boxes(p_a, p_a)[0],
-                          self.parameter_boxes(p_b, p_b)[0]])
-        e = _stack_rows([self.parameter_boxes(p_a, p_b)[1], self.parameter_boxes(p_a, p_a)[1],
-                         self.parameter_boxes(p_b, p_b)[1]])
-        ev = self.res.evaluate(centers, l0.mid(), e.mid())
+        centers = 0.5 * (y_a + y_b)
+        l0, e = self.parameter_boxes(p_a, p_b)
+        precond, good = self._preconditioners(centers, l0.mid(), e.mid())
+        # segment box: epsilon-inflation from the Krawczyk image
+        seg_ok = np.zeros(batch, dtype=bool)
+        todo = np.flatnonzero(good)
+        for _ in range(self.inflation_rounds):
+            if todo.size == 0:
+                break
+            self.tests += len(todo)
+            kr = krawczyk_test(self.ires, ybox[todo], centers[todo], l0[todo], e[todo],
+                               precond[todo])
+            seg_ok[todo[kr.ok]] = True
+            fail = ~kr.ok
+            if not fail.any():
+                break
+            # Y <- hull(Y, K) inflated by 10 % of the image width (epsilon-inflation)
+            img = kr.image[fail]
+            old = ybox[todo[fail]]
+            grow = 0.1 * (img.hi - img.lo) + 1e-12 * (1.0 + np.abs(img.mid()))
+            new_lo = np.minimum(old.lo, img.lo) - grow
+            new_hi = np.maximum(old.hi, img.hi) + grow
+            finite = np.all(np.isfinite(new_lo) & np.isfinite(new_hi), axis=1)
+            nxt = todo[fail][finite]
+            lo, hi = ybox.lo.copy(), ybox.hi.copy()
+            lo[nxt], hi[nxt] = new_lo[finite], new_hi[finite]
+            ybox = IA(lo, hi)
+            todo = nxt
+        inside = (np.all(ybox.lo <= za.lo, axis=1) & np.all(za.hi <= ybox.hi, axis=1)
+                  & np.all(ybox.lo <= zb.lo, axis=1) & np.all(zb.hi <= ybox.hi, axis=1))
+        return seg_ok & ok_ab & inside
+
+    def _preconditioners(self, centers, l0_mid, e_mid):
+        ev = self.res.evaluate(centers, l0_mid, e_mid)
         with np.errstate(all="ignore"):
             try:
                 precond = np.linalg.inv(ev.jac)
+                good = np.all(np.isfinite(precond), axis=(1, 2))
             except np.linalg.LinAlgError:
-                return np.zeros(batch, dtype=bool)
-        good = np.all(np.isfinite(precond), axis=(1, 2))
-        precond = np.where(good[:, None, None], precond, 0.0)
-        # end boxes: fixed; segment box: epsilon-inflation from the Krawczyk image
-        ok_ab = None
-        seg_ok = np.zeros(batch, dtype=bool)
-        todo = np.arange(batch)
-        for attempt in range(self.inflation_rounds):
-            if attempt == 0:
-                rows = np.concatenate([todo, batch + np.arange(2 * batch)])
-                boxes = _stack_rows([ybox, za, zb])
-            else:
-                rows = todo
-                boxes = ybox[todo]
-            self.tests += len(rows)
-            kr = krawczyk_test(self.ires, boxes, centers[rows], l0[rows], e[rows],
-                               precond[rows])
-            k_seg = kr.ok[:len(todo)]
-            if attempt == 0:
-                ok_ab = kr.ok[batch:2 * batch] & kr.ok[2 * batch:]
-            seg_ok[todo[k_seg]] = True
-            todo_next = todo[~k_seg]
-            if todo_next.size == 0:
-                break
-            # Y <- hull(Y, K) inflated by 10 % of the image width (standard epsilon-inflation)
-            img = kr.image[:len(todo)][~k_seg]
-            old = ybox[todo_next]
-            grow = 0.1 * (img.hi - img.lo) + 1e-12 * (1.0 + np.abs(img.mid()))
-            new = IA(np.minimum(old.lo, img.lo) - grow, np.maximum(old.hi, img.hi) + grow)
-            bad = ~np.all(np.isfinite(new.lo) & np.isfinite(new.hi), axis=1)
-            todo_next = todo_next[~bad]
-            if todo_next.size == 0:
-                break
-            lo = ybox.lo.copy()
-            hi = ybox.hi.copy()
-            lo[todo_next], hi[todo_next] = new.lo[~bad], new.hi[~bad]
-            ybox = IA(lo, hi)
-            todo = todo_next
-        inside = (np.all(ybox.lo <= za.lo, axis=1) & np.all(za.hi <= ybox.hi, axis=1)
-                  & np.all(ybox.lo <= zb.lo, axis=1) & np.all(zb.hi <= ybox.hi, axis=1))
-        good = good[:batch] & good[batch:2 * batch] & good[2 * batch:]
-        return seg_ok & ok_ab & inside & good
+                precond = np.zeros_like(ev.jac)
+                good = np.zeros(len(centers), dtype=bool)
+                for i, jac in enumerate(ev.jac):
+                    try:
+                        precond[i] = np.linalg.inv(jac)
+                        good[i] = np.all(np.isfinite(precond[i]))
+                    except np.linalg.LinAlgError:
+                        pass
+        return np.where(good[:, None, None], precond, 0.0), good
 
     def certify_point(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Prove a unique solution in the end box of each ``y`` (B, N) at ``p`` (B, m)."""
         l0, e = self.parameter_boxes(p, p)
-        ev = self.res.evaluate(y, l0.lo, e.lo)
-        precond = np.linalg.inv(ev.jac)
-        return krawczyk_test(self.ires, self.end_box(y), y, l0, e, precond).ok
+        precond, good = self._preconditioners(y, l0.lo, e.lo)
+        self.tests += len(y)
+        return krawczyk_test(self.ires, self.end_box(y), y, l0, e, precond).ok & good
