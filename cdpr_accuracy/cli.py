@@ -9,6 +9,7 @@ scenario file or bad arguments.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 __all__ = ["main"]
@@ -23,8 +24,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"cdpr-accuracy: error: {exc}", file=sys.stderr)
         return 2
-    if args.alpha is not None and not args.alpha > 0:
-        print(f"cdpr-accuracy: error: --alpha must be positive, got {args.alpha}",
+    if args.alpha is not None and not (math.isfinite(args.alpha) and args.alpha > 0):
+        print(f"cdpr-accuracy: error: --alpha must be a finite positive number, got {args.alpha}",
               file=sys.stderr)
         return 2
     report = analyze_scenario(scenario, alpha=args.alpha,

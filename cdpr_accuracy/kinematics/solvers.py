@@ -153,7 +153,12 @@ def _result_from_y(res: Residual, y, l0, young, status, message, it, redundancy=
 
 
 def _validate_vector(v, size: int, what: str, positive: bool = False):
-    arr = np.asarray(v, dtype=float).reshape(-1)
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return None, f"{what}: must be {size} numbers, got {v!r}"
+    if arr.ndim != 1:
+        return None, f"{what}: must be a flat list of {size} numbers, got shape {arr.shape}"
     if arr.size != size:
         return None, f"{what}: expected {size} values, got {arr.size}"
     if not np.all(np.isfinite(arr)):
@@ -192,7 +197,15 @@ def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
     if initial_forces is None:
         fx0, fz0 = straight_line_forces(robot, pose0)
     else:
-        fx0, fz0 = (np.asarray(f, float) for f in initial_forces)
+        if not isinstance(initial_forces, (tuple, list)) or len(initial_forces) != 2:
+            return _fail("invalid_input", "initial_forces: must be a pair (fx, fz) of "
+                                          f"{n}-vectors")
+        fx0, why = _validate_vector(initial_forces[0], n, "initial_forces fx", positive=True)
+        if why:
+            return _fail("invalid_input", why)
+        fz0, why = _validate_vector(initial_forces[1], n, "initial_forces fz")
+        if why:
+            return _fail("invalid_input", why)
     y0 = res.pack(pose0, fx0, fz0)
     y, it, status, msg = _newton(res, y0, l0, young, tol, max_iter)
     return _result_from_y(res, y, l0, young, status, msg, it)
@@ -241,12 +254,15 @@ def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
     vert = [robot.cable_names[i] for i in np.flatnonzero(horizontal <= 1e-12)]
     if vert:
         return _fail("vertical", f"vertical cable(s) {', '.join(vert)} at this pose")
+    why = _check_redundancy(robot, redundancy)
+    if why:
+        return _fail("invalid_input", why)
     if redundancy.kind == "min_tension_norm":
-        return _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter)
-    try:
-        idx = np.array([robot.cable_index(c) for c in redundancy.cables], dtype=int)
-    except KeyError as exc:
-        return _fail("invalid_input", str(exc.args[0]))
+        try:
+            return _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            return _fail("inconsistent", f"IK with {redundancy.describe()} failed: {exc}")
+    idx = np.array([robot.cable_index(c) for c in redundancy.cables], dtype=int)
     values = np.asarray(redundancy.values, dtype=float)
     n_eq = 2 * n + dof + len(idx)
     if n_eq < 3 * n:
@@ -315,6 +331,34 @@ def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
     if out.success and np.any(l0 <= 0):
         out.success, out.status, out.message = False, "inconsistent", "negative rest length"
     return out
+
+
+def _check_redundancy(robot: RobotModel, red: Redundancy) -> str:
+    """Empty string when the redundancy resolution is well formed, else the reason."""
+    from ..model.scenario import REDUNDANCY_KINDS
+
+    if red.kind not in REDUNDANCY_KINDS:
+        return (f"redundancy resolution: unknown kind {red.kind!r} (one of "
+                f"{', '.join(REDUNDANCY_KINDS)})")
+    if red.kind == "min_tension_norm":
+        if not (np.isfinite(red.min_tension) and red.min_tension >= 0):
+            return f"min_tension: must be a finite number >= 0, got {red.min_tension!r}"
+        return ""
+    if len(red.cables) != len(red.values):
+        return (f"redundancy resolution: {len(red.cables)} cable(s) but {len(red.values)} "
+                "value(s)")
+    for c in red.cables:
+        if c not in robot.cable_names:
+            return (f"redundancy resolution: unknown cable name {c!r}; known cables: "
+                    f"{', '.join(robot.cable_names)}")
+    if len(set(red.cables)) != len(red.cables):
+        return "redundancy resolution: a cable is named twice"
+    vals = np.asarray(red.values, dtype=float)
+    if not np.all(np.isfinite(vals)):
+        return "redundancy resolution: values contain NaN or infinity"
+    if red.kind == "fixed_lengths" and np.any(vals <= 0):
+        return "redundancy resolution: fixed rest lengths must be positive"
+    return ""
 
 
 def _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter):

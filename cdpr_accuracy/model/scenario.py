@@ -127,6 +127,12 @@ def _number(v: Any, path: str, positive: bool = False, nonneg: bool = False) -> 
     return x
 
 
+def _name(v: Any, path: str) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise ScenarioError(f"{path}: must be a non-empty string, got {v!r}")
+    return v
+
+
 def _vector(v: Any, size: int, path: str) -> list[float]:
     if not isinstance(v, (list, tuple)):
         raise ScenarioError(f"{path}: must be a list of {size} numbers, got {v!r}")
@@ -135,8 +141,16 @@ def _vector(v: Any, size: int, path: str) -> list[float]:
     return [_number(x, f"{path}[{i}]") for i, x in enumerate(v)]
 
 
+def _mapping(d: Any, path: str) -> dict:
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{path or '<root>'}: must be a mapping, got "
+                            f"{type(d).__name__} {d!r}")
+    return d
+
+
 def _check_keys(d: dict, allowed: set[str], path: str) -> None:
-    extra = sorted(set(d) - allowed)
+    _mapping(d, path)
+    extra = sorted(str(k) for k in set(d) - allowed)
     if extra:
         raise ScenarioError(f"{_join(path, extra[0])}: unknown key (allowed: "
                             f"{', '.join(sorted(allowed))})")
@@ -169,7 +183,7 @@ def _per_cable(v: Any, n: int, path: str, pair: bool):
 def _robot_from_dict(d: dict) -> RobotModel:
     path = "robot"
     _check_keys(d, {"name", "planar", "gravity", "platform", "cables"}, path)
-    name = str(_get(d, "name", path, "robot"))
+    name = _name(_get(d, "name", path, "robot"), "robot.name")
     planar = _get(d, "planar", path, False)
     if not isinstance(planar, bool):
         raise ScenarioError(f"robot.planar: must be true or false, got {planar!r}")
@@ -194,7 +208,7 @@ def _robot_from_dict(d: dict) -> RobotModel:
         p = f"robot.cables[{i}]"
         _check_keys(c, {"name", "anchor", "attachment", "diameter", "linear_density",
                         "young_modulus"}, p)
-        cname = str(_get(c, "name", p, f"cable_{i + 1}"))
+        cname = _name(_get(c, "name", p, f"cable_{i + 1}"), f"{p}.name")
         if cname in seen:
             raise ScenarioError(f"{p}.name: duplicate cable name {cname!r}")
         seen.add(cname)
@@ -220,6 +234,7 @@ def _uncertainty_from_dict(d: dict, robot: RobotModel) -> UncertaintyModel:
     if d is None:
         d = {}
     _check_keys(d, {"young_modulus", "length_tolerance"}, "uncertainty")
+    d = dict(d)
     e_raw = d.get("young_modulus")
     if e_raw is None:
         bounds = [(c.young_modulus, c.young_modulus) for c in robot.cables]
@@ -292,7 +307,8 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     robot = _robot_from_dict(_get(d, "robot", ""))
     unc = _uncertainty_from_dict(d.get("uncertainty"), robot)
     nominal = _nominal_from_dict(_get(d, "nominal", ""), robot)
-    an = d.get("analysis") or {}
+    an = d.get("analysis")
+    an = {} if an is None else an
     _check_keys(an, {"alpha", "certify"}, "analysis")
     alpha = _number(an.get("alpha", 1e-5), "analysis.alpha", positive=True)
     certify = an.get("certify", True)

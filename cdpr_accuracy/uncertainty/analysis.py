@@ -60,6 +60,14 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose=None, lengths
         base.timings = timings
         return base
     space = ParameterSpace(robot, uncertainty, nom.lengths, robot.young_moduli)
+    from .walk import MAX_WALK_PARAMETERS
+
+    if space.m > MAX_WALK_PARAMETERS:
+        base.message = (f"{space.m} uncertain parameters ({', '.join(space.names)}): 2^{space.m} "
+                        f"codes exceed the limit of 2^{MAX_WALK_PARAMETERS} of the status-code "
+                        "walk")
+        base.timings = timings
+        return base
     certifier = None
     if certified_continuation:
         from ..certify.krawczyk import SegmentCertifier

@@ -21,7 +21,11 @@ from ..kinematics.solvers import MIN_FX, KinematicsResult
 from .continuation import Certifier, Segments, certify_segments, continue_batch
 from .parameters import ParameterSpace
 
-__all__ = ["ExtremalWalk", "WalkResult", "pose_error"]
+__all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS"]
+
+# The plain walk keeps every code's solution and certifies all steps in batches;
+# beyond 2^12 codes its memory grows past what a workstation should spend on it.
+MAX_WALK_PARAMETERS = 12
 
 
 def pose_error(res: Residual, pose: np.ndarray, nominal: np.ndarray) -> np.ndarray:
@@ -88,8 +92,9 @@ class ExtremalWalk:
         t0 = time.perf_counter()
         space, res = self.space, self.res
         m = space.m
-        if m > 24:
-            raise ValueError(f"{m} uncertain parameters: 2^{m} codes is too many for the walk")
+        if m > MAX_WALK_PARAMETERS:
+            raise ValueError(f"{m} uncertain parameters: 2^{m} codes exceed the walk's limit "
+                             f"of 2^{MAX_WALK_PARAMETERS}")
         n_codes = 1 << m
         full = n_codes - 1
         y = np.full((n_codes, res.size), np.nan)

@@ -384,10 +384,6 @@ def test_parse_yaml_raises_yaml_errors_itself():
         parse_yaml("a: [1, 2")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: a section that is not a mapping (null, a number, a string, a list) is "
-    "passed to _check_keys before the mapping check, giving TypeError/AttributeError or a "
-    "misleading 'unknown key' message instead of '<path>: must be a mapping'"))
 @pytest.mark.parametrize("path, value, key_path", [
     (["nominal"], None, "nominal"),
     (["robot", "platform"], 5, "robot.platform"),
@@ -539,12 +535,12 @@ def test_inverse_kinematics_singular_resolution(spatial):
     assert "rank 23 < 24" in r.message and "does not determine the IK" in r.message
 
 
-def test_direct_kinematics_slack_initial_forces(planar):
+def test_direct_kinematics_zero_initial_forces(planar):
     s, nom = planar
     r = solve_direct_kinematics(s.robot, nom.lengths, initial_pose=s.nominal.pose,
                                 initial_forces=(np.zeros(4), np.zeros(4)))
-    assert (r.success, r.status) == (False, "slack")
-    assert "slack cable" in r.message
+    assert (r.success, r.status) == (False, "invalid_input")
+    assert "initial_forces fx[0]: must be positive" in r.message
 
 
 def test_direct_kinematics_iteration_limit(planar):
@@ -575,10 +571,6 @@ def test_min_tension_norm_respects_min_tension(planar):
     assert np.any(r.tau_b <= 25.0 + 1e-3)            # the bound is active at the optimum
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: min_tension_norm IK at an unreachable pose (or with a NaN min_tension) "
-    "raises numpy.linalg.LinAlgError ('SVD did not converge') from the Gauss-Newton polish "
-    "in _ik_min_tension instead of returning a failed KinematicsResult"))
 @pytest.mark.parametrize("pose, min_tension", [([5.0, 0.0, 0.0], 1.0), ([0.0, 3.0, 0.0], 1.0),
                                                ([0.0, -0.2, 0.0], math.nan)])
 def test_min_tension_norm_unreachable_pose_fails_cleanly(planar, pose, min_tension):
@@ -589,10 +581,6 @@ def test_min_tension_norm_unreachable_pose_fails_cleanly(planar, pose, min_tensi
     assert r.status in ("inconsistent", "invalid_input", "max_iterations")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: initial_forces of solve_direct_kinematics is not validated: wrong sizes "
-    "raise ValueError (broadcast / unpack) and NaN forces are reported as status 'slack' "
-    "instead of 'invalid_input'"))
 @pytest.mark.parametrize("forces", [(np.ones(3), np.ones(3)), np.ones(8),
                                     (np.full(4, np.nan), np.full(4, -10.0))])
 def test_direct_kinematics_bad_initial_forces(planar, forces):
@@ -602,9 +590,6 @@ def test_direct_kinematics_bad_initial_forces(planar, forces):
     assert "initial_forces" in r.message
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: non-numeric vectors raise ValueError ('could not convert string to "
-    "float') from np.asarray in _validate_vector instead of returning invalid_input"))
 @pytest.mark.parametrize("which", ["dk", "ik"])
 def test_solvers_non_numeric_input(planar, which):
     s, _ = planar
@@ -615,11 +600,6 @@ def test_solvers_non_numeric_input(planar, which):
     assert (r.success, r.status) == (False, "invalid_input")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: solve_inverse_kinematics does not validate a Redundancy built in code: an "
-    "unknown kind is silently solved as fixed_lengths, len(values) != len(cables) is "
-    "truncated by zip/broadcast, NaN values give 'inconsistent ... residual nan' -- all "
-    "should be status 'invalid_input'"))
 @pytest.mark.parametrize("red", [
     Redundancy("bogus", ("cable_1",), (1.0,)),
     Redundancy("fixed_vertical_force", ("cable_1", "cable_2"), (-20.0,)),

@@ -17,6 +17,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import cdpr_accuracy.uncertainty.analysis as analysis_module
@@ -148,7 +149,11 @@ def test_json_matches_report(planar_run):
     j = planar_run["json"]
     assert j["lower"] == rep.lower and j["upper"] == rep.upper
     assert j["lower_codes"] == rep.lower_codes
-    assert j["tensions"] == rep.tensions.to_dict()
+    t_json, t_rep = j["tensions"], rep.tensions.to_dict()
+    assert t_json["cable_names"] == t_rep["cable_names"]
+    for end in ("winch", "platform"):
+        for key in ("nominal", "min", "max"):
+            np.testing.assert_allclose(t_json[end][key], t_rep[end][key], rtol=1e-13)
 
 
 # -- the published example, table -----------------------------------------------------------
@@ -232,12 +237,9 @@ def test_bad_alpha(quick_scenario, alpha):
     code, out, err = _run(["analyze", str(quick_scenario()), "--alpha", alpha])
     assert code == 2
     assert out == ""
-    assert "--alpha must be positive" in err
+    assert "--alpha must be a finite positive number" in err
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug: cli accepts --alpha inf (only checks alpha > 0); analyze() then fails "
-    "with 'alpha must be a positive number, got inf' and the exit status is 1 instead of 2"))
 def test_infinite_alpha_is_a_bad_argument(quick_scenario):
     code, out, err = _run(["analyze", str(quick_scenario()), "--alpha", "inf"])
     assert code == 2

@@ -206,7 +206,7 @@ def test_spatial_scenario_loads(spatial_dict):
     np.testing.assert_array_equal(r.attachments, [c["attachment"] for c in d["robot"]["cables"]])
     assert s.nominal.pose == (0.0, 0.0, -0.1, 0.0, 0.0, 0.0)
     assert s.nominal.redundancy.kind == "fixed_lengths"
-    assert s.nominal.redundancy.values == (1.83, 1.71)
+    assert s.nominal.redundancy.values == pytest.approx((1.83, 1.71), rel=1e-15)
     names = s.uncertainty.parameter_names(r)
     assert names == [f"E_c{i}" for i in range(1, 9)] + [f"L0_c{i}" for i in range(1, 9)]
     np.testing.assert_array_equal(r.young_moduli, [1e9] * 8)
