@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares, linprog, minimize
+from scipy.optimize import least_squares, minimize, nnls
 
 from ..model.robot import RobotModel
 from ..model.scenario import Redundancy
@@ -58,8 +58,13 @@ def _fail(status: str, message: str, **kw) -> KinematicsResult:
 
 def straight_line_forces(robot: RobotModel, pose: np.ndarray,
                          min_tension: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Initial guess of (Fx, Fz) at ``pose`` from straight cables: the minimum-norm
-    tension distribution of the equilibrium, lifted to at least ``min_tension`` (N)."""
+    """Initial guess of (Fx, Fz) at ``pose`` from straight cables.
+
+    The tensions t solve ``min ||t||^2`` subject to the platform equilibrium (in the
+    least-squares sense when it has no exact solution) and ``t >= t_min``, with
+    ``t_min`` the larger of ``min_tension`` (N) and twice the cable's weight, so
+    that the guess does not describe wildly sagging cables.
+    """
     res = Residual(robot)
     b, _ = res.platform_points(np.asarray(pose, float)[None])
     b = b[0]
@@ -71,23 +76,13 @@ def straight_line_forces(robot: RobotModel, pose: np.ndarray,
     g = np.array([0, 0, robot.mass * robot.gravity, 0, 0, 0], dtype=float)
     if robot.planar:
         wrench, g = wrench[[0, 2, 4]], g[[0, 2, 4]]
-    t, *_ = np.linalg.lstsq(wrench, g, rcond=None)
-    if np.any(t < min_tension):
-        # shift along the null space (if any) to make all tensions positive
-        _, s, vt = np.linalg.svd(wrench)
-        null = vt[len(s[s > 1e-12 * s[0]]):]
-        if len(null):
-            k = null.shape[0]
-            # maximise the smallest tension: t + N^T c >= s, maximise s
-            cost = np.zeros(k + 1)
-            cost[-1] = -1.0
-            a_ub = np.hstack([-null.T, np.ones((len(t), 1))])
-            lp = linprog(cost, A_ub=a_ub, b_ub=t, bounds=[(-1e6, 1e6)] * k + [(None, 1e6)])
-            if lp.success:
-                t = t + null.T @ lp.x[:k]
-                if t.min() < min_tension:
-                    t = t * (min_tension / max(t.min(), 1e-12)) if t.min() > 0 else t
-        t = np.maximum(t, min_tension)
+    t_min = np.maximum(min_tension, 2.0 * robot.weights * length)
+    # t = t_min + tau, tau >= 0: nnls on [rho W; I] tau ~ [rho (g - W t_min); -t_min]
+    rho = 1e3
+    lhs = np.vstack([rho * wrench, np.eye(len(t_min))])
+    rhs = np.concatenate([rho * (g - wrench @ t_min), -t_min])
+    tau, _ = nnls(lhs, rhs, maxiter=50 * len(t_min))
+    t = t_min + tau
     horiz = np.hypot(delta[:, 0], delta[:, 1])
     return t * horiz / length, t * delta[:, 2] / length
 
@@ -264,73 +259,202 @@ def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
             return _fail("inconsistent", f"IK with {redundancy.describe()} failed: {exc}")
     idx = np.array([robot.cable_index(c) for c in redundancy.cables], dtype=int)
     values = np.asarray(redundancy.values, dtype=float)
-    n_eq = 2 * n + dof + len(idx)
-    if n_eq < 3 * n:
+    if 2 * n + dof + len(idx) < 3 * n:
         return _fail("invalid_input",
                      f"{redundancy.describe()} fixes {len(idx)} value(s) but the robot has "
                      f"{n - dof} redundant degree(s) of freedom: underdetermined IK")
-    fx0, fz0 = straight_line_forces(robot, pose)
-    l00 = np.linalg.norm(delta, axis=1)
-    if redundancy.kind == "fixed_vertical_force":
-        # scale the straight-line distribution to match the prescribed Fz
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.nanmean(values / fz0[idx])
-        if np.isfinite(s) and s > 0:
-            fx0, fz0 = fx0 * s, fz0 * s
-    else:
-        l00[idx] = values
-    z = np.concatenate([l00, fx0, fz0])
-    rhs_target = values
+    z, status, msg, it = _ik_homotopy(robot, pose, young, redundancy.kind, idx, values, tol,
+                                      max_iter)
+    l0, fx, fz = z[:n], z[n:2 * n], z[2 * n:]
+    if status == "inconsistent":
+        msg = f"IK with {redundancy.describe()}: {msg}"
+    out = _result_from_y(res, res.pack(pose, fx, fz), l0, young, status, msg, it,
+                         redundancy.describe())
+    if out.success and np.any(l0 <= 0):
+        out.success, out.status, out.message = False, "inconsistent", "negative rest length"
+    return out
 
-    def system(z):
+
+def _scaled_robot(robot: RobotModel, lam: float) -> RobotModel:
+    """The robot with cable weights scaled by lam and compliances by lam (lam = 0:
+    massless inextensible cables, lam = 1: the robot itself)."""
+    from ..model.robot import CableSpec
+
+    if lam == 1.0:
+        return robot
+    cables = [CableSpec(c.name, c.anchor, c.attachment, c.diameter, c.linear_density * lam,
+                        c.young_modulus / lam if lam > 0 else np.inf) for c in robot.cables]
+    return RobotModel.build(robot.name, robot.planar, robot.gravity, robot.mass, cables)
+
+
+def _ik_system(res: Residual, pose, young, kind: str, idx, n: int, dof: int):
+    """IK equations and Jacobian in z = (L0, Fx, Fz) plus the resolution rows
+    ``q(z) - target`` (q = Fz or L0 of the named cables)."""
+    n_eq = 2 * n + dof + len(idx)
+
+    def system(z, target):
         l0, fx, fz = z[:n], z[n:2 * n], z[2 * n:]
         ev = res.evaluate(res.pack(pose, fx, fz)[None], l0[None], young[None],
                           parameter_jacobian=True)
         jac = np.zeros((n_eq, 3 * n))
         jac[:2 * n + dof, :n] = ev.jac_l0[0]
         jac[:2 * n + dof, n:] = ev.jac[0][:, dof:]
-        extra = np.zeros(len(idx))
-        if redundancy.kind == "fixed_vertical_force":
-            extra = fz[idx] - rhs_target
-            jac[2 * n + dof + np.arange(len(idx)), 2 * n + idx] = 1.0
-        else:
-            extra = l0[idx] - rhs_target
-            jac[2 * n + dof + np.arange(len(idx)), idx] = 1.0
-        return np.concatenate([ev.h[0], extra]), jac
+        col = 2 * n + idx if kind == "fixed_vertical_force" else idx
+        jac[2 * n + dof + np.arange(len(idx)), col] = 1.0
+        return np.concatenate([ev.h[0], z[col] - target]), jac
 
-    r, jac = system(z)
+    return system
+
+
+def _gauss_newton(system, z, target, n_unknowns: int, tol: float, max_iter: int):
+    """Gauss-Newton with backtracking; returns (z, status, message, iterations)."""
+    r, jac = system(z, target)
     norm = np.linalg.norm(r)
-    it = 0
-    status, msg = "max_iterations", f"no convergence in {max_iter} iterations"
+    if not np.isfinite(norm):
+        return z, "inconsistent", "residual not finite at the initial guess", 0
+    if norm < tol:
+        return z, "converged", "converged", 0
     for it in range(1, max_iter + 1):
-        step, _, rank, _ = np.linalg.lstsq(jac, -r, rcond=None)
-        if rank < 3 * n:
-            status, msg = "singular", (f"IK Jacobian has rank {rank} < {3 * n}: "
-                                       f"{redundancy.describe()} does not determine the IK")
-            break
+        try:
+            step, _, rank, _ = np.linalg.lstsq(jac, -r, rcond=None)
+        except np.linalg.LinAlgError:
+            return z, "singular", "IK Jacobian: SVD did not converge", it
+        if rank < n_unknowns:
+            return z, "singular", (f"IK Jacobian has rank {rank} < {n_unknowns}: the "
+                                   "resolution does not determine the IK"), it
         lam = 1.0
         while lam > 1e-6:
             z_new = z + lam * step
-            r_new, jac_new = system(z_new)
+            r_new, jac_new = system(z_new, target)
             n_new = np.linalg.norm(r_new)
             if np.isfinite(n_new) and (n_new < (1 - 1e-4 * lam) * norm or n_new < tol):
                 break
             lam *= 0.5
         else:
-            status, msg = "inconsistent", (
-                f"IK with {redundancy.describe()} has no solution near the initial guess "
-                f"(residual {norm:.3g})")
-            break
+            return z, "inconsistent", f"no solution near the initial guess (residual {norm:.3g})", it
         z, r, jac, norm = z_new, r_new, jac_new, n_new
         if norm < tol:
-            status, msg = "converged", "converged"
-            break
-    l0, fx, fz = z[:n], z[n:2 * n], z[2 * n:]
-    out = _result_from_y(res, res.pack(pose, fx, fz), l0, young, status, msg, it,
-                         redundancy.describe())
-    if out.success and np.any(l0 <= 0):
-        out.success, out.status, out.message = False, "inconsistent", "negative rest length"
-    return out
+            return z, "converged", "converged", it
+    return z, "max_iterations", f"no convergence in {max_iter} iterations", max_iter
+
+
+def _continue_targets(system, z, start, final, tol, max_iter, accept=None):
+    """Gauss-Newton continuation of the resolution targets from ``start`` to ``final``
+    (adaptive steps); returns (z, status, message, iterations, reached fraction)."""
+    s_done, step, total = 0.0, 1.0, 0
+    msg = "converged"
+    while s_done < 1.0:
+        s_new = min(1.0, s_done + step)
+        target = start + s_new * (final - start)
+        z_new, status, msg, it = system_solve(system, z, target, tol, max_iter)
+        total += it
+        if status == "converged" and (accept is None or accept(z_new)):
+            z, s_done = z_new, s_new
+            step = min(2 * step, 1.0)
+        else:
+            if status == "singular":
+                return z_new, status, msg, total, s_done
+            step *= 0.5
+            if step < 1e-4:
+                return z, "inconsistent", msg, total, s_done
+    return z, "converged", "converged", total, 1.0
+
+
+def _complementing_cables(robot: RobotModel, pose) -> np.ndarray:
+    """n - dof cables whose tensions, once fixed, determine the straight-cable tension
+    distribution (pivots of a QR factorisation of the wrench null space)."""
+    from scipy.linalg import qr
+
+    n, dof = robot.n_cables, robot.dof
+    if n == dof:
+        return np.zeros(0, dtype=int)
+    res = Residual(robot)
+    b, rb_ = res.platform_points(np.asarray(pose, float)[None])
+    d = b[0] - robot.anchors
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    wrench = np.concatenate([-d.T, np.cross(rb_[0], -d).T], axis=0)
+    if robot.planar:
+        wrench = wrench[[0, 2, 4]]
+    _, _, vt = np.linalg.svd(wrench)
+    null = vt[dof:]                                   # (n - dof, n)
+    _, _, piv = qr(null, pivoting=True)
+    return np.sort(piv[: n - dof])
+
+
+def system_solve(system, z, target, tol, max_iter):
+    return _gauss_newton(system, z, target, len(z), tol, max_iter)
+
+
+def _ik_homotopy(robot, pose, young, kind, idx, values, tol, max_iter, hold_targets=False):
+    """IK by Gauss-Newton, first directly from a straight-cable guess; else
+
+    A. along the homotopy lam: 0 -> 1 from massless inextensible cables (where the
+       straight cables solve the IK exactly) to the real ones, holding the vertical
+       forces of some cables (the named ones, or the first n - dof) at their
+       straight-cable values, then
+    B. at lam = 1, moving the resolution targets from the values reached to ``values``.
+    """
+    n, dof = robot.n_cables, robot.dof
+    res = Residual(robot)
+    b, _ = res.platform_points(pose[None])
+    chord = np.linalg.norm(b[0] - robot.anchors, axis=1)
+    fx0, fz0 = straight_line_forces(robot, pose)
+    z0 = np.concatenate([chord, fx0, fz0])
+    taut = (lambda z: bool(np.all(z[n:2 * n] > MIN_FX)))
+    if not hold_targets:
+        z_try = z0.copy()
+        if kind == "fixed_vertical_force":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sc = np.nanmean(values / fz0[idx])
+            if np.isfinite(sc) and sc > 0:
+                z_try[n:] *= sc
+        else:
+            z_try[idx] = values
+        system = _ik_system(res, pose, young, kind, idx, n, dof)
+        z, status, msg, it = _gauss_newton(system, z_try, values, 3 * n, tol, max_iter)
+        if (status == "converged" and taut(z)) or status == "singular":
+            return z, status, msg, it
+    # phase A: hold Fz of cables `hold` while the cables get weight and elasticity;
+    # `hold` complements the null space of the straight-cable wrench matrix
+    hold = _complementing_cables(robot, pose)
+    held = z0[2 * n + hold].copy()
+    total = 0
+    zero_robot = _scaled_robot(robot, 0.0)
+    system = _ik_system(Residual(zero_robot), pose, zero_robot.young_moduli,
+                        "fixed_vertical_force", hold, n, dof)
+    z, status, msg, it = _gauss_newton(system, z0, held, 3 * n, tol, max_iter)
+    total += it
+    if status != "converged":
+        return z, status, f"straight-cable IK: {msg}", total
+    lam, step = 0.0, 0.25
+    while lam < 1.0:
+        lam_new = min(1.0, lam + step)
+        rob = _scaled_robot(robot, lam_new)
+        system = _ik_system(Residual(rob), pose, rob.young_moduli if lam_new < 1 else young,
+                            "fixed_vertical_force", hold, n, dof)
+        z_new, status, msg, it = _gauss_newton(system, z, held, 3 * n, tol, max_iter)
+        total += it
+        if status == "converged" and taut(z_new):
+            z, lam = z_new, lam_new
+            step = min(2 * step, 0.5)
+        else:
+            step *= 0.5
+            if step < 1e-4:
+                return z, "inconsistent", (f"no solution: the homotopy from straight cables "
+                                           f"stopped at lam = {lam:.4f} ({msg})"), total
+    if hold_targets:
+        return z, "converged", "converged", total
+    # phase B: switch to the requested resolution (satisfied by z with its current
+    # values) and move its targets to the requested values
+    system = _ik_system(res, pose, young, kind, idx, n, dof)
+    col = 2 * n + idx if kind == "fixed_vertical_force" else idx
+    z, status, msg, it, reached = _continue_targets(system, z, z[col].copy(), values, tol,
+                                                    max_iter, accept=taut)
+    total += it
+    if status != "converged":
+        return z, status, (f"no solution with the requested values (continuation of the "
+                           f"targets stopped at {reached:.4f}: {msg})"), total
+    return z, "converged", "converged", total
 
 
 def _check_redundancy(robot: RobotModel, red: Redundancy) -> str:
@@ -364,16 +488,24 @@ def _check_redundancy(robot: RobotModel, red: Redundancy) -> str:
 def _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter):
     """Minimum 2-norm of the platform-end tensions subject to the IK equations."""
     n, dof = robot.n_cables, robot.dof
-    b, _ = res.platform_points(pose[None])
-    l00 = np.linalg.norm(b[0] - robot.anchors, axis=1)
-    fx0, fz0 = straight_line_forces(robot, pose, min_tension=max(redundancy.min_tension, 1.0))
-    z0 = np.concatenate([l00, fx0, fz0])
+    # a feasible start: the homotopy holding straight-cable vertical forces
+    z0, status, msg, _ = _ik_homotopy(robot, pose, young, "fixed_vertical_force",
+                                      np.zeros(0, dtype=int), np.zeros(0), tol, max_iter,
+                                      hold_targets=True)
+    if status != "converged":
+        return _fail(status, f"IK with {redundancy.describe()}: no feasible start ({msg})")
     scale = max(1.0, robot.mass * robot.gravity)
 
+    cache: dict = {}
+
     def eqs(z):
-        ev = res.evaluate(res.pack(pose, z[n:2 * n], z[2 * n:])[None], z[None, :n],
-                          young[None], parameter_jacobian=True)
-        return ev.h[0], np.hstack([ev.jac_l0[0], ev.jac[0][:, dof:]])
+        key = z.tobytes()
+        if key not in cache:
+            ev = res.evaluate(res.pack(pose, z[n:2 * n], z[2 * n:])[None], z[None, :n],
+                              young[None], parameter_jacobian=True)
+            cache.clear()
+            cache[key] = (ev.h[0], np.hstack([ev.jac_l0[0], ev.jac[0][:, dof:]]))
+        return cache[key]
 
     cons = [{"type": "eq", "fun": lambda z: eqs(z)[0], "jac": lambda z: eqs(z)[1]},
             {"type": "ineq", "fun": lambda z: (z[n:2 * n] ** 2 + z[2 * n:] ** 2) / scale
@@ -388,7 +520,7 @@ def _ik_min_tension(robot, res, pose, young, redundancy, tol, max_iter):
         return float(f @ f) / scale ** 2, np.concatenate([np.zeros(n), 2 * f / scale ** 2])
 
     sol = minimize(obj, z0, jac=True, constraints=cons, method="SLSQP",
-                   options={"maxiter": 500, "ftol": 1e-15})
+                   options={"maxiter": 300, "ftol": 1e-13})
     z = sol.x
     # polish the equations with minimum-norm Gauss-Newton steps (moves the optimum by
     # O(residual) only)

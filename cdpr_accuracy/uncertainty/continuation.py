@@ -166,64 +166,61 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
     return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs)
 
 
-def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
-                     certifier: Certifier, pieces: int = 8, max_depth: int = 5,
-                     tol: float = 1e-13, max_newton: int = 12) -> tuple[np.ndarray, dict]:
-    """Certify accepted continuation steps a posteriori, all in a few batched calls.
+def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
+    """Cut steps into k pieces; interior solutions by Newton from the Euler predictor.
+    Returns the piece ends (W*k rows each) and a mask of pieces with converged ends."""
+    w = len(ya)
+    t = np.arange(k + 1) / k
+    pts_p = pa[:, None, :] + t[None, :, None] * (pb - pa)[:, None, :]        # (W, k+1, m)
+    pts_y = ya[:, None, :] + t[None, :, None] * (yb - ya)[:, None, :]
+    conv = np.ones((w, k + 1), dtype=bool)
+    if k > 1:
+        inner_p = pts_p[:, 1:-1].reshape(-1, space.m)
+        y_in, c_in, _ = _newton_batch(res, space, pts_y[:, 1:-1].reshape(-1, ya.shape[1]).copy(),
+                                      inner_p, tol, max_newton)
+        pts_y[:, 1:-1] = y_in.reshape(w, k - 1, -1)
+        conv[:, 1:-1] = c_in.reshape(w, k - 1)
+    valid = (conv[:, :-1] & conv[:, 1:]).reshape(-1)
+    return (pts_y[:, :-1].reshape(w * k, -1), pts_y[:, 1:].reshape(w * k, -1),
+            pts_p[:, :-1].reshape(w * k, -1), pts_p[:, 1:].reshape(w * k, -1), valid)
 
-    Each step is cut into ``pieces`` sub-steps whose interior solutions are found by
-    Newton from the chord; every sub-step must pass ``certifier``. A step with a
-    failed sub-step is cut again into twice as many pieces, up to ``max_depth``
-    times. Returns ``ok`` (S,): the step is proven to follow one branch from ``y_a``
-    to ``y_b``, and statistics.
+
+def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
+                     certifier: Certifier, pieces: int = 8, max_depth: int = 12,
+                     tol: float = 1e-13, max_newton: int = 12) -> tuple[np.ndarray, dict]:
+    """Certify accepted continuation steps a posteriori, in a few batched calls.
+
+    Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
+    sub-step must pass ``certifier``. A sub-step that fails is halved (adaptive
+    bisection: its midpoint solved by Newton, both halves certified in the next
+    batched call), up to ``max_depth`` times. Returns ``ok`` (S,): the step is proven
+    to follow one branch from ``y_a`` to ``y_b``; and statistics.
     """
     n_seg = len(segs)
     ok = np.ones(n_seg, dtype=bool)
     stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0}
     if n_seg == 0:
         return ok, stats
-    # work items: (segment id, y_a, y_b, p_a, p_b) to be cut into k pieces
-    sid = np.arange(n_seg)
-    ya, yb, pa, pb = segs.y_a, segs.y_b, segs.p_a, segs.p_b
-    k = pieces
+    ya, yb, pa, pb, valid = _cut(res, space, segs.y_a, segs.y_b, segs.p_a, segs.p_b, pieces,
+                                 tol, max_newton)
+    sid = np.repeat(np.arange(n_seg), pieces)
     for depth in range(max_depth + 1):
-        if sid.size == 0:
-            break
         stats["subdivision_depth"] = depth
-        t = np.arange(k + 1) / k
-        pts_p = pa[:, None, :] + t[None, :, None] * (pb - pa)[:, None, :]        # (W, k+1, m)
-        pts_y = ya[:, None, :] + t[None, :, None] * (yb - ya)[:, None, :]
-        inner = pts_y[:, 1:-1].reshape(-1, ya.shape[1])
-        if inner.size:
-            y_in, conv, _ = _newton_batch(res, space, inner.copy(),
-                                          pts_p[:, 1:-1].reshape(-1, space.m), tol, max_newton)
-            pts_y[:, 1:-1] = y_in.reshape(len(sid), k - 1, -1)
-            conv = conv.reshape(len(sid), k - 1)
-        else:
-            conv = np.ones((len(sid), 0), dtype=bool)
-        w = len(sid)
-        sub_ya = pts_y[:, :-1].reshape(w * k, -1)
-        sub_yb = pts_y[:, 1:].reshape(w * k, -1)
-        sub_pa = pts_p[:, :-1].reshape(w * k, -1)
-        sub_pb = pts_p[:, 1:].reshape(w * k, -1)
-        # a sub-step whose end did not converge is a failed sub-step
-        end_ok = np.concatenate([conv, np.ones((w, 1), dtype=bool)], axis=1)
-        start_ok = np.concatenate([np.ones((w, 1), dtype=bool), conv], axis=1)
-        valid = (end_ok & start_ok).reshape(-1)
-        good = np.zeros(w * k, dtype=bool)
+        good = np.zeros(len(sid), dtype=bool)
         if valid.any():
             stats["certifier_calls"] += 1
             stats["certificates"] += int(valid.sum())
-            good[valid] = certifier(sub_ya[valid], sub_yb[valid], sub_pa[valid], sub_pb[valid])
-        item_bad = ~good.reshape(w, k).all(axis=1)
-        if not item_bad.any():
+            good[valid] = certifier(ya[valid], yb[valid], pa[valid], pb[valid])
+        ok[sid[~valid]] = False                 # a piece end that Newton could not reach
+        retry = ~good & valid
+        if not retry.any():
             break
         if depth == max_depth:
-            ok[sid[item_bad]] = False
+            ok[sid[retry]] = False
             break
-        sid, ya, yb, pa, pb = (sid[item_bad], ya[item_bad], yb[item_bad], pa[item_bad],
-                               pb[item_bad])
-        k *= 2
+        ya, yb, pa, pb, valid = _cut(res, space, ya[retry], yb[retry], pa[retry], pb[retry],
+                                     2, tol, max_newton)
+        sid = np.repeat(sid[retry], 2)
     return ok, stats
 
 

@@ -1017,7 +1017,7 @@ def test_matmul_contains_long(case):
 # ---------------------------------------------------------------------------
 # cross-check with codac
 # ---------------------------------------------------------------------------
-codac = pytest.importorskip("codac")
+import codac  # noqa: E402  (switches to FE_UPWARD; test/conftest.py restores)
 
 
 def _close(a: float, b: float, ulps: float = 16) -> bool:
