@@ -24,7 +24,7 @@ import numpy as np
 from ..kinematics.residual import _PLANAR_EQ_ROWS, _PLANAR_POSE_COLS, _PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
-from .interval import log1p_over_x
+from .interval import asinh, log1p_over_x
 
 __all__ = ["IntervalCable", "interval_cable", "interval_cable_with_partials", "interval_means",
            "IntervalResidual",
@@ -99,7 +99,12 @@ def interval_means(a: IA, b: IA, d: IA):
     sq = IA(np.where(neg, sa.lo, sb.lo), np.where(neg, sa.hi, sb.hi))
     k = 1.0 + (p + q) / (sp + sq)
     qq = q + sq
-    m0c = (k / qq) * log1p_over_x(d * k / qq)
+    m0_same = (k / qq) * log1p_over_x(d * k / qq)
+    # opposite signs: asinh(a) - asinh(b) adds two terms of one sign (no cancellation),
+    # while q + s_q would cancel for q << 0
+    m0_cross = (asinh(a) - asinh(b)) / d
+    cross = (a.hi > 0.0) & (b.lo < 0.0)
+    m0c = IA(np.where(cross, m0_cross.lo, m0_same.lo), np.where(cross, m0_cross.hi, m0_same.hi))
     same = (b.lo > 0.0) | (a.hi < 0.0)
     m2_same = (a + b) / ((a * sb + b * sa) * sa * sb)
     m2_cross = (a / sa - b / sb) / d

@@ -1,0 +1,114 @@
+"""Certified continuation: Krawczyk certificates, halving, branch following."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdpr_accuracy.certify.interval import IntervalArray as IA
+from cdpr_accuracy.certify.krawczyk import SegmentCertifier, krawczyk_test
+from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.model.robot import UncertaintyModel
+from cdpr_accuracy.model.scenario import load_scenario
+from cdpr_accuracy.uncertainty.continuation import (_newton_batch, certify_segments,
+                                                    continue_batch)
+from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+@pytest.fixture(scope="module")
+def setup():
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+    return sc, ik
+
+
+def wide_space(sc, ik, lo):
+    unc = UncertaintyModel(np.array([[lo, 5e6]] * 4), np.zeros(4))
+    return ParameterSpace(sc.robot, unc, ik.lengths, sc.nominal_moduli)
+
+
+def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(setup):
+    sc, ik = setup
+    space = wide_space(sc, ik, 4e6)
+    cert = SegmentCertifier(space)
+    assert cert.certify_point(ik.y[None], space.upper[None])[0]
+    # a box that does not contain the solution cannot pass
+    shifted = ik.y + 1e-3
+    res = Residual(sc.robot)
+    ev = res.evaluate(shifted[None], ik.lengths[None], ik.young_moduli[None])
+    box = IA(shifted - 1e-6, shifted + 1e-6)[None]
+    kr = krawczyk_test(cert.ires, box, shifted[None], IA(ik.lengths[None]),
+                       IA(ik.young_moduli[None]), np.linalg.inv(ev.jac))
+    assert not kr.ok[0]
+
+
+def test_krawczyk_image_encloses_the_solution(setup):
+    sc, ik = setup
+    space = wide_space(sc, ik, 4e6)
+    cert = SegmentCertifier(space)
+    res = Residual(sc.robot)
+    ev = res.evaluate(ik.y[None], ik.lengths[None], ik.young_moduli[None])
+    r = 1e-7 * (1 + np.abs(ik.y))
+    kr = krawczyk_test(cert.ires, IA(ik.y - r, ik.y + r)[None], ik.y[None], IA(ik.lengths[None]),
+                       IA(ik.young_moduli[None]), np.linalg.inv(ev.jac))
+    assert kr.ok[0]
+    assert np.all(kr.image.lo[0] <= ik.y) and np.all(ik.y <= kr.image.hi[0])
+    assert np.all(kr.image.hi - kr.image.lo < 1e-9 * (1 + np.abs(ik.y)))
+
+
+def test_direct_newton_fails_where_certified_continuation_succeeds(setup):
+    """Soften cables 1 and 3 from 5e6 to 1.2e6 Pa: Newton from the nominal state fails,
+    the continuation reaches the solution and every step is certified after halving."""
+    sc, ik = setup
+    lo = 1.2e6
+    space = wide_space(sc, ik, lo)
+    res = Residual(sc.robot)
+    pa = space.upper[None]
+    pb = pa.copy()
+    pb[0, [0, 2]] = lo
+    _, conv, _ = _newton_batch(res, space, ik.y[None].copy(), pb, 1e-13, 30)
+    assert not conv[0]                                    # one direct Newton solve fails
+    cr = continue_batch(res, space, ik.y[None], pa, pb, None)
+    assert cr.success[0]
+    cert = SegmentCertifier(space)
+    ok, stats = certify_segments(res, space, cr.segments, cert)
+    assert ok.all()
+    assert stats["subdivision_depth"] >= 1               # the certificate needed halving
+    # the continued solution is an equilibrium: a fresh DK from it agrees
+    _, e = space.cable_parameters(pb)
+    dk = solve_direct_kinematics(sc.robot, ik.lengths, e[0], initial_pose=cr.y[0, :3],
+                                 initial_forces=(cr.y[0, 3:7], cr.y[0, 7:]))
+    assert dk.success and np.allclose(dk.pose, cr.y[0, :3], atol=1e-10)
+
+
+def test_in_loop_certifier_halves_steps(setup):
+    """With the certifier inside the loop a full-range step is refused and halved."""
+    sc, ik = setup
+    space = wide_space(sc, ik, 4e6)
+    res = Residual(sc.robot)
+    pa = space.upper[None]
+    pb = pa.copy()
+    pb[0, 0] = 4e6
+    cr = continue_batch(res, space, ik.y[None], pa, pb, SegmentCertifier(space))
+    assert cr.success[0]
+    assert cr.halvings >= 1 and cr.certified_steps == cr.steps >= 2
+    plain = continue_batch(res, space, ik.y[None], pa, pb, None)
+    np.testing.assert_allclose(cr.y, plain.y, atol=1e-11)
+
+
+def test_certifier_rejects_a_step_that_jumps_branches(setup):
+    """Two far-apart states presented as one step cannot be certified."""
+    sc, ik = setup
+    space = wide_space(sc, ik, 4e6)
+    res = Residual(sc.robot)
+    pa = space.upper[None]
+    pb = pa.copy()
+    pb[0, 0] = 4e6
+    good = continue_batch(res, space, ik.y[None], pa, pb, None).y
+    cert = SegmentCertifier(space)
+    bogus = good.copy()
+    bogus[0, 0] += 0.05                                   # not a solution at pb
+    assert not cert(ik.y[None], bogus, pa, pb)[0]

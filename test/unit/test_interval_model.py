@@ -1,0 +1,82 @@
+"""The interval extension of the cable model against python-flint (arb) and floats."""
+
+import flint
+import numpy as np
+import pytest
+
+from cdpr_accuracy.certify.interval import IntervalArray as IA
+from cdpr_accuracy.certify.interval_model import (PI, interval_cable,
+                                                  interval_cable_with_partials)
+from cdpr_accuracy.model.cable import evaluate_cable
+
+flint.ctx.prec = 200
+D, MU, G = 0.006, 0.2219, 9.81
+
+
+def arb_cable(fx, fz, l0, e):
+    """Published closed form and analytic partials in arb ball arithmetic."""
+    fx, fz, l0, e = (flint.arb(float(v)) for v in (fx, fz, l0, e))
+    area = flint.arb.pi() * flint.arb(D) ** 2 / 4
+    w = flint.arb(MU) * flint.arb(G)
+    ea = e * area
+    a, b = fz / fx, (fz - w * l0) / fx
+    x = fx * l0 / ea + fx / w * (a.asinh() - b.asinh())
+    tb, ta = (fx ** 2 + fz ** 2).sqrt(), (fx ** 2 + (fz - w * l0) ** 2).sqrt()
+    z = fz * l0 / ea - w * l0 ** 2 / (2 * ea) + (tb - ta) / w
+    sa, sb = (1 + a ** 2).sqrt(), (1 + b ** 2).sqrt()
+    g = lambda t, s: t.asinh() - t / s  # noqa: E731  antiderivative of t^2/s^3
+    dx_dfx = l0 / ea + (g(a, sa) - g(b, sb)) / w
+    dx_dfz = -(1 / sb - 1 / sa) / w
+    dz_dfz = l0 / ea + (a / sa - b / sb) / w
+    return x, z, dx_dfx, dx_dfz, dz_dfz
+
+
+def inside(ball, iv_lo, iv_hi):
+    return flint.arb(float(iv_lo)) <= ball and ball <= flint.arb(float(iv_hi))
+
+
+@pytest.mark.parametrize("width", [0.0, 1e-9, 1e-4, 1e-2])
+def test_cable_enclosures_contain_arb_values(width):
+    rng = np.random.default_rng(int(width * 1e9) + 1)
+    area = PI * IA(D) * IA(D) / 4.0
+    w = IA(MU) * G
+    for _ in range(40):
+        c = np.array([10 ** rng.uniform(-0.5, 2), rng.uniform(-60, 60), rng.uniform(0.3, 4),
+                      10 ** rng.uniform(5.5, 10)])
+        r = width * np.abs(c)
+        box = [IA(v - rv, v + rv) for v, rv in zip(c, r)]
+        nat, partials = interval_cable_with_partials(*box, area, w)
+        encl = [nat.x, nat.z] + partials
+        for _ in range(5):
+            p = c + r * rng.uniform(-1, 1, 4)
+            for ball, iv in zip(arb_cable(*p), encl):
+                assert inside(ball, iv.lo, iv.hi), (p, ball, iv)
+
+
+def test_point_enclosure_is_tight_and_contains_the_float_model():
+    rng = np.random.default_rng(9)
+    fx = 10 ** rng.uniform(-1, 2.5, 500)
+    fz = rng.uniform(-100, 100, 500)
+    l0 = rng.uniform(0.1, 10, 500)
+    e = 10 ** rng.uniform(5, 11, 500)
+    area = PI * IA(D) * IA(D) / 4.0
+    w = IA(MU) * G
+    enc = interval_cable(IA(fx), IA(fz), IA(l0), IA(e), area, w)
+    s = evaluate_cable(fx, fz, l0, e, np.pi * D ** 2 / 4, MU * G)
+    for iv, val in ((enc.x, s.x), (enc.z, s.z)):
+        scale = 1e-13 * (np.abs(val) + l0)
+        assert np.all(iv.lo - scale <= val) and np.all(val <= iv.hi + scale)
+        assert np.all(iv.hi - iv.lo <= 1e-11 * (np.abs(val) + l0))
+
+
+def test_massless_and_inextensible_limits_in_intervals():
+    """w = 0 and E = inf are handled by the interval model (no division by w)."""
+    fx, fz, l0 = IA(3.0), IA(4.0), IA(2.0)
+    enc = interval_cable(fx, fz, l0, IA(1e300, np.inf), IA(1e-5), IA(0.0))
+    assert enc.x.lo <= 1.2 <= enc.x.hi and enc.z.lo <= 1.6 <= enc.z.hi
+    assert enc.x.hi - enc.x.lo < 1e-14
+
+
+def test_non_positive_horizontal_force_gives_the_whole_line():
+    enc = interval_cable(IA(-1.0, 2.0), IA(1.0), IA(1.0), IA(5e6), IA(1e-5), IA(2.0))
+    assert np.isinf(enc.x.lo) and np.isinf(enc.x.hi)
