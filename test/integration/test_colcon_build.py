@@ -1,7 +1,8 @@
-"""A plain `colcon build` from the repository root builds both packages against
-the venv underlay, and the installed node and messages work from the overlay.
+"""A plain `colcon build` (and `--symlink-install`) from the repository root builds
+both packages against the venv underlay, and the node and messages work from the
+overlay.
 
-Slow (about a minute): `make test-slow` installs colcon first
+Slow (about a minute per build): `make test-slow` installs colcon first
 (tools/bootstrap.sh --colcon); `make test` needs no colcon.
 """
 
@@ -35,13 +36,14 @@ def workspace(tmp_path):
     return root
 
 
-def test_colcon_build_from_root(workspace, tmp_path):
+@pytest.mark.parametrize('options', [[], ['--symlink-install']], ids=['copy', 'symlink'])
+def test_colcon_build_from_root(workspace, tmp_path, options):
     colcon = os.path.join(sys.prefix, 'bin', 'colcon')
     assert os.access(colcon, os.X_OK), 'colcon missing: run tools/bootstrap.sh --colcon'
     env = dict(os.environ)
     env.update(PATH=os.path.join(sys.prefix, 'bin') + os.pathsep + env['PATH'],
                AMENT_PREFIX_PATH=sys.prefix, COLCON_HOME=str(tmp_path / 'colcon_home'))
-    build = subprocess.run([colcon, 'build', '--event-handlers', 'console_direct-'],
+    build = subprocess.run([colcon, 'build', '--event-handlers', 'console_direct-', *options],
                            cwd=workspace, env=env, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout[-5000:] + build.stderr[-5000:]
     assert '2 packages finished' in build.stdout, build.stdout
@@ -61,5 +63,8 @@ def test_colcon_build_from_root(workspace, tmp_path):
     run = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stdout + run.stderr
+    # Not the venv's editable install of the work tree: the overlay's copy (or,
+    # with --symlink-install, the workspace's own sources).
+    expected = str(workspace if options else install)
     lines = run.stdout.split()
-    assert all(line.startswith(str(install)) for line in lines[-3:]), run.stdout
+    assert all(line.startswith(expected) for line in lines[-3:]), run.stdout
