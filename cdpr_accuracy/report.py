@@ -46,7 +46,9 @@ class AnalysisReport:
     ``status``: ``ok`` (all bounds certified), ``estimate`` (step 1 only: candidate
     extrema, not certified), ``failed`` (no result; ``message`` says why).
     ``lower``/``upper``: bounds of ``X_r - X_n`` per dof; ``certified`` is true only
-    when every side was proven to accuracy ``alpha``.
+    when every side was proven to accuracy ``alpha``. ``per_code``: one entry per
+    status code (``code`` signs, pose ``error``, tensions ``winch``/``platform``,
+    ``certified_path``).
     """
 
     success: bool
@@ -70,6 +72,7 @@ class AnalysisReport:
     codes_solved: int = 0
     continuation_certified: bool = False
     continuation_stats: dict = field(default_factory=dict)
+    per_code: list[dict] = field(default_factory=list)
     timings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:

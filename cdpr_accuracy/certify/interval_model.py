@@ -261,9 +261,24 @@ def _skew(v: IA) -> IA:
     return IA(lo, hi)
 
 
+def _is_zero(v: IA) -> bool:
+    return not (np.any(v.lo) or np.any(v.hi))
+
+
 def _mm(a: IA, b: IA) -> IA:
-    """Batched interval matrix product (..., i, k) @ (..., k, j) by broadcasting."""
-    return (a[..., :, :, None] * b[..., None, :, :]).sum(axis=-2)
+    """Batched interval matrix product (..., i, k) @ (..., k, j); terms whose factor
+    is exactly zero (frequent: planar robots, skew matrices) are skipped."""
+    acc = None
+    for k in range(a.shape[-1]):
+        ak, bk = a[..., :, k], b[..., k, :]
+        if _is_zero(ak) or _is_zero(bk):
+            continue
+        term = ak[..., :, None] * bk[..., None, :]
+        acc = term if acc is None else acc + term
+    if acc is None:
+        shape = np.broadcast_shapes(a.shape[:-1] + (1,), b.shape[:-2] + (1, b.shape[-1]))
+        return IA(np.zeros(shape))
+    return acc
 
 
 def _place(shape, blocks) -> IA:

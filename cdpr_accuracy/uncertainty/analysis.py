@@ -104,6 +104,10 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
     rep.codes_solved = int(walk.solved.sum())
     rep.continuation_certified = walk.certified_path
     rep.continuation_stats = dict(walk.stats)
+    rep.per_code = [{"code": walk.signs[k].tolist(), "solved": bool(walk.solved[k]),
+                     "certified_path": bool(walk.certified_codes[k]),
+                     "error": walk.error[k].tolist(), "winch": walk.tau_a[k].tolist(),
+                     "platform": walk.tau_b[k].tolist()} for k in range(len(walk.codes))]
     if not walk.success:
         rep.status, rep.success = "failed", False
         rep.message = f"step 1: {walk.message}"

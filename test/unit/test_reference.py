@@ -146,3 +146,29 @@ def test_step1_matches_independent_dk_at_every_code(modulus_scenario):
                                      initial_forces=(ik.fx, ik.fz))
         assert dk.success
         np.testing.assert_allclose(walk.pose[code], dk.pose, atol=1e-11)
+
+
+def test_modulus_and_length_uncertainty_together(modulus_scenario):
+    """E and L0 both uncertain: 2^8 codes; the extrema combine the two published ones."""
+    from cdpr_accuracy.model.robot import UncertaintyModel
+    from cdpr_accuracy.uncertainty.analysis import analyze
+
+    s = modulus_scenario
+    unc = UncertaintyModel(s.uncertainty.young_modulus_bounds, np.full(4, 0.01))
+    rep = analyze(s.robot, unc, pose=s.nominal.pose, redundancy=s.nominal.redundancy)
+    assert rep.success and rep.codes_total == 256 and rep.continuation_certified
+    assert rep.parameter_names[:4] == [f"E_cable_{i}" for i in range(1, 5)]
+    assert rep.parameter_names[4:] == [f"L0_cable_{i}" for i in range(1, 5)]
+    only_e = analyze_scenario(s)
+    # more uncertainty can only widen the range
+    assert all(lo <= le + 1e-15 for lo, le in zip(rep.lower, only_e.lower))
+    assert all(hi >= he - 1e-15 for hi, he in zip(rep.upper, only_e.upper))
+    # the x-minimiser combines the E code of the modulus case and the L0 code of the length case
+    assert tuple(rep.lower_codes[0]) == (1, -1, -1, 1, -1, 1, 1, -1)
+    # every code is listed with its pose error and both tensions
+    assert len(rep.per_code) == 256
+    errs = np.array([c["error"] for c in rep.per_code])
+    np.testing.assert_allclose(errs.min(axis=0), rep.lower)
+    np.testing.assert_allclose(errs.max(axis=0), rep.upper)
+    winch = np.array([c["winch"] for c in rep.per_code])
+    np.testing.assert_allclose(winch.min(axis=0), rep.tensions.winch_min)
