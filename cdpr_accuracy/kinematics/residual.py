@@ -37,10 +37,20 @@ _PLANAR_EQ_ROWS = np.array([0, 2, 4])
 
 def _skew(v: np.ndarray) -> np.ndarray:
     """Batched cross-product matrices ``[v]x`` of shape (..., 3, 3)."""
-    o = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([o, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], o, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], o], -1)], -2)
+    k = np.zeros(v.shape + (3,))
+    k[..., 0, 1], k[..., 0, 2] = -v[..., 2], v[..., 1]
+    k[..., 1, 0], k[..., 1, 2] = v[..., 2], -v[..., 0]
+    k[..., 2, 0], k[..., 2, 1] = -v[..., 1], v[..., 0]
+    return k
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products along the last axis (cheaper than np.cross on small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def _rot_coeffs(r: np.ndarray):
@@ -150,8 +160,13 @@ class Residual:
         young = np.broadcast_to(np.asarray(young, dtype=float), (batch, n))
         pose, fx, fz = self.split(y)
         sp = self.spatial_pose(pose)
-        rot = rotation_matrix(sp[:, 3:6])
-        rb = np.einsum("bjk,ik->bij", rot, robot.attachments)           # (B, n, 3)
+        s1, s2, s3 = _rot_coeffs(sp[:, 3:6])
+        kr = _skew(sp[:, 3:6])
+        kr2 = kr @ kr
+        eye = np.eye(3)
+        rot = eye + s1[:, None, None] * kr + s2[:, None, None] * kr2
+        rb = rot[:, None, :, :] @ robot.attachments[None, :, :, None]
+        rb = rb[..., 0]                                                  # (B, n, 3)
         delta = sp[:, None, 0:3] + rb - robot.anchors                    # B_i - A_i
         xh = np.hypot(delta[..., 0], delta[..., 1])                      # (B, n)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -161,7 +176,7 @@ class Residual:
         # forces of the cables on the platform
         f = np.concatenate([-fx[..., None] * u, -fz[..., None]], axis=-1)  # (B, n, 3)
         force = f.sum(axis=1) + np.array([0.0, 0.0, -robot.mass * robot.gravity])
-        moment = np.cross(rb, f).sum(axis=1)
+        moment = _cross(rb, f).sum(axis=1)
         eq6 = np.concatenate([force, moment], axis=-1)                   # (B, 6)
         eq = eq6[:, _PLANAR_EQ_ROWS] if robot.planar else eq6
         h = np.concatenate([cs.x - xh, cs.z - zi, eq], axis=-1)
@@ -171,7 +186,7 @@ class Residual:
         nsz = self.size
         jac = np.zeros((batch, 2 * n + 6, 2 * n + 6))   # spatial layout, reduced below
         # d(B_i - A_i)/d(pose6): [I | -[R b_i]x J_l(r)]
-        jl = left_jacobian_so3(sp[:, 3:6])                                # (B, 3, 3)
+        jl = eye + s2[:, None, None] * kr + s3[:, None, None] * kr2       # J_l(r) (B, 3, 3)
         d_rb_dr = -_skew(rb) @ jl[:, None]                                 # (B, n, 3, 3)
         d_delta = np.concatenate([np.broadcast_to(np.eye(3), d_rb_dr.shape), d_rb_dr], -1)
         # row blocks: x-eqs, z-eqs, equilibrium; column blocks: pose6, Fx, Fz
