@@ -72,7 +72,8 @@ def main() -> None:
         assert wc.certified_path, wc.message
         # the baseline solves the same problem: same poses (it has no branch guarantee)
         agree = float(np.max(np.abs(poses - wc.pose)))
-        print(f"{name + f' (2^{space.m} codes)':<34} {t_base * 1e3:>13.1f} ms {t_float * 1e3:>11.1f} ms"
+        label = f"{name} (2^{space.m} codes)"
+        print(f"{label:<34} {t_base * 1e3:>13.1f} ms {t_float * 1e3:>11.1f} ms"
               f" {t_cert * 1e3:>12.1f} ms {t_float / t_base:>11.3f} {t_cert / t_base:>10.3f}"
               f"   max |pose difference| {agree:.1e}")
         st = wc.stats

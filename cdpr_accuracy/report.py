@@ -98,8 +98,9 @@ class AnalysisReport:
         lines.append(f"uncertain parameters ({len(self.parameter_names)}, "
                      f"{self.codes_total} extremal combinations): "
                      + ", ".join(self.parameter_names))
+        cont = "certified (Krawczyk)" if self.continuation_certified else "NOT certified"
         lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
-                     f"continuation {'certified (Krawczyk)' if self.continuation_certified else 'NOT certified'}")
+                     f"continuation {cont}")
         lines.append(f"bounds certified to alpha = {self.alpha:g}: "
                      f"{'yes' if self.certified else 'no'}")
         lines.append("")

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-PATHS = ['cdpr_accuracy', 'test', 'launch', 'tools']
+PATHS = ['cdpr_accuracy', 'test', 'launch', 'bench']
 
 
 def test_ruff_clean():

@@ -331,7 +331,8 @@ def _gauss_newton(system, z, target, n_unknowns: int, tol: float, max_iter: int)
                 break
             lam *= 0.5
         else:
-            return z, "inconsistent", f"no solution near the initial guess (residual {norm:.3g})", it
+            return z, "inconsistent", (f"no solution near the initial guess "
+                                       f"(residual {norm:.3g})"), it
         z, r, jac, norm = z_new, r_new, jac_new, n_new
         if norm < tol:
             return z, "converged", "converged", it
@@ -400,7 +401,10 @@ def _ik_homotopy(robot, pose, young, kind, idx, values, tol, max_iter, hold_targ
     chord = np.linalg.norm(b[0] - robot.anchors, axis=1)
     fx0, fz0 = straight_line_forces(robot, pose)
     z0 = np.concatenate([chord, fx0, fz0])
-    taut = (lambda z: bool(np.all(z[n:2 * n] > MIN_FX)))
+
+    def taut(z):
+        return bool(np.all(z[n:2 * n] > MIN_FX))
+
     if not hold_targets:
         z_try = z0.copy()
         if kind == "fixed_vertical_force":

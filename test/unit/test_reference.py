@@ -127,8 +127,8 @@ def test_tensions_reported_at_both_ends(modulus_scenario):
     assert t.platform_nominal[0] > 20.0
     # the winch end of an upper cable carries the cable weight too
     w = 0.2219 * 9.81 * rep.lengths[0]
-    assert t.winch_nominal[0] == pytest.approx(np.hypot(np.sqrt(t.platform_nominal[0] ** 2 - 400), 20 + w),
-                                               rel=1e-12)
+    fx = np.sqrt(t.platform_nominal[0] ** 2 - 400)
+    assert t.winch_nominal[0] == pytest.approx(np.hypot(fx, 20 + w), rel=1e-12)
 
 
 def test_step1_matches_independent_dk_at_every_code(modulus_scenario):

@@ -136,8 +136,8 @@ def test_interval_residual_contains_point_values(robot_fn):
 def test_spatial_dk_at_own_ik_lengths_returns_the_pose():
     robot = spatial_robot()
     for pose in ([0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.2, -0.1, 0.8, 0.05, -0.03, 0.1]):
-        ik = solve_inverse_kinematics(robot, pose,
-                                      Redundancy("fixed_vertical_force", ("c1", "c2"), (-20.0, -20.0)))
+        red = Redundancy("fixed_vertical_force", ("c1", "c2"), (-20.0, -20.0))
+        ik = solve_inverse_kinematics(robot, pose, red)
         assert ik.success, ik.message
         dk = solve_direct_kinematics(robot, ik.lengths,
                                      initial_pose=np.array(pose) + [0.03, -0.02, 0.02, 0.01, 0, 0])
