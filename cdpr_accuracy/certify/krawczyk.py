@@ -105,29 +105,52 @@ class SegmentCertifier:
     def __call__(self, y_a, y_b, p_a, p_b) -> np.ndarray:
         """True where one solution branch provably joins ``y_a`` (at ``p_a``) to ``y_b``."""
         batch = len(y_a)
+        n_y = y_a.shape[1]
         # end points: each distinct (y, p) is proven once (steps share their ends)
         ends = np.concatenate([np.hstack([y_a, p_a]), np.hstack([y_b, p_b])])
         uniq, inverse = np.unique(ends, axis=0, return_inverse=True)
         inverse = inverse.reshape(-1)
-        n_y = y_a.shape[1]
-        end_ok = self.certify_point(uniq[:, :n_y], uniq[:, n_y:])
-        ok_ab = end_ok[inverse[:batch]] & end_ok[inverse[batch:]]
-        za, zb = self.end_box(y_a), self.end_box(y_b)
-        step = np.abs(y_b - y_a)
-        pad = self.inflation * step + 4.0 * self.end_radius * (1.0 + np.abs(y_a) + np.abs(y_b))
-        ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
+        y_end, p_end = uniq[:, :n_y], uniq[:, n_y:]
+        l0_end, e_end = self.parameter_boxes(p_end, p_end)
+        # float Jacobians: preconditioners at the step centres and the ends, and the
+        # variation of J along each step, which shapes the first box (below)
         centers = 0.5 * (y_a + y_b)
         l0, e = self.parameter_boxes(p_a, p_b)
-        precond, good = self._preconditioners(centers, l0.mid(), e.mid())
-        # segment box: epsilon-inflation from the Krawczyk image
+        precond, good, jac_c = self._preconditioners(
+            np.concatenate([centers, y_end]), np.concatenate([l0.mid(), l0_end.lo]),
+            np.concatenate([e.mid(), e_end.lo]))
+        pre_seg, pre_end = precond[:batch], precond[batch:]
+        good_seg, good_end = good[:batch], good[batch:]
+        jac_end = jac_c[batch:]
+        dj = jac_end[inverse[batch:]] - jac_end[inverse[:batch]]
+        za, zb = self.end_box(y_a), self.end_box(y_b)
+        step = np.abs(y_b - y_a)
+        # |I - C J(Y)| (Y - c) is about |C dJ| |step|: pad every component by twice that,
+        # so that components which barely move still get room (epsilon-inflation
+        # below corrects the shape when this estimate is short)
+        mix = np.abs(np.einsum("bij,bjk->bik", pre_seg, dj))
+        pad = (self.inflation * step + 2.0 * np.einsum("bij,bj->bi", mix, step)
+               + 4.0 * self.end_radius * (1.0 + np.abs(y_a) + np.abs(y_b)))
+        ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
         seg_ok = np.zeros(batch, dtype=bool)
-        todo = np.flatnonzero(good)
-        for _ in range(self.inflation_rounds):
-            if todo.size == 0:
+        todo = np.flatnonzero(good_seg)
+        end_ok = np.zeros(len(uniq), dtype=bool)
+        for rnd in range(self.inflation_rounds):
+            if todo.size == 0 and rnd > 0:
                 break
-            self.tests += len(todo)
-            kr = krawczyk_test(self.ires, ybox[todo], centers[todo], l0[todo], e[todo],
-                               precond[todo])
+            if rnd == 0:
+                # first round: the segment boxes and the end boxes in one batched test
+                boxes = _stack_rows([ybox[todo], self.end_box(y_end)])
+                kr = krawczyk_test(self.ires, boxes, np.concatenate([centers[todo], y_end]),
+                                   _stack_rows([l0[todo], l0_end]), _stack_rows([e[todo], e_end]),
+                                   np.concatenate([pre_seg[todo], pre_end]))
+                end_ok = kr.ok[len(todo):] & good_end
+                kr = KrawczykResult(kr.ok[:len(todo)], kr.image[:len(todo)], kr.box[:len(todo)])
+                self.tests += len(todo) + len(uniq)
+            else:
+                kr = krawczyk_test(self.ires, ybox[todo], centers[todo], l0[todo], e[todo],
+                                   pre_seg[todo])
+                self.tests += len(todo)
             seg_ok[todo[kr.ok]] = True
             fail = ~kr.ok
             if not fail.any():
@@ -144,6 +167,7 @@ class SegmentCertifier:
             lo[nxt], hi[nxt] = new_lo[finite], new_hi[finite]
             ybox = IA(lo, hi)
             todo = nxt
+        ok_ab = end_ok[inverse[:batch]] & end_ok[inverse[batch:]]
         inside = (np.all(ybox.lo <= za.lo, axis=1) & np.all(za.hi <= ybox.hi, axis=1)
                   & np.all(ybox.lo <= zb.lo, axis=1) & np.all(zb.hi <= ybox.hi, axis=1))
         return seg_ok & ok_ab & inside
@@ -163,11 +187,11 @@ class SegmentCertifier:
                         good[i] = np.all(np.isfinite(precond[i]))
                     except np.linalg.LinAlgError:
                         pass
-        return np.where(good[:, None, None], precond, 0.0), good
+        return np.where(good[:, None, None], precond, 0.0), good, ev.jac
 
     def certify_point(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Prove a unique solution in the end box of each ``y`` (B, N) at ``p`` (B, m)."""
         l0, e = self.parameter_boxes(p, p)
-        precond, good = self._preconditioners(y, l0.lo, e.lo)
+        precond, good, _ = self._preconditioners(y, l0.lo, e.lo)
         self.tests += len(y)
         return krawczyk_test(self.ires, self.end_box(y), y, l0, e, precond).ok & good
