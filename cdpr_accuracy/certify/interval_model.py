@@ -38,8 +38,11 @@ def _pt(x) -> IA:
 
 
 def _range_increasing(f, lo: np.ndarray, hi: np.ndarray) -> IA:
-    """Range of an increasing function given as an interval function ``f``."""
-    return IA(f(_pt(lo)).lo, f(_pt(hi)).hi)
+    """Range of an increasing function given as an interval function ``f`` over
+    [lo, hi] (NaN bounds give the whole real line)."""
+    bad = np.isnan(lo) | np.isnan(hi)
+    lo2, hi2 = np.where(bad, 0.0, np.minimum(lo, hi)), np.where(bad, 0.0, np.maximum(lo, hi))
+    return IA(np.where(bad, -np.inf, f(_pt(lo2)).lo), np.where(bad, np.inf, f(_pt(hi2)).hi))
 
 
 def _phi1(t: IA) -> IA:

@@ -164,6 +164,12 @@ def _validate_vector(v, size: int, what: str, positive: bool = False):
     return arr, ""
 
 
+def _moduli(robot: RobotModel, young_moduli):
+    """The moduli to use (Pa): the given ones, validated, or the robot's nominal ones."""
+    young = robot.young_moduli if young_moduli is None else young_moduli
+    return _validate_vector(young, robot.n_cables, "young_moduli", positive=True)
+
+
 def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
                             initial_pose=None, initial_forces=None,
                             tol: float = 1e-11, max_iter: int = 60) -> KinematicsResult:
@@ -178,8 +184,7 @@ def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
     l0, why = _validate_vector(lengths, n, "lengths", positive=True)
     if why:
         return _fail("invalid_input", why)
-    young = robot.young_moduli if young_moduli is None else young_moduli
-    young, why = _validate_vector(young, n, "young_moduli", positive=True)
+    young, why = _moduli(robot, young_moduli)
     if why:
         return _fail("invalid_input", why)
     res = Residual(robot)
@@ -203,7 +208,36 @@ def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
             return _fail("invalid_input", why)
     y0 = res.pack(pose0, fx0, fz0)
     y, it, status, msg = _newton(res, y0, l0, young, tol, max_iter)
+    if status != "converged" and initial_forces is None:
+        # continue from nearly ideal cables (weights and compliances scaled by lam)
+        y_h, it_h, status_h, msg_h = _dk_homotopy(robot, y0, l0, young, tol, max_iter)
+        it += it_h
+        if status_h == "converged":
+            y, status, msg = y_h, status_h, "converged (continuation in cable weight and "\
+                                            "compliance from nearly ideal cables)"
     return _result_from_y(res, y, l0, young, status, msg, it)
+
+
+def _dk_homotopy(robot, y0, l0, young, tol, max_iter, lam0: float = 1.0 / 64):
+    """DK along lam: lam0 -> 1, cable weights and compliances scaled by lam."""
+    lam, step, y, total = lam0, lam0, y0, 0
+    rob = _scaled_robot(robot, lam)
+    y, it, status, msg = _newton(Residual(rob), y, l0, young / lam, tol, max_iter)
+    total += it
+    if status != "converged":
+        return y, total, status, f"nearly ideal cables: {msg}"
+    while lam < 1.0:
+        lam_new = min(1.0, lam + step)
+        rob = _scaled_robot(robot, lam_new)
+        y_new, it, status, msg = _newton(Residual(rob), y, l0, young / lam_new, tol, max_iter)
+        total += it
+        if status == "converged" and np.all(Residual(rob).split(y_new)[1] > MIN_FX):
+            y, lam, step = y_new, lam_new, min(2 * step, 0.5)
+        else:
+            step *= 0.5
+            if step < 1e-4:
+                return y, total, status, f"continuation stopped at lam = {lam:.4f}: {msg}"
+    return y, total, "converged", "converged"
 
 
 def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
@@ -238,8 +272,7 @@ def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
     pose, why = _validate_vector(pose, dof, "pose")
     if why:
         return _fail("invalid_input", why)
-    young = robot.young_moduli if young_moduli is None else young_moduli
-    young, why = _validate_vector(young, n, "young_moduli", positive=True)
+    young, why = _moduli(robot, young_moduli)
     if why:
         return _fail("invalid_input", why)
     res = Residual(robot)

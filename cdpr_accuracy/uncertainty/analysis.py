@@ -86,9 +86,14 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose=None, lengths
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
     rep.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
+    notes = []
+    if rep.success and certified_continuation and not rep.continuation_certified:
+        notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
-        rep.message = ("step 2 (interval verification) is not implemented yet: bounds are the "
-                       "step-1 candidate extrema, not certified")
+        notes.append("step 2 (interval verification) is not implemented yet: bounds are the "
+                     "step-1 candidate extrema, not certified")
+    if notes:
+        rep.message = "; ".join(notes)
     timings["total"] = time.perf_counter() - t0
     rep.timings = timings
     return rep

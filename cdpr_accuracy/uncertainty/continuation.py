@@ -187,18 +187,22 @@ def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
 
 def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                      certifier: Certifier, pieces: int = 8, max_depth: int = 12,
-                     tol: float = 1e-13, max_newton: int = 12) -> tuple[np.ndarray, dict]:
+                     tol: float = 1e-13, max_newton: int = 12,
+                     max_certificates: int = 10000) -> tuple[np.ndarray, dict]:
     """Certify accepted continuation steps a posteriori, in a few batched calls.
 
     Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
     sub-step must pass ``certifier``. A sub-step that fails is halved (adaptive
     bisection: its midpoint solved by Newton, both halves certified in the next
     batched call), up to ``max_depth`` times. Returns ``ok`` (S,): the step is proven
-    to follow one branch from ``y_a`` to ``y_b``; and statistics.
+    to follow one branch from ``y_a`` to ``y_b``; and statistics. When more than
+    ``max_certificates`` certificates would be needed, the remaining steps are left
+    uncertified and ``stats["budget_exhausted"]`` is set.
     """
     n_seg = len(segs)
     ok = np.ones(n_seg, dtype=bool)
-    stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0}
+    stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0,
+             "budget_exhausted": False}
     if n_seg == 0:
         return ok, stats
     ya, yb, pa, pb, valid = _cut(res, space, segs.y_a, segs.y_b, segs.p_a, segs.p_b, pieces,
@@ -207,6 +211,10 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     for depth in range(max_depth + 1):
         stats["subdivision_depth"] = depth
         good = np.zeros(len(sid), dtype=bool)
+        if stats["certificates"] + int(valid.sum()) > max_certificates:
+            stats["budget_exhausted"] = True
+            ok[sid] = False
+            break
         if valid.any():
             stats["certifier_calls"] += 1
             stats["certificates"] += int(valid.sum())

@@ -154,8 +154,11 @@ class ExtremalWalk:
                 par = parent_of[c]
                 certified[c] = solved[c] and seg_ok[c] and (par < 0 or certified[par])
             if solved.any() and not certified[solved].all():
+                why = (" (certification budget exhausted)" if cstats.get("budget_exhausted")
+                       else "")
                 messages.append(f"{int((solved & ~certified).sum())} code(s) reached without "
-                                "a continuation certificate")
+                                f"a continuation certificate{why}: their values may belong to "
+                                "another solution branch")
         return self._summarise(y, solved, certified, stats, messages,
                                time.perf_counter() - t0)
 
@@ -189,7 +192,8 @@ class ExtremalWalk:
             lower = upper = np.full(dof, np.nan)
             ta_min = ta_max = tb_min = tb_max = np.full(res.n, np.nan)
         if success:
-            status, message = "ok", "all codes solved"
+            status = "ok"
+            message = "; ".join(["all codes solved"] + list(dict.fromkeys(messages)))
         else:
             status = "incomplete"
             message = (f"{int((~solved).sum())} of {n_codes} codes unknown: "
