@@ -73,14 +73,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose=None, lengths
         from ..certify.krawczyk import SegmentCertifier
 
         certifier = SegmentCertifier(space)
-        t1 = time.perf_counter()
-        if not certifier.certify_point(nom.y[None], space.nominal_vector()[None])[0]:
-            base.message = ("nominal state: Krawczyk test could not prove a unique "
-                            "solution near the nominal state (singular or ill-conditioned)")
-            timings["certify_nominal"] = time.perf_counter() - t1
-            base.timings = timings
-            return base
-        timings["certify_nominal"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     walk = ExtremalWalk(space, nom, certifier).run()
     timings["step1"] = time.perf_counter() - t1

@@ -12,7 +12,7 @@ step is halved. Elements whose step falls below ``min_step`` are reported as fai
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -22,8 +22,15 @@ from .parameters import ParameterSpace
 __all__ = ["ContinuationResult", "Segments", "continue_batch", "certify_segments",
            "Certifier"]
 
-# certifier(y_a, y_b, p_a, p_b) -> bool array: one branch joins y_a (at p_a) to y_b (p_b)
-Certifier = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+class Certifier(Protocol):
+    """Proves continuation steps (see :class:`cdpr_accuracy.certify.krawczyk.SegmentCertifier`)."""
+
+    def __call__(self, y_a: np.ndarray, y_b: np.ndarray, p_a: np.ndarray,
+                 p_b: np.ndarray) -> np.ndarray:
+        """(B,) bool: one solution branch joins ``y_a`` (at ``p_a``) to ``y_b`` (at ``p_b``)."""
+
+    def certify_point(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """(B,) bool: a unique solution lies near ``y`` at parameters ``p``."""
 
 
 @dataclass
@@ -100,11 +107,12 @@ def _newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.nda
 def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
                    p_from: np.ndarray, p_to: np.ndarray, certifier: Certifier | None,
                    min_step: float = 1.0 / 2 ** 20, tol: float = 1e-13,
-                   max_newton: int = 12) -> ContinuationResult:
+                   max_newton: int = 12, max_rounds: int = 100000) -> ContinuationResult:
     """Continue solutions ``y0`` (B, N) at parameters ``p_from`` (B, m) to ``p_to``.
 
     With ``certifier=None`` steps are accepted on Newton convergence alone (the
-    uncertified baseline; results are then never called certified).
+    uncertified baseline; results are then never called certified). After
+    ``max_rounds`` batched rounds the unfinished elements are reported as failed.
     """
     y0 = np.atleast_2d(np.array(y0, dtype=float))
     batch = y0.shape[0]
@@ -118,9 +126,14 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
     failed = np.zeros(batch, dtype=bool)
     steps = halvings = newton_its = certified = 0
     seg_parts = []
+    rounds = 0
     while True:
         act = np.flatnonzero(~done & ~failed)
         if act.size == 0:
+            break
+        rounds += 1
+        if rounds > max_rounds:
+            failed[act] = True
             break
         e_step = np.minimum(eps[act], 1.0 - s[act])
         s_new = np.where(1.0 - s[act] - e_step <= 1e-15, 1.0, s[act] + e_step)
@@ -188,7 +201,7 @@ def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
 def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                      certifier: Certifier, pieces: int = 8, max_depth: int = 12,
                      tol: float = 1e-13, max_newton: int = 12,
-                     max_certificates: int = 10000) -> tuple[np.ndarray, dict]:
+                     max_certificates: int | None = None) -> tuple[np.ndarray, dict]:
     """Certify accepted continuation steps a posteriori, in a few batched calls.
 
     Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
@@ -197,7 +210,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     batched call), up to ``max_depth`` times. Returns ``ok`` (S,): the step is proven
     to follow one branch from ``y_a`` to ``y_b``; and statistics. When more than
     ``max_certificates`` certificates would be needed, the remaining steps are left
-    uncertified and ``stats["budget_exhausted"]`` is set.
+    uncertified and ``stats["budget_exhausted"]`` is set (default budget: 20
+    certificates per step, at least 5000).
     """
     n_seg = len(segs)
     ok = np.ones(n_seg, dtype=bool)
@@ -205,6 +219,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
              "budget_exhausted": False}
     if n_seg == 0:
         return ok, stats
+    if max_certificates is None:
+        max_certificates = max(5000, 20 * n_seg)
     ya, yb, pa, pb, valid = _cut(res, space, segs.y_a, segs.y_b, segs.p_a, segs.p_b, pieces,
                                  tol, max_newton)
     sid = np.repeat(np.arange(n_seg), pieces)

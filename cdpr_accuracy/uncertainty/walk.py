@@ -26,6 +26,9 @@ __all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS"]
 # The plain walk keeps every code's solution and certifies all steps in batches;
 # beyond 2^12 codes its memory grows past what a workstation should spend on it.
 MAX_WALK_PARAMETERS = 12
+# Budget of the certified re-run of codes whose steps failed their certificates
+# (batched rounds of in-loop certified continuation per layer).
+REDO_ROUNDS = 40
 
 
 def pose_error(res: Residual, pose: np.ndarray, nominal: np.ndarray) -> np.ndarray:
@@ -82,11 +85,17 @@ class ExtremalWalk:
     """Visit every status code of a :class:`ParameterSpace` from a nominal solution."""
 
     def __init__(self, space: ParameterSpace, nominal: KinematicsResult,
-                 certifier: Certifier | None = None):
+                 certifier: Certifier | None = None, certificate_budget: int | None = None,
+                 redo_rounds: int | None = None):
+        """``certificate_budget``: most certificates the a-posteriori certification may
+        use (default: see :func:`certify_segments`); ``redo_rounds``: batched rounds per
+        layer of the in-loop certified re-run of codes left uncertified."""
         self.space = space
         self.res = Residual(space.robot)
         self.nominal = nominal
         self.certifier = certifier
+        self.certificate_budget = certificate_budget
+        self.redo_rounds = REDO_ROUNDS if redo_rounds is None else redo_rounds
 
     def run(self) -> WalkResult:
         t0 = time.perf_counter()
@@ -144,15 +153,25 @@ class ExtremalWalk:
         if self.certifier is not None:
             t_c = time.perf_counter()
             segs = Segments.concatenate(seg_parts)
-            ok, cstats = certify_segments(res, space, segs, self.certifier)
+            ok, cstats = certify_segments(res, space, segs, self.certifier,
+                                          max_certificates=self.certificate_budget)
             stats.update(cstats)
             stats["certify_time"] = time.perf_counter() - t_c
             seg_ok = np.ones(n_codes, dtype=bool)
             np.logical_and.at(seg_ok, segs.owner, ok)
+            # the start: a unique solution near the nominal state, at the nominal parameters
+            start_ok = bool(self.certifier.certify_point(
+                self.nominal.y[None], space.nominal_vector()[None])[0])
+            if not start_ok:
+                messages.append("the Krawczyk test could not prove a unique solution near "
+                                "the nominal state (singular or ill-conditioned)")
             # a code is certified when its own steps and its parent's chain are
             for c in sorted(range(n_codes), key=lambda c: -bin(c).count("1")):
                 par = parent_of[c]
-                certified[c] = solved[c] and seg_ok[c] and (par < 0 or certified[par])
+                certified[c] = solved[c] and seg_ok[c] and (certified[par] if par >= 0
+                                                             else start_ok)
+            if start_ok and not certified.all():
+                self._redo_certified(y, solved, certified, parent_of, stats)
             if solved.any() and not certified[solved].all():
                 why = (" (certification budget exhausted)" if cstats.get("budget_exhausted")
                        else "")
@@ -161,6 +180,45 @@ class ExtremalWalk:
                                 "another solution branch")
         return self._summarise(y, solved, certified, stats, messages,
                                time.perf_counter() - t0)
+
+    def _redo_certified(self, y, solved, certified, parent_of, stats) -> None:
+        """Codes whose steps could not be certified afterwards are continued again from
+        their (certified) parents with the certifier inside the loop: a step is then
+        accepted only when proven, otherwise halved (MODEL.md section 4). Layer by
+        layer, so that children start from re-done parents; bounded by
+        ``REDO_ROUNDS`` batched rounds per layer. Updates the arrays in place."""
+        space, res = self.space, self.res
+        m = space.m
+        full = (1 << m) - 1
+        t0 = time.perf_counter()
+        redone = 0
+        if not certified[full]:
+            cr = continue_batch(res, space, self.nominal.y[None],
+                                space.nominal_vector()[None], space.upper[None],
+                                self.certifier, max_rounds=self.redo_rounds)
+            if cr.success[0]:
+                y[full], solved[full], certified[full] = cr.y[0], True, True
+            redone += 1
+        codes = np.arange(1 << m)
+        lowered = m - np.array([bin(c).count("1") for c in codes])
+        for k in range(1, m + 1):
+            layer = codes[lowered == k]
+            par = parent_of[layer]
+            todo = layer[~certified[layer] & (par >= 0)]
+            todo = todo[certified[parent_of[todo]]]
+            if todo.size == 0:
+                continue
+            parent = parent_of[todo]
+            cr = continue_batch(res, space, y[parent], space.values_at_codes(parent),
+                                space.values_at_codes(todo), self.certifier,
+                                max_rounds=self.redo_rounds)
+            good = todo[cr.success]
+            y[good] = cr.y[cr.success]
+            solved[good] = True
+            certified[good] = True
+            redone += int(todo.size)
+        stats["redo_codes"] = redone
+        stats["redo_time"] = time.perf_counter() - t0
 
     def _summarise(self, y, solved, certified, stats, messages, elapsed) -> WalkResult:
         space, res = self.space, self.res

@@ -112,3 +112,30 @@ def test_certifier_rejects_a_step_that_jumps_branches(setup):
     bogus = good.copy()
     bogus[0, 0] += 0.05                                   # not a solution at pb
     assert not cert(ik.y[None], bogus, pa, pb)[0]
+
+
+def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(setup):
+    """A-posteriori certification with a budget of 1 certificate fails; the walk then
+    re-runs the codes with the certifier inside the loop and still certifies them."""
+    from cdpr_accuracy.uncertainty.walk import ExtremalWalk
+
+    sc, ik = setup
+    space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
+    plain = ExtremalWalk(space, ik).run()
+    walk = ExtremalWalk(space, ik, SegmentCertifier(space), certificate_budget=1).run()
+    assert walk.stats["budget_exhausted"] and walk.stats["redo_codes"] == 15
+    assert walk.certified_path and walk.certified_codes.all()
+    np.testing.assert_allclose(walk.error, plain.error, atol=1e-11)
+
+
+def test_exhausted_budget_is_never_reported_as_certified(setup):
+    from cdpr_accuracy.uncertainty.walk import ExtremalWalk
+
+    sc, ik = setup
+    space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
+    walk = ExtremalWalk(space, ik, SegmentCertifier(space), certificate_budget=1,
+                        redo_rounds=1).run()
+    assert walk.success                         # every code has a (float) solution
+    assert not walk.certified_path
+    assert not walk.certified_codes[:-1].any()
+    assert "without a continuation certificate (certification budget exhausted)" in walk.message
