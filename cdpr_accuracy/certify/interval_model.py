@@ -133,6 +133,8 @@ class IntervalCable:
     dz_dl0: IA
     dx_de: IA
     dz_de: IA
+    dx_dk: IA
+    dz_dk: IA
 
 
 def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCable:
@@ -150,8 +152,12 @@ def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCa
     vz_a = fz - wl                                    # vertical force at A
     k = c + 1.0 / (fx.sqr() + vz_a.sqr()).sqrt()      # c + 1/tau_A
     dc_de = -(c / e)
+    # derivatives in the compliance kappa = 1/E: H is linear in kappa, so a
+    # parameter box in kappa gives the tight mean-value form
+    dx_dk = l0 * fx / area
+    dz_dk = l0 * (fz - 0.5 * wl) / area
     parts = [x, z, l0 * c + lf * m4, -(lf * m3), l0 * c + lf * m2, fx * k, vz_a * k,
-             fx * l0 * dc_de, (fz - 0.5 * wl) * l0 * dc_de]
+             fx * l0 * dc_de, (fz - 0.5 * wl) * l0 * dc_de, dx_dk, dz_dk]
     bad = ~(fx.lo > 0.0)
     if np.any(bad):
         parts = [IA(np.where(bad, -np.inf, v.lo), np.where(bad, np.inf, v.hi)) for v in parts]
@@ -302,12 +308,13 @@ def _cat(parts, axis) -> IA:
 @dataclass
 class IntervalResidualEval:
     """Enclosures over a box: ``h`` (B, N), ``jac`` = dH/dy (B, N, N), ``jac_l0`` and
-    ``jac_e`` = dH/dL0, dH/dE (B, N, n)."""
+    ``jac_e`` = dH/dL0, dH/dE (B, N, n); ``jac_k`` = dH/dkappa, kappa = 1/E."""
 
     h: IA
     jac: IA | None
     jac_l0: IA
     jac_e: IA
+    jac_k: IA
 
 
 class IntervalResidual:
@@ -377,8 +384,10 @@ class IntervalResidual:
                                           ((b_all, n + idx, idx), cab.dz_dl0)])
         jac_e = _place((batch, nsz, n), [((b_all, idx, idx), cab.dx_de),
                                          ((b_all, n + idx, idx), cab.dz_de)])
+        jac_k = _place((batch, nsz, n), [((b_all, idx, idx), cab.dx_dk),
+                                         ((b_all, n + idx, idx), cab.dz_dk)])
         if not jacobian:
-            return IntervalResidualEval(h, None, jac_l0, jac_e)
+            return IntervalResidualEval(h, None, jac_l0, jac_e, jac_k)
         dx_dfx, dx_dfz, dz_dfz = partials
         jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + eye
         drb_dr = -_mm(skrb, jl[:, None])                                # (B, n, 3, 3)
@@ -427,7 +436,7 @@ class IntervalResidual:
             lo3, hi3 = lo[:, :, 0:3].copy(), hi[:, :, 0:3].copy()
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
-        return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e)
+        return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
 
 
 def interval_cable_point(fx, fz, l0, e, area, w) -> IntervalCable:

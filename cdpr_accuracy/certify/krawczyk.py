@@ -47,22 +47,27 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
 
     The parameter dependence uses the mean-value form
     ``H(c, P) in H(c, p_m) + J_p(Y, P) (P - p_m)`` with the product ``C J_p`` formed
-    first, so that the correlation of the residual components along P is kept.
+    first, so that the correlation of the residual components along P is kept. The
+    moduli enter through their compliances ``kappa = 1/E``, in which H is linear.
     """
     batch, size = center.shape
-    l0_m, e_m = l0.mid(), e.mid()
+    l0_m = l0.mid()
+    kappa = 1.0 / e
+    kappa_m = kappa.mid()
+    e_m = 1.0 / IA(kappa_m)                      # encloses 1/kappa_m
     ys = _stack_rows([IA(center), box])
     l0s = _stack_rows([IA(l0_m), l0])
-    es = _stack_rows([IA(e_m), e])
+    es = _stack_rows([e_m, e])
     ev = ires.evaluate(ys, l0s, es, jacobian=True)
     h_c = ev.h[:batch]
     # J_p over the whole box (contains J_p(c, P)); J over the box
-    jp_l0, jp_e = ev.jac_l0[batch:], ev.jac_e[batch:]
+    jp_l0, jp_k = ev.jac_l0[batch:], ev.jac_k[batch:]
     jac = ev.jac[batch:]
     eye = np.broadcast_to(np.eye(size), precond.shape)
     m = eye - precond @ jac                                       # (B, N, N)
     ch = (precond @ h_c[..., None])[..., 0]
-    cp = (precond @ jp_l0) @ (l0 - l0_m)[..., None] + (precond @ jp_e) @ (e - e_m)[..., None]
+    cp = ((precond @ jp_l0) @ (l0 - l0_m)[..., None]
+          + (precond @ jp_k) @ (kappa - kappa_m)[..., None])
     dy = (box - center)[..., None]
     kimg = center - ch - cp[..., 0] + (m @ dy)[..., 0]
     ok = (box.lo < kimg.lo) & (kimg.hi < box.hi)
