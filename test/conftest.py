@@ -8,8 +8,16 @@ is restored after collection and before every test.
 
 import ctypes
 import ctypes.util
+import os
 
 import pytest
+from hypothesis import settings
+
+# CI runs property-based tests with a fixed seed sequence (reproducible failures);
+# local runs explore new examples each time.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 _LIBM = ctypes.CDLL(ctypes.util.find_library("m"))
 FE_TONEAREST = 0
