@@ -11,6 +11,7 @@ step is halved. Elements whose step falls below ``min_step`` are reported as fai
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -201,7 +202,8 @@ def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
 def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                      certifier: Certifier, pieces: int = 8, max_depth: int = 12,
                      tol: float = 1e-13, max_newton: int = 12,
-                     max_certificates: int | None = None) -> tuple[np.ndarray, dict]:
+                     max_certificates: int | None = None,
+                     max_seconds: float = 10.0) -> tuple[np.ndarray, dict]:
     """Certify accepted continuation steps a posteriori, in a few batched calls.
 
     Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
@@ -211,8 +213,9 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     to follow one branch from ``y_a`` to ``y_b``; and statistics. When more than
     ``max_certificates`` certificates would be needed, the remaining steps are left
     uncertified and ``stats["budget_exhausted"]`` is set (default budget: 20
-    certificates per step, at least 5000).
+    certificates per step, at least 5000); likewise after ``max_seconds``.
     """
+    t_start = time.perf_counter()
     n_seg = len(segs)
     ok = np.ones(n_seg, dtype=bool)
     stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0,
@@ -227,7 +230,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     for depth in range(max_depth + 1):
         stats["subdivision_depth"] = depth
         good = np.zeros(len(sid), dtype=bool)
-        if stats["certificates"] + int(valid.sum()) > max_certificates:
+        if (stats["certificates"] + int(valid.sum()) > max_certificates
+                or time.perf_counter() - t_start > max_seconds):
             stats["budget_exhausted"] = True
             ok[sid] = False
             break
