@@ -60,9 +60,20 @@ def main(args=None):
     try:
         node = CdprAccuracyNode()
         executor.add_node(node)
-        executor.spin()
+        # spin_once with a timeout instead of spin(): a SIGINT/SIGTERM whose shutdown
+        # lands between the executor's context check and its wait would otherwise
+        # leave spin() waiting forever (seen with rclpy 7.1.6); polling the context
+        # every 0.1 s bounds the exit time.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A SIGINT/SIGTERM that shuts the context down while the executor is still
+        # setting up its wait set surfaces as an RCLError ("context is not valid"):
+        # that is a clean shutdown too. Anything else while ROS is up is a real error.
+        if rclpy.ok():
+            raise
     finally:
         executor.shutdown()
         if node is not None:

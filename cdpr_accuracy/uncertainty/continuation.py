@@ -203,7 +203,7 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                      certifier: Certifier, pieces: int = 8, max_depth: int = 12,
                      tol: float = 1e-13, max_newton: int = 12,
                      max_certificates: int | None = None,
-                     max_seconds: float = 10.0) -> tuple[np.ndarray, dict]:
+                     max_seconds: float = 10.0, chunk: int = 256) -> tuple[np.ndarray, dict]:
     """Certify accepted continuation steps a posteriori, in a few batched calls.
 
     Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
@@ -213,7 +213,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     to follow one branch from ``y_a`` to ``y_b``; and statistics. When more than
     ``max_certificates`` certificates would be needed, the remaining steps are left
     uncertified and ``stats["budget_exhausted"]`` is set (default budget: 20
-    certificates per step, at least 5000); likewise after ``max_seconds``.
+    certificates per step, at least 5000); likewise after ``max_seconds`` (checked
+    between batches of ``chunk`` sub-steps, which also bounds the memory used).
     """
     t_start = time.perf_counter()
     n_seg = len(segs)
@@ -235,10 +236,20 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
             stats["budget_exhausted"] = True
             ok[sid] = False
             break
-        if valid.any():
+        rows = np.flatnonzero(valid)
+        out_of_time = False
+        for start in range(0, len(rows), chunk):
+            if time.perf_counter() - t_start > max_seconds:
+                out_of_time = True
+                break
+            sel = rows[start:start + chunk]
             stats["certifier_calls"] += 1
-            stats["certificates"] += int(valid.sum())
-            good[valid] = certifier(ya[valid], yb[valid], pa[valid], pb[valid])
+            stats["certificates"] += len(sel)
+            good[sel] = certifier(ya[sel], yb[sel], pa[sel], pb[sel])
+        if out_of_time:
+            stats["budget_exhausted"] = True
+            ok[sid[~good]] = False
+            break
         ok[sid[~valid]] = False                 # a piece end that Newton could not reach
         retry = ~good & valid
         if not retry.any():
