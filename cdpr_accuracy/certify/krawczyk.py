@@ -27,7 +27,7 @@ from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval_model import IntervalResidual
 
-__all__ = ["KrawczykResult", "krawczyk_test", "SegmentCertifier"]
+__all__ = ["KrawczykResult", "krawczyk_test", "ProofResult", "prove_boxes", "SegmentCertifier"]
 
 
 @dataclass
@@ -73,6 +73,54 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     ok = (box.lo < kimg.lo) & (kimg.hi < box.hi)
     ok = np.all(ok, axis=1) & ~np.any(kimg.is_nan(), axis=1)
     return KrawczykResult(ok, kimg, box)
+
+
+@dataclass
+class ProofResult:
+    """``ok`` (B,): unique solution proven in ``box`` (the final, possibly inflated,
+    boxes) for every parameter of its parameter box; ``image`` encloses it there;
+    ``tests`` counts the Krawczyk tests run."""
+
+    ok: np.ndarray
+    box: IA
+    image: IA
+    tests: int
+
+
+def prove_boxes(ires: IntervalResidual, boxes: IA, centers: np.ndarray, l0: IA, e: IA,
+                precond: np.ndarray, inflatable: np.ndarray | None = None,
+                usable: np.ndarray | None = None, rounds: int = 3) -> ProofResult:
+    """Krawczyk tests with epsilon-inflation: a box that fails is replaced by the hull
+    of itself and its Krawczyk image, widened by 10 % of the image width, and tested
+    again (up to ``rounds`` tests). Boxes marked not ``inflatable`` get one test;
+    rows not ``usable`` (no preconditioner) are not tested."""
+    batch = len(centers)
+    inflatable = np.ones(batch, bool) if inflatable is None else inflatable
+    todo = np.arange(batch) if usable is None else np.flatnonzero(usable)
+    ok = np.zeros(batch, dtype=bool)
+    lo, hi = boxes.lo.copy(), boxes.hi.copy()
+    img_lo, img_hi = np.full_like(lo, -np.inf), np.full_like(hi, np.inf)
+    tests = 0
+    for _ in range(rounds):
+        if todo.size == 0:
+            break
+        box = IA(lo[todo], hi[todo])
+        kr = krawczyk_test(ires, box, centers[todo], l0[todo], e[todo], precond[todo])
+        tests += len(todo)
+        ok[todo[kr.ok]] = True
+        img_lo[todo], img_hi[todo] = kr.image.lo, kr.image.hi
+        fail = ~kr.ok & inflatable[todo]
+        if not fail.any():
+            break
+        img = kr.image[fail]
+        grow = 0.1 * (img.hi - img.lo) + 1e-12 * (1.0 + np.abs(img.mid()))
+        new_lo = np.minimum(lo[todo[fail]], img.lo) - grow
+        new_hi = np.maximum(hi[todo[fail]], img.hi) + grow
+        finite = np.all(np.isfinite(new_lo) & np.isfinite(new_hi), axis=1)
+        nxt = todo[fail][finite]
+        lo[nxt], hi[nxt] = new_lo[finite], new_hi[finite]
+        todo = nxt
+    return ProofResult(ok, IA(lo, hi), IA(img_lo, img_hi), tests)
 
 
 def _stack_rows(parts) -> IA:
@@ -124,8 +172,7 @@ class SegmentCertifier:
         precond, good, jac_c = self._preconditioners(
             np.concatenate([centers, y_end]), np.concatenate([l0.mid(), l0_end.lo]),
             np.concatenate([e.mid(), e_end.lo]))
-        pre_seg, pre_end = precond[:batch], precond[batch:]
-        good_seg, good_end = good[:batch], good[batch:]
+        pre_seg = precond[:batch]
         jac_end = jac_c[batch:]
         dj = jac_end[inverse[batch:]] - jac_end[inverse[:batch]]
         za, zb = self.end_box(y_a), self.end_box(y_b)
@@ -137,41 +184,16 @@ class SegmentCertifier:
         pad = (self.inflation * step + 2.0 * np.einsum("bij,bj->bi", mix, step)
                + 4.0 * self.end_radius * (1.0 + np.abs(y_a) + np.abs(y_b)))
         ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
-        seg_ok = np.zeros(batch, dtype=bool)
-        todo = np.flatnonzero(good_seg)
-        end_ok = np.zeros(len(uniq), dtype=bool)
-        for rnd in range(self.inflation_rounds):
-            if todo.size == 0 and rnd > 0:
-                break
-            if rnd == 0:
-                # first round: the segment boxes and the end boxes in one batched test
-                boxes = _stack_rows([ybox[todo], self.end_box(y_end)])
-                kr = krawczyk_test(self.ires, boxes, np.concatenate([centers[todo], y_end]),
-                                   _stack_rows([l0[todo], l0_end]), _stack_rows([e[todo], e_end]),
-                                   np.concatenate([pre_seg[todo], pre_end]))
-                end_ok = kr.ok[len(todo):] & good_end
-                kr = KrawczykResult(kr.ok[:len(todo)], kr.image[:len(todo)], kr.box[:len(todo)])
-                self.tests += len(todo) + len(uniq)
-            else:
-                kr = krawczyk_test(self.ires, ybox[todo], centers[todo], l0[todo], e[todo],
-                                   pre_seg[todo])
-                self.tests += len(todo)
-            seg_ok[todo[kr.ok]] = True
-            fail = ~kr.ok
-            if not fail.any():
-                break
-            # Y <- hull(Y, K) inflated by 10 % of the image width (epsilon-inflation)
-            img = kr.image[fail]
-            old = ybox[todo[fail]]
-            grow = 0.1 * (img.hi - img.lo) + 1e-12 * (1.0 + np.abs(img.mid()))
-            new_lo = np.minimum(old.lo, img.lo) - grow
-            new_hi = np.maximum(old.hi, img.hi) + grow
-            finite = np.all(np.isfinite(new_lo) & np.isfinite(new_hi), axis=1)
-            nxt = todo[fail][finite]
-            lo, hi = ybox.lo.copy(), ybox.hi.copy()
-            lo[nxt], hi[nxt] = new_lo[finite], new_hi[finite]
-            ybox = IA(lo, hi)
-            todo = nxt
+        # segment boxes (epsilon-inflated on failure) and fixed end boxes, one batch
+        n_end = len(uniq)
+        kr = prove_boxes(self.ires, _stack_rows([ybox, self.end_box(y_end)]),
+                         np.concatenate([centers, y_end]), _stack_rows([l0, l0_end]),
+                         _stack_rows([e, e_end]), precond,
+                         inflatable=np.concatenate([np.ones(batch, bool), np.zeros(n_end, bool)]),
+                         usable=good, rounds=self.inflation_rounds)
+        self.tests += kr.tests
+        seg_ok, end_ok = kr.ok[:batch], kr.ok[batch:]
+        ybox = kr.box[:batch]
         ok_ab = end_ok[inverse[:batch]] & end_ok[inverse[batch:]]
         inside = (np.all(ybox.lo <= za.lo, axis=1) & np.all(za.hi <= ybox.hi, axis=1)
                   & np.all(ybox.lo <= zb.lo, axis=1) & np.all(zb.hi <= ybox.hi, axis=1))
