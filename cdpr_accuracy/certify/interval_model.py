@@ -26,7 +26,8 @@ from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
 from .interval import asinh, log1p_over_x
 
-__all__ = ["IntervalCable", "interval_cable", "interval_cable_with_partials", "interval_means",
+__all__ = ["IntervalCable", "interval_cable", "interval_cable_position",
+           "interval_cable_with_partials", "interval_means",
            "IntervalResidual",
            "IntervalResidualEval", "PI"]
 
@@ -162,6 +163,52 @@ def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCa
     if np.any(bad):
         parts = [IA(np.where(bad, -np.inf, v.lo), np.where(bad, np.inf, v.hi)) for v in parts]
     return IntervalCable(*parts)
+
+
+def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> tuple[IA, IA]:
+    """Enclosures of the cable-plane coordinates (x, z) of B over boxes, exact (up to
+    rounding) where the monotonicity facts of MODEL.md section 1 apply.
+
+    On a box whose Fz range lies entirely below ``w L0 / 2`` (or entirely above),
+    every partial derivative of x and z has a constant sign: dx/dFx > 0, dz/dFz > 0,
+    dx/dFz = dz/dFx has the sign of ``w L0/2 - Fz``, dx/dL0 > 0, dx/dE < 0, dz/dE has
+    the sign of ``w L0/2 - Fz`` and dz/dL0 the sign of ``Fz - w L0`` (known below, and
+    above when ``Fz > w L0``). The range is then attained at two vertices, evaluated as
+    point boxes; elsewhere (and for L0 when its sign is unknown) the natural enclosure
+    of :func:`interval_cable` is used. The result is intersected with it.
+    """
+    natural = interval_cable(fx, fz, l0, e, area, w)
+    shape = np.broadcast_shapes(fx.shape, fz.shape, l0.shape, e.shape)
+    fx, fz, l0, e = (v.broadcast_to(shape) for v in (fx, fz, l0, e))
+    half_lo = (w * l0.lo * 0.5).lo           # lower bound of w L0 / 2 over the box
+    half_hi = (w * l0.hi * 0.5).hi
+    below = fz.hi < half_lo
+    above = fz.lo > half_hi
+    above_wl = fz.lo > (w * l0.hi).hi         # then also Fz - w L0 > 0 everywhere
+    one_side = (below | above) & (fx.lo > 0.0)
+    if not np.any(one_side):
+        return natural.x, natural.z
+
+    def pick(lo_if, v):                       # vertex coordinate: lo where lo_if
+        return np.where(lo_if, v.lo, v.hi)
+
+    # x: up in Fx, L0; down in E; in Fz up below, down above
+    x_min_pt = [pick(True, fx), pick(below, fz), pick(True, l0), pick(False, e)]
+    x_max_pt = [pick(False, fx), pick(~below, fz), pick(False, l0), pick(True, e)]
+    # z: up in Fz; in Fx and E up below, down above; in L0 down below, up above w L0
+    z_min_pt = [pick(below, fx), pick(True, fz), pick(~below, l0), pick(below, e)]
+    z_max_pt = [pick(~below, fx), pick(False, fz), pick(below, l0), pick(~below, e)]
+    pts = [np.stack([a, b, c, d]) for a, b, c, d in zip(x_min_pt, x_max_pt, z_min_pt, z_max_pt)]
+    safe_fx = np.where(one_side, pts[0], 1.0)
+    vert = interval_cable(IA(safe_fx), IA(pts[1]), IA(pts[2]), IA(pts[3]), area, w)
+    x_lo, x_hi = vert.x.lo[0], vert.x.hi[1]
+    z_lo, z_hi = vert.z.lo[2], vert.z.hi[3]
+    z_known = one_side & (below | above_wl)
+    x = IA(np.where(one_side, np.maximum(x_lo, natural.x.lo), natural.x.lo),
+           np.where(one_side, np.minimum(x_hi, natural.x.hi), natural.x.hi))
+    z = IA(np.where(z_known, np.maximum(z_lo, natural.z.lo), natural.z.lo),
+           np.where(z_known, np.minimum(z_hi, natural.z.hi), natural.z.hi))
+    return x, z
 
 
 def _second_derivative_means(a: IA, b: IA):

@@ -80,3 +80,37 @@ def test_massless_and_inextensible_limits_in_intervals():
 def test_non_positive_horizontal_force_gives_the_whole_line():
     enc = interval_cable(IA(-1.0, 2.0), IA(1.0), IA(1.0), IA(5e6), IA(1e-5), IA(2.0))
     assert np.isinf(enc.x.lo) and np.isinf(enc.x.hi)
+
+
+def test_monotone_vertex_enclosure_is_exact_and_sound():
+    """On boxes with Fz on one side of w L0/2, (x, z) ranges come from two vertices:
+    they contain sampled values and equal the sampled extremes up to sampling."""
+    from cdpr_accuracy.certify.interval_model import interval_cable_position
+
+    rng = np.random.default_rng(21)
+    area = PI * IA(D) * IA(D) / 4.0
+    w = IA(MU) * G
+    s_area, s_w = np.pi * D ** 2 / 4, MU * G
+    tighter = 0
+    for _ in range(60):
+        l0c = rng.uniform(0.5, 3.0)
+        half = s_w * l0c / 2
+        side = rng.choice([-1.0, 1.0])
+        fzc = half + side * rng.uniform(3.0, 40.0)
+        c = np.array([10 ** rng.uniform(0, 1.5), fzc, l0c, 10 ** rng.uniform(6, 9)])
+        r = np.array([0.05, 0.02, 0.01, 0.1]) * np.abs(c) * rng.uniform(0.1, 1.0, 4)
+        box = [IA(v - rv, v + rv) for v, rv in zip(c, r)]
+        x, z = interval_cable_position(*box, area, w)
+        nat = interval_cable(*box, area, w)
+        assert x.lo >= nat.x.lo and x.hi <= nat.x.hi
+        grid = [np.linspace(v - rv, v + rv, 5) for v, rv in zip(c, r)]
+        pts = np.stack(np.meshgrid(*grid, indexing="ij"), -1).reshape(-1, 4)
+        s = evaluate_cable(pts[:, 0], pts[:, 1], pts[:, 2], pts[:, 3], s_area, s_w)
+        tol_x = 1e-12 * np.abs(s.x).max()
+        assert x.lo - tol_x <= s.x.min() and s.x.max() <= x.hi + tol_x
+        # exact: the sampled grid contains the extreme vertices
+        assert x.hi - x.lo <= (s.x.max() - s.x.min()) * (1 + 1e-9) + 4 * tol_x
+        tol_z = 1e-12 * (np.abs(s.z).max() + 1)
+        assert z.lo - tol_z <= s.z.min() and s.z.max() <= z.hi + tol_z
+        tighter += (x.hi - x.lo) < 0.99 * (nat.x.hi - nat.x.lo)
+    assert tighter > 10          # the vertex evaluation beats the natural extension
