@@ -436,9 +436,17 @@ class IntervalResidual:
         if not jacobian:
             return IntervalResidualEval(h, None, jac_l0, jac_e, jac_k)
         dx_dfx, dx_dfz, dz_dfz = partials
+        # Only the pose columns and equilibrium rows of this robot are computed (the
+        # planar robot uses columns x, z, ry and rows force x, force z, moment y).
+        if robot.planar:
+            pcols, frows, mrows = _PLANAR_POSE_COLS, np.array([0, 2]), np.array([1])
+        else:
+            pcols, frows, mrows = np.arange(6), np.arange(3), np.arange(3)
+        npc = len(pcols)
         jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + eye
         drb_dr = -_mm(skrb, jl[:, None])                                # (B, n, 3, 3)
-        dd = _cat([IA(np.broadcast_to(eye, drb_dr.shape)), drb_dr], -1)  # (B, n, 3, 6)
+        full = _cat([IA(np.broadcast_to(eye, drb_dr.shape)), drb_dr], -1)  # (B, n, 3, 6)
+        dd = full[..., pcols]                                           # (B, n, 3, P)
         rows_x = -(u0[..., None] * dd[..., 0, :] + u1[..., None] * dd[..., 1, :])
         rows_z = -dd[..., 2, :]
         inv = 1.0 / xh
@@ -447,39 +455,40 @@ class IntervalResidual:
         p11 = (1.0 - u1.sqr()) * inv
         du0 = p00[..., None] * dd[..., 0, :] + p01[..., None] * dd[..., 1, :]
         du1 = p01[..., None] * dd[..., 0, :] + p11[..., None] * dd[..., 1, :]
-        zero6 = IA(np.zeros(du0.shape))
+        zero_p = IA(np.zeros(du0.shape))
         dfp = -(fx[..., None, None] * _cat([du0[..., None, :], du1[..., None, :],
-                                             zero6[..., None, :]], -2))  # (B, n, 3, 6)
+                                             zero_p[..., None, :]], -2))  # (B, n, 3, P)
         dfx = _cat([(-u0)[..., None], (-u1)[..., None], IA(np.zeros(u0.shape + (1,)))], -1)
-        drb = _cat([IA(np.zeros(drb_dr.shape)), drb_dr], -1)
-        dm_dpose = (_mm(skrb, dfp) - _mm(_skew(f), drb)).sum(axis=1)     # (B, 3, 6)
-        dm_dfx = _mm(skrb, dfx[..., None])[..., 0]                      # (B, n, 3)
-        dm_dfz = -skrb[..., :, 2]                                       # df/dFz = -e_z
+        drb = _cat([IA(np.zeros(drb_dr.shape)), drb_dr], -1)[..., pcols]
+        sk_m = skrb[..., mrows, :]                                      # (B, n, M, 3)
+        dm_dpose = (_mm(sk_m, dfp) - _mm(_skew(f)[..., mrows, :], drb)).sum(axis=1)
+        dm_dfx = _mm(sk_m, dfx[..., None])[..., 0]                      # (B, n, M)
+        dm_dfz = -sk_m[..., :, 2]                                       # df/dFz = -e_z
+        nf, nm = len(frows), len(mrows)
         r0 = 2 * n
-        n6 = 2 * n + 6
-        ii = np.arange(3)[None, :, None]
-        c6 = np.arange(6)[None, None, :]
+        cf = dof + np.arange(n)                      # Fx columns
+        cz = dof + n + np.arange(n)                  # Fz columns
+        pc = np.arange(npc)[None, None, :]
+        fr = np.arange(nf)[None, :, None]
+        mr = np.arange(nm)[None, :, None]
         blocks = [
-            ((b_all[..., None], idx[None, :, None], c6), rows_x),
-            ((b_all[..., None], (n + idx)[None, :, None], c6), rows_z),
-            ((b_all, idx, 6 + idx), dx_dfx), ((b_all, idx, 6 + n + idx), dx_dfz),
-            ((b_all, n + idx, 6 + idx), dx_dfz), ((b_all, n + idx, 6 + n + idx), dz_dfz),
-            ((slice(None), slice(r0, r0 + 3), slice(0, 6)), dfp.sum(axis=1)),
-            ((b_all[..., None], r0 + ii, 6 + idx[None, None, :]), dfx.swapaxes(1, 2)),
-            ((slice(None), slice(r0 + 3, r0 + 6), slice(0, 6)), dm_dpose),
-            ((b_all[..., None], r0 + 3 + ii, 6 + idx[None, None, :]), dm_dfx.swapaxes(1, 2)),
-            ((b_all[..., None], r0 + 3 + ii, 6 + n + idx[None, None, :]),
-             dm_dfz.swapaxes(1, 2)),
+            ((b_all[..., None], idx[None, :, None], pc), rows_x),
+            ((b_all[..., None], (n + idx)[None, :, None], pc), rows_z),
+            ((b_all, idx, cf), dx_dfx), ((b_all, idx, cz), dx_dfz),
+            ((b_all, n + idx, cf), dx_dfz), ((b_all, n + idx, cz), dz_dfz),
+            ((slice(None), slice(r0, r0 + nf), slice(0, npc)), dfp.sum(axis=1)[:, frows, :]),
+            ((b_all[..., None], r0 + fr, cf[None, None, :]), dfx[..., frows].swapaxes(1, 2)),
+            ((slice(None), slice(r0 + nf, r0 + nf + nm), slice(0, npc)), dm_dpose),
+            ((b_all[..., None], r0 + nf + mr, cf[None, None, :]), dm_dfx.swapaxes(1, 2)),
+            ((b_all[..., None], r0 + nf + mr, cz[None, None, :]), dm_dfz.swapaxes(1, 2)),
         ]
-        jac = _place((batch, n6, n6), blocks)
+        jac = _place((batch, nsz, nsz), blocks)
         lo, hi = jac.lo.copy(), jac.hi.copy()
-        lo[:, r0 + 2, 6 + n:6 + 2 * n] = -1.0                           # d force_z / d Fz
-        hi[:, r0 + 2, 6 + n:6 + 2 * n] = -1.0
+        fz_row = r0 + int(np.flatnonzero(frows == 2)[0])                # d force_z / d Fz
+        lo[:, fz_row, cz] = -1.0
+        hi[:, fz_row, cz] = -1.0
         if robot.planar:
-            rows = np.concatenate([np.arange(2 * n), 2 * n + _PLANAR_EQ_ROWS])
-            cols = np.concatenate([_PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
-            lo, hi = lo[:, rows][:, :, cols], hi[:, rows][:, :, cols]
-            neg = _PLANAR_POSE_SIGN < 0
+            neg = _PLANAR_POSE_SIGN < 0                                  # theta = -ry
             lo3, hi3 = lo[:, :, 0:3].copy(), hi[:, :, 0:3].copy()
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
