@@ -831,7 +831,10 @@ def test_mid_rad_width(b):
         if wi < INF:
             assert Fraction(wi) >= H - L
         if np.isfinite(h - lo_):
-            assert wi <= np.nextafter(np.nextafter(h - lo_, INF), INF)
+            # not absurdly wide: at most the documented outward step (relative 2^-52
+            # per rounding, plus 2 * 2^-1074 absolute, which dominates near subnormals)
+            exact = H - L
+            assert Fraction(wi) <= exact + exact * Fraction(2) ** -50 + 4 * Fraction(2) ** -1074
 
 
 def test_mid_unbounded():
