@@ -834,7 +834,11 @@ def test_mid_rad_width(b):
             # not absurdly wide: at most the documented outward step (relative 2^-52
             # per rounding, plus 2 * 2^-1074 absolute, which dominates near subnormals)
             exact = H - L
-            assert Fraction(wi) <= exact + exact * Fraction(2) ** -50 + 4 * Fraction(2) ** -1074
+            allowed = exact + exact * Fraction(2) ** -50 + 4 * Fraction(2) ** -1074
+            if wi < INF:
+                assert Fraction(wi) <= allowed
+            else:                                  # the outward step overflowed
+                assert allowed > Fraction(MAX)
 
 
 def test_mid_unbounded():
