@@ -60,7 +60,7 @@ def _phi4_abs(t: IA) -> IA:
     return t.sqr() / (u * u.sqrt())
 
 
-def interval_means(a: IA, b: IA, d: IA):
+def interval_means(a: IA, b: IA, d: IA) -> tuple[IA, IA, IA, IA, IA]:
     """Enclosures of the means over [b, a] of 1/s, t/s, 1/s^3, t/s^3, t^2/s^3.
 
     ``a``, ``b``, ``d`` enclose ``Fz/Fx``, ``(Fz - w L0)/Fx`` and ``w L0 / Fx``
@@ -223,7 +223,8 @@ def _second_derivative_means(a: IA, b: IA):
     return t2 * inv_s5, t * (2.0 - t2) * inv_s5, (1.0 - 2.0 * t2) * inv_s5, t * inv_s5
 
 
-def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA):
+def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
+                                 w: IA) -> tuple["IntervalCable", list[IA]]:
     """The natural enclosure of the cable (:func:`interval_cable`) and tight
     enclosures of its force partials ``(dx/dFx, dx/dFz, dz/dFz)`` over a box.
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, minimize, nnls
 
 from ..model.robot import RobotModel
@@ -170,8 +171,10 @@ def _moduli(robot: RobotModel, young_moduli):
     return _validate_vector(young, robot.n_cables, "young_moduli", positive=True)
 
 
-def solve_direct_kinematics(robot: RobotModel, lengths, young_moduli=None,
-                            initial_pose=None, initial_forces=None,
+def solve_direct_kinematics(robot: RobotModel, lengths: ArrayLike,
+                            young_moduli: ArrayLike | None = None,
+                            initial_pose: ArrayLike | None = None,
+                            initial_forces: tuple[ArrayLike, ArrayLike] | None = None,
                             tol: float = 1e-11, max_iter: int = 60) -> KinematicsResult:
     """Equilibrium pose and cable forces for given rest lengths (m).
 
@@ -258,8 +261,8 @@ def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
     return sol.x
 
 
-def solve_inverse_kinematics(robot: RobotModel, pose, redundancy: Redundancy,
-                             young_moduli=None, tol: float = 1e-11,
+def solve_inverse_kinematics(robot: RobotModel, pose: ArrayLike, redundancy: Redundancy,
+                             young_moduli: ArrayLike | None = None, tol: float = 1e-11,
                              max_iter: int = 60) -> KinematicsResult:
     """Rest lengths and forces that hold the platform in equilibrium at ``pose``.
 
@@ -380,7 +383,7 @@ def _continue_targets(system, z, start, final, tol, max_iter, accept=None):
     while s_done < 1.0:
         s_new = min(1.0, s_done + step)
         target = start + s_new * (final - start)
-        z_new, status, msg, it = system_solve(system, z, target, tol, max_iter)
+        z_new, status, msg, it = _system_solve(system, z, target, tol, max_iter)
         total += it
         if status == "converged" and (accept is None or accept(z_new)):
             z, s_done = z_new, s_new
@@ -415,7 +418,7 @@ def _complementing_cables(robot: RobotModel, pose) -> np.ndarray:
     return np.sort(piv[: n - dof])
 
 
-def system_solve(system, z, target, tol, max_iter):
+def _system_solve(system, z, target, tol, max_iter):
     return _gauss_newton(system, z, target, len(z), tol, max_iter)
 
 

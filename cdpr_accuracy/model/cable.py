@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["CableState", "evaluate_cable", "means"]
 
@@ -87,7 +88,7 @@ def _gl_means(a: np.ndarray, b: np.ndarray):
     return m0, m2, m4
 
 
-def means(a, b):
+def means(a: ArrayLike, b: ArrayLike) -> tuple[np.ndarray, ...]:
     """Means over ``t in [b, a]`` (``a >= b``) of ``1/s, t/s, 1/s^3, t/s^3, t^2/s^3``.
 
     ``s = sqrt(1 + t^2)``. Returns a tuple ``(m0, m1, m2, m3, m4)`` of arrays.
@@ -146,7 +147,8 @@ class CableState:
         return self.dx_dfz
 
 
-def evaluate_cable(fx, fz, l0, young_modulus, area, weight_per_length) -> CableState:
+def evaluate_cable(fx: ArrayLike, fz: ArrayLike, l0: ArrayLike, young_modulus: ArrayLike,
+                   area: ArrayLike, weight_per_length: ArrayLike) -> CableState:
     """Evaluate the Irvine elastic catenary and its analytic derivatives.
 
     Parameters (SI units, numpy-broadcastable): ``fx``, ``fz`` force on the cable at B

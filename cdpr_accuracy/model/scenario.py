@@ -39,7 +39,7 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def parse_yaml(text: str):
+def parse_yaml(text: str) -> Any:
     """Parse YAML text with the scenario loader (floats in exponent notation)."""
     return yaml.load(text, Loader=_Loader)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
                                   solve_inverse_kinematics)
@@ -22,7 +23,8 @@ from .walk import ExtremalWalk, WalkResult
 __all__ = ["analyze_scenario", "analyze", "nominal_state"]
 
 
-def nominal_state(robot: RobotModel, pose=None, lengths=None,
+def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
+                  lengths: ArrayLike | None = None,
                   redundancy: Redundancy | None = None) -> KinematicsResult:
     """Nominal state at the robot's nominal moduli: IK at ``pose`` with ``redundancy``,
     or DK at rest ``lengths`` (started from ``pose`` when given)."""
@@ -34,7 +36,8 @@ def nominal_state(robot: RobotModel, pose=None, lengths=None,
     return solve_inverse_kinematics(robot, pose, redundancy)
 
 
-def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose=None, lengths=None,
+def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | None = None,
+            lengths: ArrayLike | None = None,
             redundancy: Redundancy | None = None, alpha: float = 1e-5,
             certify: bool = True, certified_continuation: bool = True) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
