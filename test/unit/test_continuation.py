@@ -84,14 +84,19 @@ def test_direct_newton_fails_where_certified_continuation_succeeds(setup):
     assert dk.success and np.allclose(dk.pose, cr.y[0, :3], atol=1e-10)
 
 
-def test_in_loop_certifier_halves_steps(setup):
-    """With the certifier inside the loop a full-range step is refused and halved."""
-    sc, ik = setup
+def first_modulus_step(sc, ik):
+    """The published box and the step that lowers E of cable_1 from 5e6 to 4e6."""
     space = wide_space(sc, ik, 4e6)
-    res = Residual(sc.robot)
     pa = space.upper[None]
     pb = pa.copy()
     pb[0, 0] = 4e6
+    return space, Residual(sc.robot), pa, pb
+
+
+def test_in_loop_certifier_halves_steps(setup):
+    """With the certifier inside the loop a full-range step is refused and halved."""
+    sc, ik = setup
+    space, res, pa, pb = first_modulus_step(sc, ik)
     cr = continue_batch(res, space, ik.y[None], pa, pb, SegmentCertifier(space))
     assert cr.success[0]
     assert cr.halvings >= 1 and cr.certified_steps == cr.steps >= 2
@@ -102,11 +107,7 @@ def test_in_loop_certifier_halves_steps(setup):
 def test_certifier_rejects_a_step_that_jumps_branches(setup):
     """Two far-apart states presented as one step cannot be certified."""
     sc, ik = setup
-    space = wide_space(sc, ik, 4e6)
-    res = Residual(sc.robot)
-    pa = space.upper[None]
-    pb = pa.copy()
-    pb[0, 0] = 4e6
+    space, res, pa, pb = first_modulus_step(sc, ik)
     good = continue_batch(res, space, ik.y[None], pa, pb, None).y
     cert = SegmentCertifier(space)
     bogus = good.copy()
