@@ -494,9 +494,3 @@ class IntervalResidual:
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
         return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
-
-
-def interval_cable_point(fx, fz, l0, e, area, w) -> IntervalCable:
-    """Convenience: enclosure at float inputs (tests)."""
-    return interval_cable(_pt(fx), _pt(fz), _pt(l0), _pt(e), _pt(area), _pt(w))
-

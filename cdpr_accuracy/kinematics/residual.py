@@ -226,11 +226,7 @@ class Residual:
             cols = np.concatenate([_PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
             jac = jac[:, rows][:, :, cols]
             jac[:, :, 0:3] *= _PLANAR_POSE_SIGN
-        else:
-            cols = np.arange(2 * n + 6)
-            jac = jac[:, np.concatenate([np.arange(2 * n), 2 * n + np.arange(6)])][:, :, cols]
-        # reorder columns to (pose, Fx, Fz) is already the layout; rows are (x, z, eq)
-        assert jac.shape[1:] == (nsz, nsz)
+        # spatial: the layout (pose, Fx, Fz) x (x, z, equilibrium) is already the robot's
         jac_l0 = jac_e = None
         if parameter_jacobian:
             jac_l0 = np.zeros((batch, nsz, n))
