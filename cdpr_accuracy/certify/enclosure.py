@@ -1,17 +1,37 @@
 """Enclosures of the solution branch and of its sensitivities over parameter boxes.
 
-For a box P of uncertain parameters and a float solution ``y_c`` at its centre, a
-successful Krawczyk test (:func:`~cdpr_accuracy.certify.krawczyk.prove_boxes`) on a
-box Y around ``y_c`` proves that for every ``p in P`` exactly one solution ``y(p)``
-lies in Y, and encloses all of them. On that enclosure the implicit-function theorem
-gives the sensitivities ``dy/dp = -J_y^-1 J_p``; they are enclosed by the
-preconditioned fixed point ``X = -C J_p + (I - C J_y) X``: with
-``rho = ||I - C J_y||_inf < 1``, every column satisfies ``||X_j|| <= ||B_j|| / (1 - rho)``
-(``B = -C J_p``) and hence ``X in B + (I - C J_y) [-xi, xi]``.
+Parameters are handled in the coordinates ``q`` in which the residual is simplest:
+the compliance ``kappa = 1/E`` for a modulus (H is linear in it) and ``L0`` itself
+for a rest length. A box ``[p_lo, p_hi]`` of moduli / lengths maps to the
+outward-rounded box ``Q`` of ``q``.
 
-These are the building blocks of step 2 (MODEL.md section 5): a sensitivity of
-constant sign over a sub-box sends the extremum to one of its faces, and the
-enclosure bounds every pose component and tension over the sub-box.
+**Affine branch enclosure.** For a box Q with float centre ``q_c``, a float solution
+``y_c`` of ``H(y; q_c) = 0`` and the float sensitivities ``S = -J^-1 dH/dq`` there,
+write ``y = y_c + S (q - q_c) + z``. For each q the remainder ``z`` solves
+``G(z; q) = H(y_c + S (q - q_c) + z; q) = 0``, and the parametric Krawczyk operator
+
+    K(Z, Q) = -C G(0, q_c) - (C D) (Q - q_c) + (I - C J(Y, Q)) Z,
+    D = J(Y, Q) S + dH/dq(Y, Q),   Y = y_c + S (Q - q_c) + Z
+
+(``C`` the inverse float Jacobian at the centre; ``G(0, q) - G(0, q_c) = D' (q - q_c)``
+with ``D'`` a mean of ``dG(0, .)/dq`` over the segment, contained in ``D``) encloses
+the Krawczyk images of every ``G(., q)``, ``q in Q``. If ``K`` lies in the interior
+of ``Z`` then for **every** ``q in Q`` exactly one solution ``y(q)`` of ``H = 0``
+lies in ``y_c + S (q - q_c) + Z``, and ``J`` is non-singular there. The term ``D``
+vanishes at the centre, so ``Z`` only has to hold a second-order remainder: the
+box Q can be several times wider than with the constant-centre Krawczyk test
+(:mod:`cdpr_accuracy.certify.krawczyk`), and the enclosure of ``y(q)`` is a
+first-order Taylor model, not a box.
+
+**Sensitivities.** On that enclosure the implicit-function theorem gives
+``dy/dq = S + Delta`` with ``J Delta = -(J S + dH/dq)``, so ``Delta`` is a fixed
+point of ``Delta = -C D + M Delta``, ``M = I - C J(Y, Q)``. With the positive
+scale ``v`` (the radius of Z) and ``rho = max_i (|M| v)_i / v_i < 1``, every
+column satisfies ``||Delta_j||_v <= ||C D_j||_v / (1 - rho)`` and hence
+``Delta_j in -C D_j + M [-xi_j v, xi_j v]``.
+
+These are the building blocks of step 2 (MODEL.md section 5,
+:mod:`cdpr_accuracy.certify.verify`).
 """
 
 from __future__ import annotations
@@ -23,92 +43,340 @@ import numpy as np
 from ..kinematics.residual import Residual
 from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
-from .interval_model import IntervalResidual
-from .krawczyk import prove_boxes
+from .interval import round_down, round_up
+from .interval_model import IntervalResidual, planar_residual_hessian
 
-__all__ = ["BranchEnclosure", "enclose_branch"]
+__all__ = ["AffineEnclosure", "enclose_branch", "PointProof", "prove_points",
+           "q_box", "cable_boxes", "float_sensitivities", "preconditioners"]
+
+
+def q_box(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> IA:
+    """Outward-rounded boxes (B, m) of ``q`` (1/Pa for moduli, m for rest lengths)
+    for parameter boxes ``[p_lo, p_hi]`` (B, m) (Pa, m)."""
+    p_lo, p_hi = np.atleast_2d(p_lo), np.atleast_2d(p_hi)
+    is_e = np.array([par.kind == "E" for par in space.parameters], dtype=bool)
+    inv_lo = (1.0 / IA(p_hi)).lo                  # 1 / E_hi, rounded down
+    inv_hi = (1.0 / IA(p_lo)).hi
+    return IA(np.where(is_e, inv_lo, p_lo), np.where(is_e, inv_hi, p_hi))
+
+
+def cable_boxes(space: ParameterSpace, q: IA) -> tuple[IA, IA]:
+    """Rest-length and modulus boxes (B, n) (m, Pa) for boxes ``q`` (B, m)."""
+    batch = q.shape[0]
+    n = space.robot.n_cables
+    l0_lo = np.tile(space.l0_nominal, (batch, 1))
+    l0_hi = l0_lo.copy()
+    e_lo = np.tile(space.e_nominal, (batch, 1))
+    e_hi = e_lo.copy()
+    for j, par in enumerate(space.parameters):
+        if par.kind == "E":
+            inv = 1.0 / q[:, j]
+            e_lo[:, par.cable], e_hi[:, par.cable] = inv.lo, inv.hi
+        else:
+            l0_lo[:, par.cable], l0_hi[:, par.cable] = q.lo[:, j], q.hi[:, j]
+    assert l0_lo.shape[1] == n
+    return IA(l0_lo, l0_hi), IA(e_lo, e_hi)
+
+
+def _point_cable_boxes(space: ParameterSpace, p: np.ndarray) -> tuple[IA, IA]:
+    """Point rest lengths and moduli (exact floats) at parameter vectors p (B, m)."""
+    l0, e = space.cable_parameters(p)
+    return IA(l0), IA(e)
+
+
+def _q_columns(space: ParameterSpace, jac_l0, jac_k):
+    """dH/dq (..., N, m) from per-cable dH/dL0 and dH/dkappa (floats or IA)."""
+    if isinstance(jac_l0, IA):
+        lo = np.stack([(jac_k if p.kind == "E" else jac_l0).lo[..., :, p.cable]
+                       for p in space.parameters], axis=-1)
+        hi = np.stack([(jac_k if p.kind == "E" else jac_l0).hi[..., :, p.cable]
+                       for p in space.parameters], axis=-1)
+        return IA(lo, hi)
+    return np.stack([(jac_k if p.kind == "E" else jac_l0)[..., :, p.cable]
+                     for p in space.parameters], axis=-1)
+
+
+def preconditioners(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses (B, N, N) of float Jacobians and a mask of the usable ones."""
+    with np.errstate(all="ignore"):
+        try:
+            inv = np.linalg.inv(jac)
+        except np.linalg.LinAlgError:
+            inv = np.full_like(jac, np.nan)
+            for i, jk in enumerate(jac):
+                try:
+                    inv[i] = np.linalg.inv(jk)
+                except np.linalg.LinAlgError:
+                    pass
+    good = np.all(np.isfinite(inv), axis=(1, 2))
+    return np.where(good[:, None, None], inv, 0.0), good
+
+
+def float_sensitivities(space: ParameterSpace, res: Residual, y: np.ndarray,
+                        p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """At solutions ``y`` (B, N) for parameters ``p`` (B, m): ``(C, good, S, jac)`` with
+    ``C`` the inverse Jacobian, ``S = dy/dq`` (B, N, m) (q: 1/E or L0) and ``jac`` dH/dy."""
+    l0, e = space.cable_parameters(p)
+    ev = res.evaluate(y, l0, e, parameter_jacobian=True)
+    precond, good = preconditioners(ev.jac)
+    jac_k = -ev.jac_e * (e * e)[:, None, :]             # dH/dkappa = -E^2 dH/dE
+    jq = _q_columns(space, ev.jac_l0, jac_k)
+    sens = -(precond @ jq)
+    return precond, good, sens, ev.jac
 
 
 @dataclass
-class BranchEnclosure:
-    """``ok`` (B,): the enclosure is proven. ``y`` (B, N): encloses the unique solution
-    in ``box`` for every parameter vector of the box (units of the unknowns: m, rad,
-    N). ``dy_dp`` (B, N, m): encloses dy/dp over the parameter box (per Pa for moduli,
-    per m for rest lengths), or the whole line where it could not be bounded
-    (``sens_ok`` False)."""
+class AffineEnclosure:
+    """Proven affine enclosures of the branch over parameter boxes (B boxes, N unknowns).
+
+    ``ok`` (B,): for every ``q in q_box`` exactly one solution lies in
+    ``y_c + S (q - q_c) + z``. ``y`` (B, N) encloses all of them (m, rad, N).
+    ``dy_dq`` (B, N, m) encloses dy/dq over the box where ``sens_ok``; q is 1/E
+    (1/Pa) for moduli, L0 (m) for rest lengths.
+    """
 
     ok: np.ndarray
+    q_box: IA
+    q_c: np.ndarray
+    y_c: np.ndarray
+    sens: np.ndarray
+    z: IA
     y: IA
-    box: IA
-    dy_dp: IA | None
-    sens_ok: np.ndarray | None
+    dy_dq: IA | None
+    sens_ok: np.ndarray
     tests: int
 
+    def offset(self, q: IA, rows: np.ndarray | None = None) -> IA:
+        """Enclosure of ``y_c + S (q - q_c)`` (B', N) for point-like boxes ``q`` (B', m)
+        inside the parameter boxes ``rows``."""
+        rows = np.arange(len(self.ok)) if rows is None else rows
+        dq = q - self.q_c[rows]
+        return self.y_c[rows] + (self.sens[rows] @ dq[..., None])[..., 0]
 
-def _parameter_columns(space: ParameterSpace, jac_l0, jac_e):
-    """dH/dp columns (..., N, m) from per-cable parameter Jacobians (floats or IA)."""
-    cols = []
-    for par in space.parameters:
-        src = jac_e if par.kind == "E" else jac_l0
-        cols.append(src[..., :, par.cable])
-    return cols
+    def contains_solution(self, t: IA, q: IA, rows: np.ndarray | None = None) -> np.ndarray:
+        """True where the box ``t`` (B', N) lies in ``y_c + S (q - q_c) + z`` for
+        **every** q of the (tiny) box ``q``: then the unique solution of the branch
+        enclosure at a parameter of ``q`` is the solution in ``t``."""
+        rows = np.arange(len(self.ok)) if rows is None else rows
+        off = self.offset(q, rows)
+        z = self.z[rows]
+        lo_ok = t.lo >= round_up(off.hi + z.lo)
+        hi_ok = t.hi <= round_down(off.lo + z.hi)
+        return self.ok[rows] & np.all(lo_ok & hi_ok, axis=-1)
 
 
 def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray,
-                   p_hi: np.ndarray, sensitivities: bool = True, rounds: int = 4,
-                   margin: float = 1.5) -> BranchEnclosure:
-    """Enclose the solution branch through ``y_center`` (B, N) (a float solution at
-    the centre of each parameter box ``[p_lo, p_hi]`` (B, m)) over the whole box."""
-    res = Residual(space.robot)
-    ires = IntervalResidual(space.robot)
-    y_center = np.atleast_2d(np.asarray(y_center, float))
-    batch, size = y_center.shape
-    p_lo, p_hi = np.atleast_2d(p_lo), np.atleast_2d(p_hi)
-    l0_lo, e_lo = space.cable_parameters(p_lo)
-    l0_hi, e_hi = space.cable_parameters(p_hi)
-    l0, e = IA(l0_lo, l0_hi), IA(e_lo, e_hi)
-    ev = res.evaluate(y_center, l0.mid(), e.mid(), parameter_jacobian=True)
-    with np.errstate(all="ignore"):
-        try:
-            precond = np.linalg.inv(ev.jac)
-        except np.linalg.LinAlgError:
-            precond = np.full_like(ev.jac, np.nan)
-    usable = np.all(np.isfinite(precond), axis=(1, 2))
-    precond = np.where(usable[:, None, None], precond, 0.0)
-    # first box from the float sensitivities (the Krawczyk test decides)
-    jp = np.stack(_parameter_columns(space, ev.jac_l0, ev.jac_e), axis=-1)     # (B, N, m)
-    sens = -precond @ jp
-    half = 0.5 * (p_hi - p_lo)
-    rad = margin * np.abs(sens) @ half[..., None]
-    rad = rad[..., 0] + 1e-9 * (1.0 + np.abs(y_center))
-    box = IA(y_center - rad, y_center + rad)
-    proof = prove_boxes(ires, box, y_center, l0, e, precond, usable=usable, rounds=rounds)
-    encl = proof.image.intersect(proof.box)
-    encl = IA(np.where(proof.ok[:, None], encl.lo, -np.inf),
-              np.where(proof.ok[:, None], encl.hi, np.inf))
-    if not sensitivities or space.m == 0:
-        return BranchEnclosure(proof.ok, encl, proof.box, None, None, proof.tests)
-    # IFT sensitivities over the enclosure
-    safe = IA(np.where(proof.ok[:, None], encl.lo, y_center),
-              np.where(proof.ok[:, None], encl.hi, y_center))
-    iev = ires.evaluate(safe, l0, e, jacobian=True)
-    jp_i = _stack_cols(_parameter_columns(space, iev.jac_l0, iev.jac_e))           # (B, N, m)
-    bmat = -(precond @ jp_i)
-    rmat = np.eye(size) - precond @ iev.jac                                        # (B, N, N)
-    rho = rmat.abs().sum(axis=-1)                                                  # (B, N)
-    rho_up = np.max(rho.hi, axis=-1)
-    ok_s = proof.ok & (rho_up < 1.0)
-    denom = 1.0 - IA(np.where(ok_s, rho_up, 0.0))                                 # > 0
-    bmax = np.max(bmat.abs().hi, axis=-2)                                          # (B, m)
-    xi = (IA(bmax) / denom[:, None]).hi                                            # (B, m)
-    xi = np.where(ok_s[:, None], xi, 0.0)
-    xbox = IA(-np.broadcast_to(xi[:, None, :], bmat.shape),
-              np.broadcast_to(xi[:, None, :], bmat.shape))
-    dy_dp = bmat + rmat @ xbox
-    dy_dp = IA(np.where(ok_s[:, None, None], dy_dp.lo, -np.inf),
-               np.where(ok_s[:, None, None], dy_dp.hi, np.inf))
-    return BranchEnclosure(proof.ok, encl, proof.box, dy_dp, ok_s, proof.tests + len(safe))
+                   p_hi: np.ndarray, sensitivities: bool = True, rounds: int = 6,
+                   res: Residual | None = None,
+                   ires: IntervalResidual | None = None) -> AffineEnclosure:
+    """Affine enclosures of the branch through float solutions ``y_center`` (B, N),
+    solved at the centres ``q_c`` of the boxes ``q_box(space, p_lo, p_hi)`` (the
+    centre is the midpoint in q, so solve at :func:`box_centres`)."""
+    res = res or Residual(space.robot)
+    ires = ires or IntervalResidual(space.robot)
+    y_c = np.atleast_2d(np.asarray(y_center, float))
+    batch, size = y_c.shape
+    qb = q_box(space, p_lo, p_hi)
+    q_c = qb.mid()
+    p_c = q_to_p(space, q_c)
+    precond, good, sens, _ = float_sensitivities(space, res, y_c, p_c)
+    good &= np.all(np.isfinite(sens), axis=(1, 2)) & np.all(np.isfinite(y_c), axis=1)
+    sens = np.where(good[:, None, None], sens, 0.0)
+    dq = qb - q_c
+    y0 = y_c + (sens @ dq[..., None])[..., 0]                     # y_c + S (Q - q_c)
+    l0_b, e_b = cable_boxes(space, qb)
+    l0_c, e_c = cable_boxes(space, IA(q_c))
+    qvars = [(par.kind, par.cable) for par in space.parameters]
+    second = space.robot.planar
+    # H, J and dH/dq at the centre (point boxes; q_c enters as a tiny E interval)
+    evc = ires.evaluate(IA(y_c), l0_c, e_c, jacobian=True)
+    ch = (precond @ evc.h[..., None])[..., 0]
+    if second:
+        cj_c = precond @ evc.jac                                   # C J(y_c, q_c)
+        cd_c = cj_c @ sens + precond @ _q_columns(space, evc.jac_l0, evc.jac_k)
+        wmat = np.concatenate([sens, np.broadcast_to(np.eye(space.m), (batch, space.m,
+                                                                     space.m))], axis=1)
+
+    def terms(rows, z):
+        """Krawczyk image, M = I - C J and C D over the tube, for the rows ``rows``."""
+        ybox = y0[rows] + z
+        if second:
+            # second-order forms around the centre with the Hessian over the box
+            hs = planar_residual_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars)
+            nb, nn, nv, _ = hs.shape
+            chs = (precond[rows] @ hs.reshape(nb, nn, nv * nv)).reshape(nb, nn, nv, nv)
+            w = wmat[rows][:, None]                                # (b, 1, V, m)
+            chw = chs @ w                                          # (b, N, V, m)
+            cr = w.swapaxes(-1, -2) @ chw                          # (b, N, m, m)
+            d = dq[rows]                                           # (b, m)
+            quad = _quadratic_form(cr, d)                          # (b, N)
+            cg = ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + quad
+            zz = z[:, None, None, :]                               # (b, 1, 1, N)
+            cj = (cj_c[rows] + (chw[:, :, :nn, :] * d[:, None, None, :]).sum(axis=-1)
+                  + (chs[:, :, :nn, :nn] * zz).sum(axis=-1))
+            cd = (cd_c[rows] + (cr * d[:, None, None, :]).sum(axis=-1)
+                  + (chw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2))
+        else:
+            ev = ires.evaluate(ybox, l0_b[rows], e_b[rows], jacobian=True)
+            cj = precond[rows] @ ev.jac                            # C J(Y, Q)
+            jq = _q_columns(space, ev.jac_l0, ev.jac_k)            # dH/dq(Y, Q)
+            cd = cj @ sens[rows] + precond[rows] @ jq              # C D
+            cg = ch[rows] + (cd @ dq[rows][..., None])[..., 0]
+        m = eye - cj
+        return -cg + (m @ z[..., None])[..., 0], m, cd
+
+    # first remainder box: the centre residual plus a fraction of the first-order motion
+    rad0 = (0.01 * (np.abs(sens) @ dq.rad()[..., None])[..., 0] + 2.0 * ch.mag()
+            + 1e-13 * (1.0 + np.abs(y_c)))
+    z_lo, z_hi = -rad0, rad0.copy()
+    ok = np.zeros(batch, dtype=bool)
+    todo = np.flatnonzero(good)
+    k_lo = np.full_like(y_c, -np.inf)
+    k_hi = np.full_like(y_c, np.inf)
+    tests = 0
+    eye = np.eye(size)
+    last: dict = {}
+    for _ in range(rounds):
+        if todo.size == 0:
+            break
+        z = IA(z_lo[todo], z_hi[todo])
+        kimg, m, cd = terms(todo, z)
+        tests += todo.size
+        inside = np.all((z.lo < kimg.lo) & (kimg.hi < z.hi), axis=1) \
+            & ~np.any(kimg.is_nan(), axis=1)
+        k_lo[todo], k_hi[todo] = kimg.lo, kimg.hi
+        done = todo[inside]
+        ok[done] = True
+        if sensitivities and done.size:
+            last.setdefault("rows", []).append(done)
+            last.setdefault("m", []).append(m[inside])
+            last.setdefault("cd", []).append(cd[inside])
+            last.setdefault("v", []).append(z[inside].rad())
+        fail = ~inside
+        img = kimg[fail]
+        finite = np.all(np.isfinite(img.lo) & np.isfinite(img.hi), axis=1)
+        nxt = todo[fail][finite]
+        img = img[finite]
+        grow = 0.25 * (img.hi - img.lo) + 1e-15 * (1.0 + np.abs(y_c[nxt]))
+        z_lo[nxt] = np.minimum(z_lo[nxt], img.lo) - grow
+        z_hi[nxt] = np.maximum(z_hi[nxt], img.hi) + grow
+        todo = nxt
+    z_fin = IA(np.where(ok[:, None], k_lo, -np.inf), np.where(ok[:, None], k_hi, np.inf))
+    # the proof holds on Z; the image K (inside Z) is a tighter enclosure of z
+    y_all = IA(np.where(ok[:, None], (y0 + z_fin).lo, -np.inf),
+               np.where(ok[:, None], (y0 + z_fin).hi, np.inf))
+    sens_ok = np.zeros(batch, dtype=bool)
+    dy_dq = None
+    if sensitivities and space.m and "rows" in last:
+        rows = np.concatenate(last["rows"])
+        m = _cat_ia(last["m"])
+        cd = _cat_ia(last["cd"])
+        dlt, ok_s = _delta_enclosure(m, cd, np.concatenate(last["v"]))
+        d_lo = np.full((batch, size, space.m), -np.inf)
+        d_hi = np.full((batch, size, space.m), np.inf)
+        full = sens[rows] + dlt
+        d_lo[rows] = np.where(ok_s[:, None, None], full.lo, -np.inf)
+        d_hi[rows] = np.where(ok_s[:, None, None], full.hi, np.inf)
+        sens_ok[rows] = ok_s
+        dy_dq = IA(d_lo, d_hi)
+    return AffineEnclosure(ok, qb, q_c, y_c, sens, z_fin, y_all, dy_dq, sens_ok, tests)
 
 
-def _stack_cols(cols) -> IA:
-    return IA(np.stack([c.lo for c in cols], axis=-1), np.stack([c.hi for c in cols], axis=-1))
+def _quadratic_form(cr: IA, d: IA) -> IA:
+    """Enclose ``1/2 sum_jl cr[..., j, l] d_j d_l`` (..., N) over the box ``d`` (..., m),
+    using ``d_j^2 in [0, h_j^2]`` for the diagonal."""
+    mdim = d.shape[-1]
+    acc = None
+    for j in range(mdim):
+        term = cr[..., j, j] * d[..., None, j].sqr() * 0.5
+        for l in range(j + 1, mdim):
+            term = term + (cr[..., j, l] + cr[..., l, j]) * 0.5 * (d[..., None, j] * d[..., None, l])
+        acc = term if acc is None else acc + term
+    return acc
+
+
+def _delta_enclosure(m: IA, cd: IA, v: np.ndarray) -> tuple[IA, np.ndarray]:
+    """Enclose ``Delta`` (B, N, m) with ``Delta = -C D + M Delta`` (see module doc),
+    in the norm scaled by ``v`` (B, N) > 0."""
+    v = np.maximum(v, 1e-300)
+    mag = np.maximum(np.abs(m.lo), np.abs(m.hi))
+    rho = round_up(round_up(mag @ v[..., None])[..., 0] / v)       # (B, N), rounded up
+    rho_max = np.max(rho, axis=-1)
+    ok = rho_max < 1.0
+    cmag = np.maximum(np.abs(cd.lo), np.abs(cd.hi))                  # (B, N, m)
+    num = np.max(round_up(cmag / v[..., None]), axis=-2)            # (B, m)
+    denom = round_down(1.0 - np.where(ok, rho_max, 0.0))            # > 0 where ok
+    xi = round_up(num / np.where(ok, denom, 1.0)[:, None])           # (B, m)
+    rad = round_up(xi[:, None, :] * v[..., None])                   # (B, N, m)
+    dlt = -cd + m @ IA(-rad, rad)
+    return dlt, ok & np.all(np.isfinite(dlt.lo) & np.isfinite(dlt.hi), axis=(1, 2))
+
+
+def _cat_ia(parts) -> IA:
+    return IA(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
+
+
+def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:
+    """Float parameter vectors (Pa, m) of float q vectors (B, m)."""
+    q = np.atleast_2d(q)
+    is_e = np.array([par.kind == "E" for par in space.parameters], dtype=bool)
+    with np.errstate(divide="ignore"):
+        return np.where(is_e, 1.0 / q, q)
+
+
+def box_centres(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
+    """Float parameter vectors (Pa, m) at the q-centres of the boxes."""
+    return q_to_p(space, q_box(space, p_lo, p_hi).mid())
+
+
+@dataclass
+class PointProof:
+    """``ok`` (B,): a unique solution lies in ``box`` at the parameter point; ``t``
+    (B, N) encloses it tightly (the Krawczyk image within the box)."""
+
+    ok: np.ndarray
+    t: IA
+
+
+def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
+                 q: IA | None = None, radius: float = 1e-10,
+                 res: Residual | None = None,
+                 ires: IntervalResidual | None = None) -> PointProof:
+    """Krawczyk proofs at parameter points ``p`` (B, m) (exact floats: Pa, m) around
+    float solutions ``y`` (B, N), on boxes of radius ``radius (1 + |y|)``. With ``q``
+    (B, m) given, the parameters are that (tiny) q box instead of the point ``p``."""
+    res = res or Residual(space.robot)
+    ires = ires or IntervalResidual(space.robot)
+    y = np.atleast_2d(np.asarray(y, float))
+    l0_p, e_p = space.cable_parameters(p)
+    ev = res.evaluate(y, l0_p, e_p)
+    precond, good = preconditioners(ev.jac)
+    good &= np.all(np.isfinite(y), axis=1)
+    ysafe = np.where(good[:, None], y, 0.0)
+    r = radius * (1.0 + np.abs(ysafe))
+    box = IA(ysafe - r, ysafe + r)
+    if q is None:
+        l0, e = _point_cable_boxes(space, p)
+    else:
+        l0, e = cable_boxes(space, q)
+    both = ires.evaluate(IA(np.concatenate([ysafe, box.lo]), np.concatenate([ysafe, box.hi])),
+                         _cat_ia([l0, l0]), _cat_ia([e, e]), jacobian=True)
+    batch = len(y)
+    h_c = both.h[:batch]
+    jac = both.jac[batch:]
+    m = np.eye(y.shape[1]) - precond @ jac
+    kimg = ysafe - (precond @ h_c[..., None])[..., 0] + (m @ (box - ysafe)[..., None])[..., 0]
+    if q is not None and space.m:
+        # parameter box: add C dH/dq (q - q_m) (mean value form, over the box)
+        jq = _q_columns(space, both.jac_l0[batch:], both.jac_k[batch:])
+        qm = q.mid()
+        l0m, em = cable_boxes(space, IA(qm))
+        hm = ires.evaluate(IA(ysafe), l0m, em, jacobian=False).h
+        kimg = (ysafe - (precond @ hm[..., None])[..., 0]
+                - ((precond @ jq) @ (q - qm)[..., None])[..., 0]
+                + (m @ (box - ysafe)[..., None])[..., 0])
+    ok = good & np.all((box.lo < kimg.lo) & (kimg.hi < box.hi), axis=1) \
+        & ~np.any(kimg.is_nan(), axis=1)
+    t = kimg.intersect(box)
+    t = IA(np.where(ok[:, None], t.lo, -np.inf), np.where(ok[:, None], t.hi, np.inf))
+    return PointProof(ok, t)

@@ -1133,15 +1133,15 @@ def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:
       sums evaluated by an explicit numpy loop over k (no BLAS);
     * ``"midrad-blas"``: same bound, sums by ``np.matmul`` (assumes an IEEE
       round-to-nearest BLAS without flush-to-zero; fastest for big matrices);
-    * ``"auto"`` (default): ``"midrad"`` if one operand is a point matrix and
-      the inner dimension exceeds 16 (it is then as tight as the 4-product
-      form up to rounding and faster), otherwise ``"loop"``.
+    * ``"auto"`` (default): ``"midrad"`` if one operand is a point matrix (it
+      is then as tight as the 4-product form up to rounding, and faster),
+      otherwise ``"loop"``.
     """
     A = _as_interval(a)
     B = _as_interval(b)
     if method == "auto":
         point = A.lo is A.hi or B.lo is B.hi
-        method = "midrad" if point and A.shape[-1] > 16 else "loop"
+        method = "midrad" if point else "loop"
     if method == "loop":
         return _matmul_loop(A, B)
     if method == "midrad":

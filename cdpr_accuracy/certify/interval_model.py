@@ -211,6 +211,43 @@ def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> t
     return x, z
 
 
+def _horizontal_direction(dx: IA, dy: IA) -> tuple[IA, IA]:
+    """Ranges of the horizontal unit vector ``u = (dx, dy) / sqrt(dx^2 + dy^2)``.
+
+    ``u0`` is non-decreasing in ``dx`` (``du0/ddx = dy^2 / r^3``) and, for fixed ``dx``,
+    unimodal in ``dy`` with its extremum at ``dy = 0`` (``du0/ddy = -dx dy / r^3``); so
+    its range over a box that excludes the origin is the hull of its values at
+    ``dx in {lo, hi}``, ``dy in {lo, hi}`` (and ``dy = 0`` when the box contains it),
+    each evaluated as a point interval. ``u1`` likewise with the roles exchanged.
+    This removes the dependency of ``dx / xh`` (``u0 = +-1`` exactly for a planar
+    robot). Boxes containing the origin (vertical cable) give the natural extension.
+    """
+    def extreme(num: IA, other: IA) -> IA:
+        cands_n = [num.lo, num.hi]
+        cands_o = [other.lo, other.hi, np.clip(0.0, other.lo, other.hi)]
+        lo = np.full(num.shape, np.inf)
+        hi = np.full(num.shape, -np.inf)
+        for a in cands_n:
+            for b in cands_o:
+                pa, pb = _pt(a), _pt(b)
+                v = pa / (pa.sqr() + pb.sqr()).sqrt()
+                lo = np.minimum(lo, v.lo)
+                hi = np.maximum(hi, v.hi)
+        return IA(np.maximum(lo, -1.0), np.minimum(hi, 1.0))
+
+    origin = (dx.lo <= 0.0) & (dx.hi >= 0.0) & (dy.lo <= 0.0) & (dy.hi >= 0.0)
+    bad = origin | dx.is_nan() | dy.is_nan()
+    safe_x = IA(np.where(bad, 1.0, dx.lo), np.where(bad, 1.0, dx.hi))
+    safe_y = IA(np.where(bad, 0.0, dy.lo), np.where(bad, 0.0, dy.hi))
+    u0, u1 = extreme(safe_x, safe_y), extreme(safe_y, safe_x)
+    if np.any(bad):
+        xh = (dx.sqr() + dy.sqr()).sqrt()
+        n0, n1 = dx / xh, dy / xh
+        u0 = IA(np.where(bad, n0.lo, u0.lo), np.where(bad, n0.hi, u0.hi))
+        u1 = IA(np.where(bad, n1.lo, u1.lo), np.where(bad, n1.hi, u1.hi))
+    return u0, u1
+
+
 def _second_derivative_means(a: IA, b: IA):
     """Ranges over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2 t^2)/s^5, t/s^5
     (natural interval extension over the hull of [b, a]; crude but rigorous)."""
@@ -392,6 +429,17 @@ class IntervalResidual:
                                       else (-pose.hi[..., j], -pose.lo[..., j]))
         return IA(lo, hi)
 
+    def _rotated_attachments(self, pose: IA):
+        """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3)."""
+        sp = self._spatial_pose(pose)
+        r = sp[:, 3:6]
+        coeffs = _rodrigues_coefficients(r.sqr().sum(axis=-1))          # (B, 3)
+        k = _skew(r)                                                    # (B, 3, 3)
+        k2 = _mm(k, k)
+        rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + np.eye(3)
+        rb = (rot[:, None, :, :] * self.attachments[None, :, None, :]).sum(axis=-1)  # (B,n,3)
+        return sp, coeffs, k, k2, rb
+
     def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True) -> IntervalResidualEval:
         """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
         parameter boxes ``l0``, ``e`` (B, n)."""
@@ -402,18 +450,12 @@ class IntervalResidual:
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
         pose, fx, fz = y[:, :dof], y[:, dof:dof + n], y[:, dof + n:]
-        sp = self._spatial_pose(pose)
-        r = sp[:, 3:6]
-        coeffs = _rodrigues_coefficients(r.sqr().sum(axis=-1))          # (B, 3)
-        k = _skew(r)                                                    # (B, 3, 3)
-        k2 = _mm(k, k)
+        sp, coeffs, k, k2, rb = self._rotated_attachments(pose)
         eye = np.eye(3)
-        rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + eye
-        rb = (rot[:, None, :, :] * self.attachments[None, :, None, :]).sum(axis=-1)  # (B,n,3)
         delta = sp[:, None, 0:3] + rb - self.anchors[None]
         dx, dy, dz = delta[..., 0], delta[..., 1], delta[..., 2]
         xh = (dx.sqr() + dy.sqr()).sqrt()
-        u0, u1 = dx / xh, dy / xh
+        u0, u1 = _horizontal_direction(dx, dy)
         if jacobian:
             cab, partials = interval_cable_with_partials(fx, fz, l0, e, self.area, self.weight)
         else:
@@ -450,10 +492,12 @@ class IntervalResidual:
         dd = full[..., pcols]                                           # (B, n, 3, P)
         rows_x = -(u0[..., None] * dd[..., 0, :] + u1[..., None] * dd[..., 1, :])
         rows_z = -dd[..., 2, :]
-        inv = 1.0 / xh
-        p00 = (1.0 - u0.sqr()) * inv
-        p01 = -(u0 * u1) * inv
-        p11 = (1.0 - u1.sqr()) * inv
+        # d u / d(dx, dy) = (I - u u^T) / xh = [[dy^2, -dx dy], [-dx dy, dx^2]] / xh^3:
+        # written in dx, dy (not u), so that a planar robot (dy = 0) gets exact zeros
+        xh3 = xh.sqr() * xh
+        p00 = dy.sqr() / xh3
+        p01 = -(dx * dy) / xh3
+        p11 = dx.sqr() / xh3
         du0 = p00[..., None] * dd[..., 0, :] + p01[..., None] * dd[..., 1, :]
         du1 = p01[..., None] * dd[..., 0, :] + p11[..., None] * dd[..., 1, :]
         zero_p = IA(np.zeros(du0.shape))
@@ -494,3 +538,113 @@ class IntervalResidual:
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
         return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
+
+
+def planar_residual_hessian(ires: IntervalResidual, y: IA, l0: IA, e: IA,
+                            qvars: list[tuple[str, int]]) -> IA | None:
+    """Enclosure over boxes of the Hessian tensor ``d2 H_i / dw_a dw_b`` (B, N, V, V)
+    of a planar robot's residual in the variables ``w = (y, q)``, V = N + len(qvars),
+    ``q`` the uncertain parameters ``(kind, cable)``: ``"E"`` enters as the compliance
+    ``kappa = 1/E``, ``"L0"`` as the rest length. None for spatial robots.
+
+    With ``V(s) = Fz - w s``, ``T = sqrt(Fx^2 + V^2)`` and ``c = kappa / A``:
+    ``x = c Fx L0 + int_0^L0 Fx/T ds``, ``z = c (Fz L0 - w L0^2 / 2) + int_0^L0 V/T ds``.
+    Second derivatives (the integrals as ``L0 / Fx^2`` times the means over
+    ``t = V/Fx`` of the functions of :func:`_second_derivative_means`; ``_A``: at
+    ``s = L0``)::
+
+        x_FxFx = -3 I[t^2/s^5]   x_FxFz = z_FxFx = I[t(2 - t^2)/s^5]
+        x_FzFz = z_FxFz = -I[(1 - 2t^2)/s^5]   z_FzFz = -3 I[t/s^5]
+        x_FxL0 = c + V_A^2/T_A^3   x_FzL0 = z_FxL0 = -Fx V_A/T_A^3   x_L0L0 = w Fx V_A/T_A^3
+        z_FzL0 = c + Fx^2/T_A^3    z_L0L0 = -w c - w Fx^2/T_A^3
+        x_Fxk = L0/A  x_L0k = Fx/A  z_Fzk = L0/A  z_L0k = (Fz - w L0)/A  (k = kappa)
+
+    Geometry (``rb`` = R(theta) b, ``drb/dtheta = (-rb_z, rb_x)``, ``sigma_i`` the sign
+    of ``dx_i``, constant on the box or the result is the whole line there): the
+    x-equation has ``d2/dtheta2 = sigma rb_x``, the z-equation ``rb_z``; the moment
+    ``M_i = -sigma rb_z Fx + rb_x Fz`` has ``M_thth = -M_i``, ``M_thFx = -sigma rb_x``,
+    ``M_thFz = -rb_z``; the force equations are linear.
+    """
+    robot = ires.robot
+    if not robot.planar:
+        return None
+    n = ires.n
+    batch = y.shape[0]
+    size = ires.size
+    nv = size + len(qvars)
+    lo = np.zeros((batch, size, nv, nv))
+    hi = np.zeros_like(lo)
+
+    def put(i, a, b, val: IA):
+        for aa, bb in {(a, b), (b, a)}:
+            lo[:, i, aa, bb] = val.lo
+            hi[:, i, aa, bb] = val.hi
+
+    rb = ires._rotated_attachments(y[:, 0:3])[-1]
+    rbx, rbz = rb[..., 0], rb[..., 2]                                 # (B, n)
+    dx = y[:, 0:1] + rbx - ires.anchors[None, :, 0]
+    sigma = np.where(dx.lo > 0.0, 1.0, np.where(dx.hi < 0.0, -1.0, np.nan))
+    fx = y[:, 3:3 + n]
+    fz = y[:, 3 + n:3 + 2 * n]
+    w = ires.weight
+    area = ires.area
+    kappa = 1.0 / e
+    c = kappa / area
+    a = fz / fx
+    b = (fz - w * l0) / fx
+    q2, q21, q12, q1 = _second_derivative_means(a, b)
+    k = l0 / fx.sqr()
+    va = fz - w * l0
+    ta2 = fx.sqr() + va.sqr()
+    ta3 = ta2 * ta2.sqrt()
+    col_fx = 3 + np.arange(n)
+    col_fz = 3 + n + np.arange(n)
+    qcol = {}
+    for j, (kind, cab) in enumerate(qvars):
+        qcol[(kind, cab)] = size + j
+    mom = 2 * n + 2
+    m_sum = None
+    for i in range(n):
+        sg = sigma[:, i]
+        fxi, fzi = fx[:, i], fz[:, i]
+        cf, cz = col_fx[i], col_fz[i]
+        xr, zr = i, n + i
+        put(xr, cf, cf, -3.0 * k[:, i] * q2[:, i])
+        put(xr, cf, cz, k[:, i] * q21[:, i])
+        put(xr, cz, cz, -(k[:, i] * q12[:, i]))
+        put(zr, cf, cf, k[:, i] * q21[:, i])
+        put(zr, cf, cz, -(k[:, i] * q12[:, i]))
+        put(zr, cz, cz, -3.0 * k[:, i] * q1[:, i])
+        # geometry
+        put(xr, 2, 2, rbx[:, i] * sg)
+        put(zr, 2, 2, rbz[:, i])
+        m_i = -(rbz[:, i] * fxi * sg) + rbx[:, i] * fzi
+        m_sum = m_i if m_sum is None else m_sum + m_i
+        put(mom, 2, cf, -(rbx[:, i] * sg))
+        put(mom, 2, cz, -rbz[:, i])
+        if ("L0", i) in qcol:
+            cl = qcol[("L0", i)]
+            va_i, ta3_i = va[:, i], ta3[:, i]
+            put(xr, cf, cl, c[:, i] + va_i.sqr() / ta3_i)
+            put(xr, cz, cl, -(fxi * va_i) / ta3_i)
+            put(zr, cf, cl, -(fxi * va_i) / ta3_i)
+            put(zr, cz, cl, c[:, i] + fxi.sqr() / ta3_i)
+            put(xr, cl, cl, w[i] * fxi * va_i / ta3_i)
+            put(zr, cl, cl, -(w[i] * c[:, i]) - w[i] * fxi.sqr() / ta3_i)
+        if ("E", i) in qcol:
+            ck = qcol[("E", i)]
+            put(xr, cf, ck, l0[:, i] / area[i])
+            put(zr, cz, ck, l0[:, i] / area[i])
+            if ("L0", i) in qcol:
+                cl = qcol[("L0", i)]
+                put(xr, cl, ck, fxi / area[i])
+                put(zr, cl, ck, (fzi - w[i] * l0[:, i]) / area[i])
+    put(mom, 2, 2, -m_sum)
+    # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
+    bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
+    lo[bad] = -np.inf
+    hi[bad] = np.inf
+    lo = np.where(np.isnan(lo), -np.inf, lo)
+    hi = np.where(np.isnan(hi), np.inf, hi)
+    return IA(lo, hi)
+

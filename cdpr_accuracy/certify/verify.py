@@ -1,0 +1,639 @@
+"""Step 2: verification of the extrema to accuracy alpha (MODEL.md section 5).
+
+For every objective ``f`` (a pose-error component ``X_r,k - X_n,k``, a tension at the
+winch end ``tau_A,i`` or at the platform end ``tau_B,i``) and each side (max; min as
+the max of ``-f``) a branch-and-bound over the parameter box proves
+
+    max_P f  <=  U   and   U - max_P f <= alpha,
+
+or reports the side as not certified with the reason.
+
+**Boxes.** Every parameter sub-box gets an affine enclosure of the solution branch
+(:func:`~cdpr_accuracy.certify.enclosure.enclose_branch`: a parametric Krawczyk proof
+that exactly one solution lies in ``y_c + S (q - q_c) + Z`` for every q of the box)
+and an enclosure ``G`` of the gradient ``df/dq`` (implicit-function theorem).
+A sub-box whose enclosure fails is bisected.
+
+**Bounds (mean value theorem, first-order pruning).** Where ``G_j`` has a constant
+sign, the maximum over the box lies on the face ``q_j = end`` (the first-order
+optimality condition): that dimension is fixed at its end. With ``e`` the box point
+at those ends and at the centre elsewhere, ``f(q) <= f(e) + sum_{j free} |G_j| |q_j - e_j|``,
+where ``f(e)`` is enclosed by a Krawczyk proof at the point ``e``. If every dimension
+is fixed, the box maximum is ``f(e)`` itself.
+
+**Candidates.** ``L``, the best value proven at a point of the branch, starts at the
+step-1 extremum (the Krawczyk-proven vertex solutions of the certified walk). A box
+is closed when its upper bound is ``<= L + alpha``; otherwise it is split (fixed
+dimensions collapsed to their face, the free dimension contributing most to the bound
+bisected). When a box shows a point above ``L`` (step 1 missed the extremum: it is
+not at a vertex), ``L`` is raised and refined by projected gradient ascent along the
+branch inside the box, and the new point proven. All sides are certified when every
+box is closed; ``U`` is the largest upper bound of the closed boxes.
+
+**One branch.** Every enclosure is linked to the branch of the nominal solution: a
+box with an enclosed ancestor by a point proof inside both tubes at its centre; the
+first enclosed boxes (the roots, a partition of the parameter box) by a spanning tree
+of point proofs on their common faces, and one root to the step-1 solution at the
+vertex "all +1". By uniqueness in each tube and continuity, all tubes then follow one
+branch. A link that cannot be proven makes every side uncertified.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..kinematics.residual import Residual
+from ..uncertainty.continuation import _newton_batch
+from ..uncertainty.parameters import ParameterSpace
+from .enclosure import AffineEnclosure, box_centres, enclose_branch, prove_points, q_box
+from .interval import IntervalArray as IA
+from .interval import round_down, round_up
+from .interval_model import IntervalResidual
+
+__all__ = ["Objective", "SideCertificate", "VerificationResult", "verify_extrema",
+           "objectives_for", "Budget"]
+
+
+@dataclass(frozen=True)
+class Objective:
+    """``kind``: ``"pose"`` (dof ``index``, error w.r.t. the nominal pose), ``"winch"``
+    or ``"platform"`` (tension of cable ``index`` at A / at B)."""
+
+    kind: str
+    index: int
+    name: str
+
+
+def objectives_for(robot) -> list[Objective]:
+    """Pose components (planar: all three; spatial: the position, see below) and the
+    two tensions of every cable. The orientation error of a spatial robot (rotation
+    vector of ``R_r R_n^T``) has no interval enclosure yet and is not verified."""
+    objs = [Objective("pose", k, robot.dof_names[k]) for k in range(robot.dof)]
+    objs += [Objective("winch", i, f"winch_{c}") for i, c in enumerate(robot.cable_names)]
+    objs += [Objective("platform", i, f"platform_{c}") for i, c in enumerate(robot.cable_names)]
+    return objs
+
+
+@dataclass
+class Budget:
+    """Limits of one verification: ``max_boxes`` sub-box evaluations (enclosures and
+    bound evaluations) and ``max_time`` (s)."""
+
+    max_boxes: int = 200_000
+    max_time: float = 120.0
+
+
+@dataclass
+class SideCertificate:
+    """Outcome of one side. ``bound``: proven outer bound (upper bound of the max, lower
+    bound of the min; NaN when none); ``best``: a value proven to be attained on the
+    branch (within rounding), at parameters ``best_point``; ``certified``: ``bound``
+    is within ``alpha`` of the true extremum; ``boxes``: sub-boxes evaluated for this
+    side; ``reason`` why not certified."""
+
+    objective: str
+    side: str
+    certified: bool
+    bound: float
+    best: float
+    best_point: list[float] | None
+    boxes: int
+    time: float
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return {"objective": self.objective, "side": self.side, "certified": self.certified,
+                "bound": self.bound, "best": self.best, "best_point": self.best_point,
+                "boxes": self.boxes, "time": self.time, "reason": self.reason}
+
+
+@dataclass
+class VerificationResult:
+    """Per objective ``name``: ``sides[name] = (min certificate, max certificate)``."""
+
+    certified: bool
+    message: str
+    sides: dict[str, tuple[SideCertificate, SideCertificate]]
+    stats: dict = field(default_factory=dict)
+    elapsed: float = 0.0
+
+
+class _Store:
+    """Enclosures computed so far (one row each), with their link to the branch."""
+
+    def __init__(self, space: ParameterSpace):
+        self.m = space.m
+        self.keys: dict[bytes, int] = {}
+        self.encs: list[tuple[AffineEnclosure, int]] = []
+        self.ok: list[bool] = []
+        self.parent: list[int] = []
+        self.box: list[tuple[np.ndarray, np.ndarray]] = []
+
+    @staticmethod
+    def key(lo, hi) -> bytes:
+        return np.concatenate([lo, hi]).tobytes()
+
+
+def _objective_value(obj: Objective, t: IA, l0: IA, w: IA, nominal: np.ndarray,
+                     dof: int, n: int) -> IA:
+    """Enclosure (B,) of the objective at solutions enclosed by ``t`` (B, N)."""
+    if obj.kind == "pose":
+        return t[:, obj.index] - float(nominal[obj.index])
+    fx, fz = t[:, dof + obj.index], t[:, dof + n + obj.index]
+    if obj.kind == "platform":
+        return (fx.sqr() + fz.sqr()).sqrt()
+    v = fz - w[obj.index] * l0[:, obj.index]
+    return (fx.sqr() + v.sqr()).sqrt()
+
+
+def _objective_gradient(obj: Objective, space: ParameterSpace, y: IA, dy: IA, l0: IA,
+                        w: IA, dof: int, n: int) -> IA:
+    """Enclosure (B, m) of df/dq over boxes (y: (B, N) hull, dy: (B, N, m) dy/dq)."""
+    if obj.kind == "pose":
+        return dy[:, obj.index, :]
+    i = obj.index
+    fx, fz = y[:, dof + i], y[:, dof + n + i]
+    dfx, dfz = dy[:, dof + i, :], dy[:, dof + n + i, :]
+    if obj.kind == "platform":
+        tau = (fx.sqr() + fz.sqr()).sqrt()
+        return (fx[:, None] * dfx + fz[:, None] * dfz) / tau[:, None]
+    v = fz - w[i] * l0[:, i]
+    own = np.array([p.kind == "L0" and p.cable == i for p in space.parameters], dtype=float)
+    tau = (fx.sqr() + v.sqr()).sqrt()
+    return (fx[:, None] * dfx + v[:, None] * (dfz - w[i] * own[None, :])) / tau[:, None]
+
+
+class _Verifier:
+    def __init__(self, space: ParameterSpace, nominal_pose: np.ndarray,
+                 vertex_y: np.ndarray, vertex_ok: np.ndarray, alpha: float,
+                 budget: Budget, objectives: list[Objective]):
+        self.space = space
+        self.robot = space.robot
+        self.res = Residual(space.robot)
+        self.ires = IntervalResidual(space.robot)
+        self.nominal = np.asarray(nominal_pose, float)
+        self.vertex_y = vertex_y
+        self.vertex_ok = vertex_ok
+        self.alpha = float(alpha)
+        self.budget = budget
+        self.objs = objectives
+        self.dof, self.n = self.robot.dof, self.robot.n_cables
+        self.store = _Store(space)
+        self.boxes = 0
+        self.t0 = time.perf_counter()
+
+    # -- helpers -----------------------------------------------------------------
+    def value(self, obj: Objective, t: IA, p: np.ndarray) -> IA:
+        l0 = IA(self.space.cable_parameters(p)[0])
+        return _objective_value(obj, t, l0, self.ires.weight, self.nominal, self.dof, self.n)
+
+    def prove(self, y_guess: np.ndarray, p: np.ndarray):
+        """Newton-refine and prove solutions at exact parameter points p (B, m)."""
+        y, conv, _ = _newton_batch(self.res, self.space, y_guess.copy(), p, 1e-15, 20)
+        pr = prove_points(self.space, y, p, res=self.res, ires=self.ires)
+        return y, pr.ok & conv, pr.t
+
+    def predict(self, enc_ids: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Float predictions ``y_c + S (q - q_c)`` of the enclosures at points p."""
+        out = np.empty((len(enc_ids), self.res.size))
+        q = np.atleast_2d(q_box(self.space, p, p).mid())
+        for k, eid in enumerate(enc_ids):
+            enc, row = self.store.encs[eid]
+            out[k] = enc.y_c[row] + enc.sens[row] @ (q[k] - enc.q_c[row])
+        return out
+
+    def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray) -> np.ndarray:
+        """The proven point boxes ``t`` lie in the tubes of ``enc_ids`` at p."""
+        ok = np.zeros(len(enc_ids), dtype=bool)
+        qp = q_box(self.space, p, p)
+        for k, eid in enumerate(enc_ids):
+            if eid < 0 or not self.store.ok[eid]:
+                continue
+            enc, row = self.store.encs[eid]
+            ok[k] = bool(enc.contains_solution(t[k:k + 1], qp[k:k + 1], np.array([row]))[0])
+        return ok
+
+    def over_budget(self) -> str:
+        if self.boxes >= self.budget.max_boxes:
+            return f"budget exhausted: {self.boxes} boxes (limit {self.budget.max_boxes})"
+        el = time.perf_counter() - self.t0
+        if el >= self.budget.max_time:
+            return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
+        return ""
+
+    # -- enclosures --------------------------------------------------------------
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, parent: np.ndarray) -> np.ndarray:
+        """Enclosure ids for boxes (K, m) (cached); -1 where the proof failed."""
+        store = self.store
+        ids = np.full(len(lo), -2)
+        new_rows, new_keys = [], []
+        for k in range(len(lo)):
+            key = store.key(lo[k], hi[k])
+            if key in store.keys:
+                ids[k] = store.keys[key]
+            elif key in new_keys:
+                ids[k] = -3 - new_keys.index(key)
+            else:
+                new_keys.append(key)
+                new_rows.append(k)
+                ids[k] = -3 - (len(new_keys) - 1)
+        if new_rows:
+            rows = np.array(new_rows)
+            blo, bhi = lo[rows], hi[rows]
+            pc = box_centres(self.space, blo, bhi)
+            guess = np.empty((len(rows), self.res.size))
+            for j, r in enumerate(rows):
+                if parent[r] >= 0:
+                    guess[j] = self.predict(np.array([parent[r]]), pc[j:j + 1])[0]
+                else:
+                    guess[j] = self._nearest_vertex_guess(pc[j])
+            yc, conv, _ = _newton_batch(self.res, self.space, guess, pc, 1e-15, 30)
+            enc = enclose_branch(self.space, yc, blo, bhi, res=self.res, ires=self.ires)
+            okb = enc.ok & conv & enc.sens_ok
+            self.boxes += len(rows)
+            base = len(store.encs)
+            for j, r in enumerate(rows):
+                store.keys[new_keys[j]] = base + j
+                store.encs.append((enc, j))
+                store.ok.append(bool(okb[j]))
+                store.parent.append(int(parent[r]))
+                store.box.append((blo[j].copy(), bhi[j].copy()))
+            # link to the enclosed ancestor: a point proof at the centre in both tubes
+            child = base + np.arange(len(rows))
+            par = np.array([store.parent[c] for c in child])
+            need = okb & (par >= 0)
+            if need.any():
+                sel = np.flatnonzero(need)
+                _, pok, t = self.prove(yc[sel], pc[sel])
+                linked = (pok & self.in_tube(child[sel], t, pc[sel])
+                          & self.in_tube(par[sel], t, pc[sel]))
+                for j, lk in zip(sel, linked):
+                    store.ok[base + j] = bool(lk)
+            for k in range(len(lo)):
+                if ids[k] <= -3:
+                    ids[k] = base + (-3 - ids[k])
+        return np.array([i if self.store.ok[i] else -1 for i in ids])
+
+    def _nearest_vertex_guess(self, p: np.ndarray) -> np.ndarray:
+        sp = self.space
+        code = int(sum(1 << j for j in range(sp.m) if p[j] >= 0.5 * (sp.lower[j] + sp.upper[j])))
+        y = self.vertex_y[code]
+        if not np.all(np.isfinite(y)):
+            y = self.vertex_y[-1]
+        return y.copy()
+
+    # -- main loop ---------------------------------------------------------------
+    def run(self) -> VerificationResult:
+        sp, m = self.space, self.space.m
+        n_obj = len(self.objs)
+        sides = (-1.0, 1.0)
+        # best proven values L (on the branch): the step-1 vertices
+        codes = np.arange(1 << m)
+        pv = sp.values_at_codes(codes)
+        good_v = self.vertex_ok & np.all(np.isfinite(self.vertex_y), axis=1)
+        best = np.full((n_obj, 2), -np.inf)
+        best_pt: list[list] = [[None, None] for _ in range(n_obj)]
+        if good_v.any():
+            gi = np.flatnonzero(good_v)
+            _, okp, t = self.prove(self.vertex_y[gi], pv[gi])
+            for oi, obj in enumerate(self.objs):
+                val = self.value(obj, t, pv[gi])
+                for si, s in enumerate(sides):
+                    lb = np.where(okp, (val * s).lo, -np.inf)
+                    k = int(np.argmax(lb))
+                    if lb[k] > best[oi, si]:
+                        best[oi, si], best_pt[oi][si] = lb[k], pv[gi][k].tolist()
+        # work items
+        it_obj = np.repeat(np.arange(n_obj), 2)
+        it_side = np.tile(np.arange(2), n_obj)
+        it_lo = np.tile(sp.lower, (2 * n_obj, 1))
+        it_hi = np.tile(sp.upper, (2 * n_obj, 1))
+        it_par = np.full(2 * n_obj, -1)
+        ub_max = np.full((n_obj, 2), -np.inf)           # max ub over closed items
+        open_count = np.zeros((n_obj, 2), dtype=int)
+        boxes_side = np.zeros((n_obj, 2), dtype=int)
+        reason = ""
+        unsupported = np.array([o.kind == "pose" and not self.robot.planar and o.index >= 3
+                                for o in self.objs])
+        keep = ~unsupported[it_obj]
+        it_obj, it_side, it_lo, it_hi, it_par = (a[keep] for a in
+                                                 (it_obj, it_side, it_lo, it_hi, it_par))
+        rounds = 0
+        while len(it_obj):
+            reason = self.over_budget()
+            if reason:
+                break
+            rounds += 1
+            eids = self.enclose(it_lo, it_hi, it_par)
+            np.add.at(boxes_side, (it_obj, it_side), 1)
+            failed = eids < 0
+            nxt = []                                   # (obj, side, lo, hi, parent)
+            # failed enclosures: bisect (parent stays the nearest enclosed ancestor)
+            for k in np.flatnonzero(failed):
+                for clo, chi in self._bisect(it_lo[k], it_hi[k], None):
+                    nxt.append((it_obj[k], it_side[k], clo, chi, it_par[k]))
+            okk = np.flatnonzero(~failed)
+            if okk.size:
+                nxt += self._bound_items(okk, eids, it_obj, it_side, it_lo, it_hi, best,
+                                         best_pt, ub_max)
+            if nxt:
+                it_obj = np.array([a[0] for a in nxt])
+                it_side = np.array([a[1] for a in nxt])
+                it_lo = np.array([a[2] for a in nxt])
+                it_hi = np.array([a[3] for a in nxt])
+                it_par = np.array([a[4] for a in nxt])
+            else:
+                it_obj = it_side = np.zeros(0, int)
+        np.add.at(open_count, (it_obj, it_side), 1)
+        link_msg = self._link_roots()
+        el = time.perf_counter() - self.t0
+        out: dict[str, tuple[SideCertificate, SideCertificate]] = {}
+        all_ok = True
+        for oi, obj in enumerate(self.objs):
+            pair = []
+            for si, s in enumerate(sides):
+                name = "min" if s < 0 else "max"
+                why = ""
+                if unsupported[oi]:
+                    why = ("the orientation error of a spatial robot has no interval "
+                           "enclosure yet")
+                elif open_count[oi, si]:
+                    why = reason or "open boxes remain"
+                elif link_msg:
+                    why = link_msg
+                elif not np.isfinite(best[oi, si]):
+                    why = "no point of the branch was proven (step-1 vertices uncertified)"
+                cert = not why
+                bound = float(s * ub_max[oi, si]) if (not open_count[oi, si]
+                                                      and not unsupported[oi]) else np.nan
+                if cert:
+                    # the returned bound contains the best proven value by construction
+                    bound = float(s * max(ub_max[oi, si], best[oi, si]))
+                pair.append(SideCertificate(obj.name, name, cert, bound,
+                                            float(s * best[oi, si]), best_pt[oi][si],
+                                            int(boxes_side[oi, si]), el, why))
+                all_ok &= cert
+            out[obj.name] = (pair[0], pair[1])
+        msg = "all sides certified" if all_ok else "some sides not certified"
+        if link_msg:
+            msg += f": {link_msg}"
+        elif reason:
+            msg += f": {reason}"
+        stats = {"boxes": self.boxes, "enclosures": len(self.store.encs),
+                 "rounds": rounds, "roots": int(sum(1 for p in self.store.parent if p < 0))}
+        return VerificationResult(bool(all_ok), msg, out, stats, el)
+
+    def _bisect(self, lo, hi, dim):
+        sp = self.space
+        if dim is None:
+            rel = (hi - lo) / (sp.upper - sp.lower)
+            dim = int(np.argmax(rel))
+        mid = 0.5 * (lo[dim] + hi[dim])
+        a_hi, b_lo = hi.copy(), lo.copy()
+        a_hi[dim] = mid
+        b_lo[dim] = mid
+        return [(lo.copy(), a_hi), (b_lo, hi.copy())]
+
+    def _bound_items(self, okk, eids, it_obj, it_side, it_lo, it_hi, best, best_pt,
+                     ub_max) -> list:
+        sp, m = self.space, self.space.m
+        dof, n = self.dof, self.n
+        sides = np.array([-1.0, 1.0])
+        is_e = np.array([p.kind == "E" for p in sp.parameters])
+        k_n = len(okk)
+        # gradients over the enclosures
+        grads = []
+        yh_lo = np.empty((k_n, self.res.size))
+        yh_hi = np.empty((k_n, self.res.size))
+        for j, k in enumerate(okk):
+            enc, row = self.store.encs[eids[k]]
+            obj = self.objs[it_obj[k]]
+            l0b = IA(*[np.atleast_2d(v) for v in _l0_box(sp, it_lo[k], it_hi[k])])
+            g = _objective_gradient(obj, sp, enc.y[row:row + 1], enc.dy_dq[row:row + 1],
+                                    l0b, self.ires.weight, dof, n)
+            grads.append((g * sides[it_side[k]]))
+            yh_lo[j], yh_hi[j] = enc.y.lo[row], enc.y.hi[row]
+        g_lo = np.concatenate([g.lo for g in grads])          # (K, m) in q, side-signed
+        g_hi = np.concatenate([g.hi for g in grads])
+        pos, neg = g_lo > 0, g_hi < 0
+        # the maximising end of each fixed dimension, in parameter space (q = 1/E flips)
+        up_q = pos
+        up_p = np.where(is_e, ~up_q, up_q)
+        lo, hi = it_lo[okk], it_hi[okk]
+        fixed = (pos | neg) | (lo == hi)
+        qb = q_box(sp, lo, hi)
+        pe = box_centres(sp, lo, hi)
+        pe = np.where(pos | neg, np.where(up_p, hi, lo), pe)
+        pe = np.clip(pe, lo, hi)
+        qe = q_box(sp, pe, pe)
+        dist = np.maximum(round_up(qb.hi - qe.lo), round_up(qe.hi - qb.lo))
+        mag = np.maximum(np.abs(g_lo), np.abs(g_hi))
+        slack = np.where(fixed, 0.0, round_up(mag * dist))
+        slack_sum = round_up(np.sum(slack, axis=1) * (1.0 + 4.0 * m * 2.0 ** -52))
+        guess = self.predict(eids[okk], pe)
+        ye, okp, t = self.prove(guess, pe)
+        linked = okp & self.in_tube(eids[okk], t, pe)
+        self.boxes += k_n
+        out = []
+        improved = []
+        for j, k in enumerate(okk):
+            oi, si = it_obj[k], it_side[k]
+            s = sides[si]
+            obj = self.objs[oi]
+            if linked[j]:
+                v = self.value(obj, t[j:j + 1], pe[j:j + 1]) * s
+                v_lo, v_hi = float(v.lo[0]), float(v.hi[0])
+                ub = float(round_up(v_hi + slack_sum[j]))
+                if v_lo > best[oi, si]:
+                    if v_lo > best[oi, si] + 0.5 * self.alpha and not fixed[j].all():
+                        improved.append((j, k))
+                    best[oi, si], best_pt[oi][si] = v_lo, pe[j].tolist()
+            else:
+                # no proven point: the hull of the enclosure bounds the box
+                yh = IA(yh_lo[j:j + 1], yh_hi[j:j + 1])
+                l0b = IA(*[np.atleast_2d(v) for v in _l0_box(sp, lo[j], hi[j])])
+                v = _objective_value(obj, yh, l0b, self.ires.weight, self.nominal, dof, n) * s
+                ub = float(v.hi[0])
+            if fixed[j].all() and linked[j]:
+                ub_max[oi, si] = max(ub_max[oi, si], ub)
+                continue
+            if ub <= float(round_down(best[oi, si] + self.alpha)):
+                ub_max[oi, si] = max(ub_max[oi, si], ub)
+                continue
+            # split: fixed dimensions collapse to their face, bisect the worst free one
+            clo, chi = lo[j].copy(), hi[j].copy()
+            fx_dims = (pos[j] | neg[j])
+            clo[fx_dims] = pe[j][fx_dims]
+            chi[fx_dims] = pe[j][fx_dims]
+            free = ~fixed[j]
+            if not free.any():
+                free = lo[j] < hi[j]
+            contrib = np.where(free, slack[j] if slack[j].any() else (hi[j] - lo[j]), -1.0)
+            if not np.any(contrib > 0):
+                contrib = np.where(free, (hi[j] - lo[j]) / (sp.upper - sp.lower), -1.0)
+            dim = int(np.argmax(contrib))
+            for a, b in self._bisect(clo, chi, dim):
+                out.append((oi, si, a, b, eids[k]))
+        if improved:
+            self._refine(improved, okk, eids, it_obj, it_side, lo, hi, ye, best, best_pt)
+        return out
+
+    def _refine(self, improved, okk, eids, it_obj, it_side, lo, hi, ye, best, best_pt):
+        """Projected gradient ascent along the branch inside the boxes, then proofs."""
+        sp = self.space
+        is_e = np.array([p.kind == "E" for p in sp.parameters])
+        sides = np.array([-1.0, 1.0])
+        js = np.array([j for j, _ in improved])
+        ks = np.array([k for _, k in improved])
+        p = box_centres(sp, lo[js], hi[js])
+        y = ye[js].copy()
+        blo, bhi = lo[js], hi[js]
+        step = 0.25 * (bhi - blo)
+        fval = self._float_objective(ks, it_obj, it_side, y, p)
+        for _ in range(25):
+            grad = self._float_gradient(ks, it_obj, it_side, y, p)     # d(s f)/dp
+            direction = np.sign(grad) * step
+            p_new = np.clip(p + direction, blo, bhi)
+            y_new, conv, _ = _newton_batch(self.res, sp, y.copy(), p_new, 1e-15, 20)
+            f_new = self._float_objective(ks, it_obj, it_side, y_new, p_new)
+            better = conv & (f_new > fval)
+            p[better], y[better], fval[better] = p_new[better], y_new[better], f_new[better]
+            step = np.where(better[:, None], step, 0.5 * step)
+        del is_e
+        _, okp, t = self.prove(y, p)
+        linked = okp & self.in_tube(eids[okk][js], t, p)
+        for r, k in enumerate(ks):
+            if not linked[r]:
+                continue
+            oi, si = it_obj[k], it_side[k]
+            v = self.value(self.objs[oi], t[r:r + 1], p[r:r + 1]) * sides[si]
+            if float(v.lo[0]) > best[oi, si]:
+                best[oi, si], best_pt[oi][si] = float(v.lo[0]), p[r].tolist()
+
+    def _float_objective(self, ks, it_obj, it_side, y, p):
+        sp = self.space
+        l0, _ = sp.cable_parameters(p)
+        out = np.empty(len(ks))
+        w = np.array([c.linear_density for c in self.robot.cables]) * self.robot.gravity
+        for r, k in enumerate(ks):
+            obj = self.objs[it_obj[k]]
+            s = -1.0 if it_side[k] == 0 else 1.0
+            if obj.kind == "pose":
+                v = y[r, obj.index] - self.nominal[obj.index]
+            else:
+                fx = y[r, self.dof + obj.index]
+                fz = y[r, self.dof + self.n + obj.index]
+                if obj.kind == "winch":
+                    fz = fz - w[obj.index] * l0[r, obj.index]
+                v = np.hypot(fx, fz)
+            out[r] = s * v
+        return out
+
+    def _float_gradient(self, ks, it_obj, it_side, y, p):
+        """d(s f)/dp by central differences of the float branch (direction only)."""
+        sp = self.space
+        m = sp.m
+        g = np.zeros((len(ks), m))
+        h = 1e-6 * (sp.upper - sp.lower)
+        for j in range(m):
+            pp, pm = p.copy(), p.copy()
+            pp[:, j] += h[j]
+            pm[:, j] -= h[j]
+            yp, _, _ = _newton_batch(self.res, sp, y.copy(), pp, 1e-15, 20)
+            ym, _, _ = _newton_batch(self.res, sp, y.copy(), pm, 1e-15, 20)
+            g[:, j] = (self._float_objective(ks, it_obj, it_side, yp, pp)
+                       - self._float_objective(ks, it_obj, it_side, ym, pm)) / (2 * h[j])
+        return g
+
+    def _link_roots(self) -> str:
+        """Link the root enclosures (no enclosed ancestor) to each other and to the
+        step-1 solution at the vertex "all +1"; '' on success, else the reason."""
+        st = self.store
+        roots = [i for i, p in enumerate(st.parent) if p < 0 and st.ok[i]]
+        if not roots:
+            return ""
+        sp = self.space
+        lo = np.array([st.box[i][0] for i in roots])
+        hi = np.array([st.box[i][1] for i in roots])
+        r = len(roots)
+        # start: the root containing the vertex "all +1"
+        top = sp.upper
+        start = [k for k in range(r) if np.all(lo[k] <= top) and np.all(top <= hi[k])]
+        if not start or not self.vertex_ok[-1]:
+            return "the enclosures could not be linked to the step-1 solution"
+        s0 = start[0]
+        _, okp, t = self.prove(self.vertex_y[-1][None], top[None])
+        if not (okp[0] and self.in_tube(np.array([roots[s0]]), t, top[None])[0]):
+            return "the step-1 solution at the vertex 'all +1' is not in its enclosure"
+        # adjacency: boxes that intersect (closed), with a common point
+        inter_lo = np.maximum(lo[:, None, :], lo[None, :, :])
+        inter_hi = np.minimum(hi[:, None, :], hi[None, :, :])
+        adj = np.all(inter_lo <= inter_hi, axis=-1)
+        np.fill_diagonal(adj, False)
+        reached = np.zeros(r, dtype=bool)
+        reached[s0] = True
+        frontier = [s0]
+        failed_edges = set()
+        while frontier:
+            edges = []
+            for a in frontier:
+                for b in np.flatnonzero(adj[a] & ~reached):
+                    if (a, b) not in failed_edges:
+                        edges.append((a, int(b)))
+            # one edge per new box
+            seen, uniq = set(), []
+            for a, b in edges:
+                if b not in seen:
+                    seen.add(b)
+                    uniq.append((a, b))
+            if not uniq:
+                break
+            ea = np.array([a for a, _ in uniq])
+            eb = np.array([b for _, b in uniq])
+            pt = 0.5 * (inter_lo[ea, eb] + inter_hi[ea, eb])
+            guess = self.predict(np.array(roots)[ea], pt)
+            _, okp, t = self.prove(guess, pt)
+            ok = (okp & self.in_tube(np.array(roots)[ea], t, pt)
+                  & self.in_tube(np.array(roots)[eb], t, pt))
+            frontier = []
+            for (a, b), good in zip(uniq, ok):
+                if good and not reached[b]:
+                    reached[b] = True
+                    frontier.append(b)
+                elif not good:
+                    failed_edges.add((a, b))
+            if not frontier and any((a, b) not in failed_edges for a in np.flatnonzero(reached)
+                                    for b in np.flatnonzero(adj[a] & ~reached)):
+                frontier = list(np.flatnonzero(reached))
+        if not reached.all():
+            return (f"{int((~reached).sum())} of {r} root enclosures could not be linked "
+                    "to the branch of the nominal solution")
+        return ""
+
+
+def _l0_box(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray):
+    l0_lo, _ = space.cable_parameters(lo)
+    l0_hi, _ = space.cable_parameters(hi)
+    return np.minimum(l0_lo, l0_hi)[0], np.maximum(l0_lo, l0_hi)[0]
+
+
+def verify_extrema(space: ParameterSpace, nominal_pose: np.ndarray, vertex_y: np.ndarray,
+                   vertex_ok: np.ndarray, alpha: float, budget: Budget | None = None,
+                   objectives: list[Objective] | None = None) -> VerificationResult:
+    """Verify every objective's min and max over the parameter box of ``space``.
+
+    ``vertex_y`` (2^m, N): step-1 solutions at the vertices (integer code order),
+    ``vertex_ok`` (2^m,): reached by a certified continuation. ``alpha`` (units of
+    each objective: m, rad, N) the accuracy. ``nominal_pose`` the reference of the
+    pose errors.
+    """
+    if not (np.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"alpha must be a positive number, got {alpha!r}")
+    ver = _Verifier(space, nominal_pose, np.asarray(vertex_y, float),
+                    np.asarray(vertex_ok, bool), alpha, budget or Budget(),
+                    objectives or objectives_for(space.robot))
+    return ver.run()
+
