@@ -1,6 +1,6 @@
 """Command line tool ``cdpr-accuracy``.
 
-``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A]``
+``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A] [--max-time S]``
 
 Exit status: 0 analysis done, 1 analysis failed (the report says why), 2 bad
 scenario file or bad arguments.
@@ -28,8 +28,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"cdpr-accuracy: error: --alpha must be a finite positive number, got {args.alpha}",
               file=sys.stderr)
         return 2
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
+        print(f"cdpr-accuracy: error: --max-time must be a finite positive number, got "
+              f"{args.max_time}", file=sys.stderr)
+        return 2
     report = analyze_scenario(scenario, alpha=args.alpha,
-                              certify=False if args.no_certify else None)
+                              certify=False if args.no_certify else None,
+                              max_time=args.max_time)
     if args.json:
         print(report.to_json())
     else:
@@ -52,8 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-certify", action="store_true",
                    help="skip step 2 (interval verification); report step-1 estimates")
     p.add_argument("--alpha", type=float, default=None,
-                   help="accuracy of the certified bounds (m, rad); default: the "
+                   help="accuracy of the certified bounds (m, rad, N); default: the "
                         "scenario's analysis.alpha")
+    p.add_argument("--max-time", type=float, default=None,
+                   help="time budget of step 2 in seconds (sides not proven within it are "
+                        "reported as not certified); default: the scenario's "
+                        "analysis.max_time")
     p.set_defaults(func=_cmd_analyze)
     return parser
 

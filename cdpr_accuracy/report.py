@@ -44,9 +44,14 @@ class AnalysisReport:
     """Outcome of one accuracy analysis.
 
     ``status``: ``ok`` (all bounds certified), ``estimate`` (step 1 only: candidate
-    extrema, not certified), ``failed`` (no result; ``message`` says why).
-    ``lower``/``upper``: bounds of ``X_r - X_n`` per dof; ``certified`` is true only
-    when every side was proven to accuracy ``alpha``. ``per_code``: one entry per
+    extrema, not certified), ``not_certified`` (step 2 ran but could not prove every
+    side: see ``certificates``), ``failed`` (no result; ``message`` says why).
+    ``lower``/``upper``: bounds of ``X_r - X_n`` per dof: the certified bounds where a
+    side is proven, else the step-1 candidate; ``certified`` is true only when every
+    side (pose and tensions) was proven to accuracy ``alpha``. ``certificates``: per
+    objective (dof name, ``winch_<cable>``, ``platform_<cable>``) and side
+    (``min``/``max``): ``certified``, ``bound``, ``best`` (a value proven to be attained),
+    ``best_point`` (parameters), ``boxes``, ``time``, ``reason``. ``per_code``: one entry per
     status code (``code`` signs, pose ``error``, tensions ``winch``/``platform``,
     ``certified_path``).
     """
@@ -73,6 +78,8 @@ class AnalysisReport:
     continuation_certified: bool = False
     continuation_stats: dict = field(default_factory=dict)
     per_code: list[dict] = field(default_factory=list)
+    certificates: dict = field(default_factory=dict)
+    verification_stats: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -101,8 +108,12 @@ class AnalysisReport:
         cont = "certified (Krawczyk)" if self.continuation_certified else "NOT certified"
         lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
                      f"continuation {cont}")
+        n_cert = sum(int(c.get("certified", False)) for sides in self.certificates.values()
+                     for c in sides.values())
+        n_sides = sum(len(sides) for sides in self.certificates.values())
+        detail = f" ({n_cert}/{n_sides} sides proven)" if n_sides else " (step 2 not run)"
         lines.append(f"bounds certified to alpha = {self.alpha:g}: "
-                     f"{'yes' if self.certified else 'no'}")
+                     f"{'yes' if self.certified else 'no'}{detail}")
         lines.append("")
         w = max(len(n) for n in self.dof_names)
         hdr = f"{'dof':<{w}}  {'min X_r - X_n':>14}  {'code':<{6 * len(self.parameter_names)}}" \
@@ -113,6 +124,12 @@ class AnalysisReport:
             lines.append(f"{name:<{w}}  {self.lower[i]:>14.7f}  "
                          f"{format_code(self.lower_codes[i]):<{6 * len(self.parameter_names)}}"
                          f"  {self.upper[i]:>14.7f}  {format_code(self.upper_codes[i])}")
+        missing = [f"{name} {side}: {c.get('reason', '')}"
+                   for name, sides in self.certificates.items()
+                   for side, c in sides.items() if not c.get("certified", False)]
+        if missing:
+            lines.append("not certified: " + "; ".join(missing[:6])
+                         + (f"; ... ({len(missing)} sides)" if len(missing) > 6 else ""))
         if self.tensions:
             t = self.tensions
             lines.append("")

@@ -289,8 +289,9 @@ def _quadratic_form(cr: IA, d: IA) -> IA:
     acc = None
     for j in range(mdim):
         term = cr[..., j, j] * d[..., None, j].sqr() * 0.5
-        for l in range(j + 1, mdim):
-            term = term + (cr[..., j, l] + cr[..., l, j]) * 0.5 * (d[..., None, j] * d[..., None, l])
+        for k in range(j + 1, mdim):
+            cross = d[..., None, j] * d[..., None, k]
+            term = term + (cr[..., j, k] + cr[..., k, j]) * 0.5 * cross
         acc = term if acc is None else acc + term
     return acc
 

@@ -81,8 +81,13 @@ class NominalSpec:
 
 @dataclass(frozen=True)
 class AnalysisSpec:
+    """``alpha``: accuracy of the certified bounds (m, rad, N); ``certify``: run step 2;
+    ``max_time`` (s) / ``max_boxes``: budget of step 2 (exhausted: not certified)."""
+
     alpha: float = 1e-5
     certify: bool = True
+    max_time: float = 120.0
+    max_boxes: int = 200_000
 
 
 @dataclass(frozen=True)
@@ -309,14 +314,19 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     nominal = _nominal_from_dict(_get(d, "nominal", ""), robot)
     an = d.get("analysis")
     an = {} if an is None else an
-    _check_keys(an, {"alpha", "certify"}, "analysis")
+    _check_keys(an, {"alpha", "certify", "max_time", "max_boxes"}, "analysis")
     alpha = _number(an.get("alpha", 1e-5), "analysis.alpha", positive=True)
     certify = an.get("certify", True)
     if not isinstance(certify, bool):
         raise ScenarioError(f"analysis.certify: must be true or false, got {certify!r}")
     # the nominal robot uses the upper modulus bounds
     robot = robot.replace_moduli(unc.young_modulus_bounds[:, 1])
-    return Scenario(robot, unc, nominal, AnalysisSpec(alpha, certify), source)
+    max_time = _number(an.get("max_time", 120.0), "analysis.max_time", positive=True)
+    max_boxes = an.get("max_boxes", 200_000)
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
+        raise ScenarioError(f"analysis.max_boxes: must be a positive integer, got {max_boxes!r}")
+    return Scenario(robot, unc, nominal, AnalysisSpec(alpha, certify, max_time, max_boxes),
+                    source)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -8,6 +8,7 @@ unreachable nominal configuration, incomplete walk) are reports with
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,6 +20,9 @@ from ..model.scenario import Redundancy, Scenario
 from ..report import AnalysisReport, TensionReport
 from .parameters import ParameterSpace
 from .walk import ExtremalWalk, WalkResult
+
+if TYPE_CHECKING:
+    from ..certify.verify import Budget
 
 __all__ = ["analyze_scenario", "analyze", "nominal_state"]
 
@@ -39,14 +43,15 @@ def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
 def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | None = None,
             lengths: ArrayLike | None = None,
             redundancy: Redundancy | None = None, alpha: float = 1e-5,
-            certify: bool = True, certified_continuation: bool = True) -> AnalysisReport:
+            certify: bool = True, certified_continuation: bool = True,
+            budget: "Budget | None" = None) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
 
     Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
-    ``pose`` + ``redundancy`` (IK). ``certify`` requests step 2 (the interval
-    verification, not yet available: the report then says ``certified = False``).
-    ``certified_continuation=False`` runs step 1 without Krawczyk certificates
-    (baseline for benchmarks only).
+    ``pose`` + ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
+    of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
+    (:mod:`cdpr_accuracy.certify.verify`). ``certified_continuation=False`` runs step 1
+    without Krawczyk certificates (baseline for benchmarks only).
     """
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
@@ -85,13 +90,46 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
-        notes.append("step 2 (interval verification) is not implemented yet: bounds are the "
-                     "step-1 candidate extrema, not certified")
+        t2 = time.perf_counter()
+        notes += _verify(rep, space, nom, walk, alpha, budget)
+        timings["step2"] = time.perf_counter() - t2
     if notes:
         rep.message = "; ".join(notes)
     timings["total"] = time.perf_counter() - t0
     rep.timings = timings
     return rep
+
+
+def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
+            walk: WalkResult, alpha: float, budget) -> list[str]:
+    """Step 2 into the report: certified bounds replace the candidates side by side."""
+    from ..certify.verify import verify_extrema
+
+    vr = verify_extrema(space, nom.pose, walk.y, walk.certified_codes, alpha, budget)
+    rep.certificates = {name: {"min": lo.to_dict(), "max": hi.to_dict()}
+                        for name, (lo, hi) in vr.sides.items()}
+    rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
+    for k, name in enumerate(rep.dof_names):
+        lo, hi = vr.sides[name]
+        if lo.certified:
+            rep.lower[k] = lo.bound
+        if hi.certified:
+            rep.upper[k] = hi.bound
+    t = rep.tensions
+    for i, cab in enumerate(rep.cable_names):
+        for kind, mins, maxs in (("winch", t.winch_min, t.winch_max),
+                                 ("platform", t.platform_min, t.platform_max)):
+            lo, hi = vr.sides[f"{kind}_{cab}"]
+            if lo.certified:
+                mins[i] = lo.bound
+            if hi.certified:
+                maxs[i] = hi.bound
+    rep.certified = vr.certified
+    if vr.certified:
+        rep.status = "ok"
+        return []
+    rep.status = "not_certified"
+    return [f"step 2: {vr.message}"]
 
 
 def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
@@ -128,11 +166,16 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
 
 def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      certify: bool | None = None,
-                     certified_continuation: bool = True) -> AnalysisReport:
+                     certified_continuation: bool = True,
+                     max_time: float | None = None) -> AnalysisReport:
     """:func:`analyze` with everything taken from a scenario (overrides optional)."""
+    from ..certify.verify import Budget
+
     nom = scenario.nominal
+    budget = Budget(max_boxes=scenario.analysis.max_boxes,
+                    max_time=scenario.analysis.max_time if max_time is None else max_time)
     return analyze(scenario.robot, scenario.uncertainty, pose=nom.pose, lengths=nom.lengths,
                    redundancy=nom.redundancy,
                    alpha=scenario.analysis.alpha if alpha is None else alpha,
                    certify=scenario.analysis.certify if certify is None else certify,
-                   certified_continuation=certified_continuation)
+                   certified_continuation=certified_continuation, budget=budget)
