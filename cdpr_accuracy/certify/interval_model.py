@@ -333,7 +333,8 @@ def _rodrigues_coefficients(u: IA) -> IA:
     for kk in range(terms - 2, -1, -1):          # Horner: c_k - u * (...)
         acc = coef(kk) - uu * acc
     umax = np.maximum(np.abs(uu.lo), np.abs(uu.hi))
-    rem = np.stack([umax[..., 0] ** terms / factorial(2 * terms + j) for j in dens], -1)
+    with np.errstate(over="ignore", invalid="ignore"):      # umax > 10 is rejected below
+        rem = np.stack([umax[..., 0] ** terms / factorial(2 * terms + j) for j in dens], -1)
     rem = rem * (1 + 1e-12) + 1e-300
     bad = ~(umax <= 10.0)
     return IA(np.where(bad, -np.inf, acc.lo - rem), np.where(bad, np.inf, acc.hi + rem))

@@ -206,14 +206,23 @@ class _Verifier:
         return out
 
     def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray) -> np.ndarray:
-        """The proven point boxes ``t`` lie in the tubes of ``enc_ids`` at p."""
+        """The proven point boxes ``t`` lie in the tubes of ``enc_ids`` at p (one batched
+        :meth:`AffineEnclosure.contains_solution` over the gathered rows)."""
+        enc_ids = np.asarray(enc_ids)
+        valid = np.array([eid >= 0 and self.store.ok[eid] for eid in enc_ids], dtype=bool)
         ok = np.zeros(len(enc_ids), dtype=bool)
-        qp = q_box(self.space, p, p)
-        for k, eid in enumerate(enc_ids):
-            if eid < 0 or not self.store.ok[eid]:
-                continue
-            enc, row = self.store.encs[eid]
-            ok[k] = bool(enc.contains_solution(t[k:k + 1], qp[k:k + 1], np.array([row]))[0])
+        if not valid.any():
+            return ok
+        sel = np.flatnonzero(valid)
+        rows = [self.store.encs[enc_ids[k]] for k in sel]
+        gathered = AffineEnclosure(
+            np.array([e.ok[r] for e, r in rows]), None,
+            np.stack([e.q_c[r] for e, r in rows]), np.stack([e.y_c[r] for e, r in rows]),
+            np.stack([e.sens[r] for e, r in rows]),
+            IA(np.stack([e.z.lo[r] for e, r in rows]), np.stack([e.z.hi[r] for e, r in rows])),
+            None, None, None, 0)
+        qp = q_box(self.space, p[sel], p[sel])
+        ok[sel] = gathered.contains_solution(t[sel], qp)
         return ok
 
     def over_budget(self) -> str:

@@ -92,7 +92,7 @@ def test_json_exit_code_and_streams(planar_run):
 
 
 def test_json_defaults_come_from_the_scenario(planar_run):
-    assert planar_run["kwargs"] == {"alpha": None, "certify": None}
+    assert planar_run["kwargs"] == {"alpha": None, "certify": None, "max_time": None}
     assert planar_run["scenario"].source == "config/merlet2019_planar.yaml"
 
 
@@ -116,9 +116,13 @@ def test_json_keys_and_shapes(planar_run):
         for code in codes:
             assert len(code) == 4 and set(code) <= {-1, 1}
             assert all(isinstance(c, int) for c in code)
-    assert j["certified"] is False
+    # step 2 proves every side (pose and tensions) of the published example
+    assert j["certified"] is True
     assert j["alpha"] == 1e-5
-    assert j["status"] == "estimate"
+    assert j["status"] == "ok"
+    sides = [c for obj in j["certificates"].values() for c in obj.values()]
+    assert len(sides) == 2 * (3 + 8) and all(c["certified"] for c in sides)
+    assert all(c["boxes"] > 0 and c["reason"] == "" for c in sides)
     assert isinstance(j["message"], str)
     assert j["success"] is True
 
@@ -177,7 +181,7 @@ def test_table_output(planar_run, repo_root):
     assert "(+1, -1, -1, +1)" in out
     for cable in j["tensions"]["cable_names"]:
         assert any(ln.startswith(cable) for ln in lines)
-    assert "bounds certified to alpha = 1e-05: no" in out
+    assert "bounds certified to alpha = 1e-05: yes (22/22 sides proven)" in out
 
 
 def test_table_replays_the_report(planar_run, repo_root, monkeypatch):
@@ -196,7 +200,7 @@ def test_lengths_example_json(repo_root):
     assert code == 0, err
     j = _strict_json(out)
     assert j["parameter_names"] == ["L0_cable_1", "L0_cable_2", "L0_cable_3", "L0_cable_4"]
-    assert j["status"] == "estimate" and j["certified"] is False
+    assert j["status"] == "ok" and j["certified"] is True
     assert all(len(c) == 4 and set(c) <= {-1, 1} for c in j["lower_codes"] + j["upper_codes"])
     assert all(lo <= hi for lo, hi in zip(j["lower"], j["upper"]))
 
@@ -322,6 +326,7 @@ def test_module_entry_point_subprocess(quick_scenario, repo_root):
     assert proc.returncode == 0, proc.stderr
     j = _strict_json(proc.stdout)
     assert REQUIRED_KEYS <= set(j)
-    assert j["status"] == "estimate" and j["parameter_names"] == ["E_cable_1"]
+    assert j["status"] == "ok" and j["certified"] is True
+    assert j["parameter_names"] == ["E_cable_1"]
     assert all(math.isfinite(v) for v in j["lower"] + j["upper"])
     assert j["lower_codes"][0][0] in (-1, 1)

@@ -100,22 +100,22 @@ def _check_table(report, table, prefix):
 
 
 def test_modulus_uncertainty_table(modulus_scenario):
-    rep = analyze_scenario(modulus_scenario)
+    rep = analyze_scenario(modulus_scenario, certify=False)
     _check_table(rep, MODULUS_TABLE, "E")
     assert rep.continuation_certified
-    # step 2 is not available yet: nothing may claim certification
-    assert rep.certified is False and rep.status == "estimate"
+    # step 1 only: nothing may claim certification
+    assert rep.certified is False and rep.status == "estimate" and rep.certificates == {}
 
 
 def test_length_uncertainty_table(length_scenario):
-    rep = analyze_scenario(length_scenario)
+    rep = analyze_scenario(length_scenario, certify=False)
     _check_table(rep, LENGTH_TABLE, "L0")
     assert rep.continuation_certified
     assert rep.certified is False
 
 
 def test_tensions_reported_at_both_ends(modulus_scenario):
-    rep = analyze_scenario(modulus_scenario)
+    rep = analyze_scenario(modulus_scenario, certify=False)
     t = rep.tensions
     for key in ("winch", "platform"):
         lo = np.array(getattr(t, f"{key}_min"))
@@ -155,11 +155,12 @@ def test_modulus_and_length_uncertainty_together(modulus_scenario):
 
     s = modulus_scenario
     unc = UncertaintyModel(s.uncertainty.young_modulus_bounds, np.full(4, 0.01))
-    rep = analyze(s.robot, unc, pose=s.nominal.pose, redundancy=s.nominal.redundancy)
+    rep = analyze(s.robot, unc, pose=s.nominal.pose, redundancy=s.nominal.redundancy,
+                  certify=False)
     assert rep.success and rep.codes_total == 256 and rep.continuation_certified
     assert rep.parameter_names[:4] == [f"E_cable_{i}" for i in range(1, 5)]
     assert rep.parameter_names[4:] == [f"L0_cable_{i}" for i in range(1, 5)]
-    only_e = analyze_scenario(s)
+    only_e = analyze_scenario(s, certify=False)
     # more uncertainty can only widen the range
     assert all(lo <= le + 1e-15 for lo, le in zip(rep.lower, only_e.lower))
     assert all(hi >= he - 1e-15 for hi, he in zip(rep.upper, only_e.upper))
