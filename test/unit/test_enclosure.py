@@ -1,11 +1,14 @@
-"""Branch enclosures over parameter boxes (building block of step 2): soundness."""
+"""Affine branch enclosures, their sensitivities and the planar Hessian of H: soundness."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cdpr_accuracy.certify.enclosure import enclose_branch
+from cdpr_accuracy.certify.enclosure import (box_centres, enclose_branch, prove_points,
+                                             q_box, q_to_p)
+from cdpr_accuracy.certify.interval import IntervalArray as IA
+from cdpr_accuracy.certify.interval_model import IntervalResidual, planar_residual_hessian
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
@@ -23,54 +26,130 @@ def case(request):
     return sc, ik, space, Residual(sc.robot)
 
 
-def small_box(space, frac):
+def sub_box(space, frac):
     hi = space.upper.copy()
     lo = hi - frac * (space.upper - space.lower)
     return lo, hi
 
 
-def test_enclosure_contains_solutions_at_random_parameters(case):
+def centre_solution(space, res, ik, lo, hi):
+    pc = box_centres(space, lo[None], hi[None])
+    return continue_batch(res, space, ik.y[None], space.nominal_vector()[None], pc,
+                          None).y
+
+
+def test_tube_contains_solutions_and_sensitivities(case):
     sc, ik, space, res = case
-    lo, hi = small_box(space, 0.04)
-    mid = 0.5 * (lo + hi)
-    yc = continue_batch(res, space, ik.y[None], space.nominal_vector()[None], mid[None],
-                        None).y
+    lo, hi = sub_box(space, 0.1)
+    yc = centre_solution(space, res, ik, lo, hi)
     enc = enclose_branch(space, yc, lo[None], hi[None])
-    assert enc.ok[0]
+    assert enc.ok[0] and enc.sens_ok[0]
     rng = np.random.default_rng(3)
     ps = lo + (hi - lo) * rng.uniform(0, 1, (200, space.m))
-    ys, conv, _ = _newton_batch(res, space, np.repeat(yc, 200, axis=0), ps, 1e-13, 20)
+    ps[:16] = np.where((np.arange(16)[:, None] >> np.arange(space.m)) & 1, hi, lo)  # vertices
+    ys, conv, _ = _newton_batch(res, space, np.repeat(yc, 200, axis=0), ps, 1e-14, 20)
+    assert conv.all()
+    # every solution lies in the hull and in the affine tube at its own parameters
+    assert np.all(enc.y.lo[0] <= ys) and np.all(ys <= enc.y.hi[0])
+    q = q_box(space, ps, ps)
+    off = enc.offset(q, np.zeros(200, dtype=int))
+    z = ys - off.mid()
+    tol = off.rad() + 1e-15
+    assert np.all(enc.z.lo[0] - tol <= z) and np.all(z <= enc.z.hi[0] + tol)
+    # the remainder is second order: far narrower than the motion over the box
+    motion = enc.y.hi[0] - enc.y.lo[0]
+    assert np.all(enc.z.hi[0] - enc.z.lo[0] <= 0.5 * motion + 1e-9)
+    # finite-difference sensitivities dy/dq at random points lie in the IFT enclosure
+    qc = q_box(space, ps, ps).mid()
+    for qq in qc[16:26]:
+        h = 1e-5 * (q_box(space, lo[None], hi[None]).hi[0] - q_box(space, lo[None], hi[None]).lo[0])
+        cols = []
+        for j in range(space.m):
+            qp, qm = qq.copy(), qq.copy()
+            qp[j] += h[j]
+            qm[j] -= h[j]
+            yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, 20)
+            ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, 20)
+            cols.append((yp[0] - ym[0]) / (2 * h[j]))
+        fd = np.stack(cols, axis=-1)
+        slack = 1e-5 * (np.abs(fd) + np.abs(enc.dy_dq.mid()[0]) + 1e-9)
+        assert np.all(enc.dy_dq.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dq.hi[0] + slack)
+
+
+@pytest.mark.parametrize("shift", [0.05, 0.5])
+def test_wrong_centre_is_never_a_wrong_enclosure(case, shift):
+    """A centre that is not a solution: either no proof, or (epsilon-inflation reached
+    the true solution) an enclosure that still holds the true solutions."""
+    sc, ik, space, res = case
+    lo, hi = sub_box(space, 0.05)
+    good = centre_solution(space, res, ik, lo, hi)
+    bogus = good.copy()
+    bogus[0, 0] += shift
+    enc = enclose_branch(space, bogus, lo[None], hi[None])
+    if not enc.ok[0]:
+        assert np.all(np.isinf(enc.y.lo[0]))
+        return
+    ps = np.array([lo, hi, 0.5 * (lo + hi)])
+    ys, conv, _ = _newton_batch(res, space, np.repeat(good, 3, axis=0), ps, 1e-14, 20)
     assert conv.all()
     assert np.all(enc.y.lo[0] <= ys) and np.all(ys <= enc.y.hi[0])
-    # and it is informative: much narrower than the nominal values
-    assert np.all(enc.y.hi[0, :3] - enc.y.lo[0, :3] < 0.01)
-    # the sensitivity enclosure needs ||I - C J(Y)|| < 1: true for the length box; the
-    # modulus box is wider in force space (a known limit of box enclosures)
-    if space.parameters[0].kind == "L0":
-        assert enc.sens_ok[0]
-    if enc.sens_ok[0]:
-        # finite-difference sensitivities at random points lie in the IFT enclosure
-        for p in ps[:10]:
-            h = 1e-4 * (hi - lo)
-            cols = []
-            for j in range(space.m):
-                pp, pm = p.copy(), p.copy()
-                pp[j] += h[j]
-                pm[j] -= h[j]
-                yp, _, _ = _newton_batch(res, space, yc.copy(), pp[None], 1e-14, 20)
-                ym, _, _ = _newton_batch(res, space, yc.copy(), pm[None], 1e-14, 20)
-                cols.append((yp[0] - ym[0]) / (2 * h[j]))
-            fd = np.stack(cols, axis=-1)
-            slack = 1e-6 * (np.abs(fd) + 1e-12)
-            assert np.all(enc.dy_dp.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dp.hi[0] + slack)
 
 
-def test_enclosure_of_a_box_without_the_centre_solution_fails(case):
-    """A wrong centre (not a solution) cannot be proven."""
+def test_point_proofs_are_tight_and_fail_off_solution(case):
     sc, ik, space, res = case
-    lo, hi = small_box(space, 0.04)
-    bogus = ik.y.copy()
-    bogus[0] += 0.05
-    enc = enclose_branch(space, bogus[None], lo[None], hi[None])
-    assert not enc.ok[0]
-    assert np.all(np.isinf(enc.y.lo[0]))
+    p = space.upper[None]
+    y = continue_batch(res, space, ik.y[None], space.nominal_vector()[None], p, None).y
+    pr = prove_points(space, y, p)
+    assert pr.ok[0]
+    # the float solution (converged to ~1e-13) is within its accuracy of the enclosure
+    near = 1e-12 * (1 + np.abs(y[0]))
+    assert np.all(pr.t.lo[0] - near <= y[0]) and np.all(y[0] <= pr.t.hi[0] + near)
+    assert np.all(pr.t.hi[0] - pr.t.lo[0] < 1e-11 * (1 + np.abs(y[0])))
+    off = y.copy()
+    off[0, 3] += 1e-3
+    assert not prove_points(space, off, p).ok[0]
+
+
+def _jw(res, y, l0, e):
+    """Float Jacobian of H in (y, kappa, L0) (N, N + 2n)."""
+    ev = res.evaluate(y[None], l0[None], e[None], parameter_jacobian=True)
+    jk = -ev.jac_e * (e * e)[None, None, :]
+    return np.concatenate([ev.jac, jk, ev.jac_l0], axis=-1)[0]
+
+
+def test_planar_hessian_matches_finite_differences_and_encloses_a_box():
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+    res, ires = Residual(sc.robot), IntervalResidual(sc.robot)
+    n, size = 4, 11
+    qvars = [("E", i) for i in range(n)] + [("L0", i) for i in range(n)]
+    rng = np.random.default_rng(0)
+    scale = np.r_[0.01, 0.01, 0.05, 0.5 * np.ones(2 * n)]
+    box_y = IA(ik.y - 2 * scale, ik.y + 2 * scale)[None]
+    box_l0 = IA(ik.lengths * 0.98, ik.lengths * 1.02)[None]
+    box_e = IA(np.full(n, 4.0e6), np.full(n, 5.0e6))[None]
+    hbox = planar_residual_hessian(ires, box_y, box_l0, box_e, qvars)
+    for _ in range(6):
+        y = ik.y + rng.uniform(-1, 1, size) * scale
+        l0 = ik.lengths * (1 + 0.01 * rng.uniform(-1, 1, n))
+        e = rng.uniform(4.1e6, 4.9e6, n)
+        v0 = np.r_[y, 1 / e, l0]
+        fd = np.zeros((size, size + 2 * n, size + 2 * n))
+        for b in range(size + 2 * n):
+            h = 1e-6 * abs(v0[b]) if size <= b < size + n else 1e-6 * (1 + abs(v0[b]))
+            vals = []
+            for sg in (1, -1):
+                v = v0.copy()
+                v[b] += sg * h
+                vals.append(_jw(res, v[:size], v[size + n:], 1 / v[size:size + n]))
+            fd[:, :, b] = (vals[0] - vals[1]) / (2 * h)
+        # FD noise: ~eps |J| / h per entry
+        jmag = np.abs(_jw(res, y, l0, e))
+        steps = np.array([1e-6 * abs(v0[b]) if size <= b < size + n else 1e-6 * (1 + abs(v0[b]))
+                          for b in range(size + 2 * n)])
+        noise = 1e-9 * jmag.max(axis=1, keepdims=True)[:, :, None] / steps[None, None, :] * 1e3
+        tol = 1e-5 * np.abs(fd) + noise + 1e-9
+        hp = planar_residual_hessian(ires, IA(y)[None], IA(l0)[None], IA(e)[None], qvars)
+        assert np.all(np.abs(hp.mid()[0] - fd) <= tol)
+        # the point Hessian lies in the box enclosure
+        assert np.all(hbox.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= hbox.hi[0])

@@ -1,0 +1,166 @@
+"""Step 2: certified extrema (published example, soundness, non-vertex extremum, budget)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cdpr_accuracy.certify.verify import Budget
+from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.model.robot import CableSpec, RobotModel, UncertaintyModel
+from cdpr_accuracy.model.scenario import Redundancy, load_scenario
+from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario, nominal_state
+from cdpr_accuracy.uncertainty.continuation import continue_batch
+from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.uncertainty.walk import pose_error
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+# the published length-tolerance table (REFERENCE: truncated digits)
+LENGTH_TABLE = {"x": (-0.016398, 0.016398), "z": (-0.01287, 0.01286),
+                "theta": (-0.03833, 0.03833)}
+
+
+def within_last_digit(value: float, text: float) -> bool:
+    digits = len(repr(abs(text)).split(".")[1])
+    return abs(value - text) <= 10.0 ** -digits
+
+
+def sides(rep):
+    return [(name, side, c) for name, obj in rep.certificates.items()
+            for side, c in obj.items()]
+
+
+def check_certified_against_step1(rep):
+    """Every certified interval contains the step-1 extremum and exceeds it by <= alpha."""
+    alpha = rep.alpha
+    solved = [pc for pc in rep.per_code if pc["solved"]]
+    err = np.array([pc["error"] for pc in solved])
+    for k, name in enumerate(rep.dof_names):
+        lo, hi = err[:, k].min(), err[:, k].max()
+        assert rep.lower[k] <= lo and hi <= rep.upper[k], name
+        assert lo - rep.lower[k] <= alpha and rep.upper[k] - hi <= alpha, name
+    t = rep.tensions
+    for key, mins, maxs in (("winch", t.winch_min, t.winch_max),
+                            ("platform", t.platform_min, t.platform_max)):
+        vals = np.array([pc[key] for pc in solved])
+        assert np.all(np.array(mins) <= vals.min(axis=0))
+        assert np.all(vals.max(axis=0) <= np.array(maxs))
+        assert np.all(vals.min(axis=0) - np.array(mins) <= alpha)
+        assert np.all(np.array(maxs) - vals.max(axis=0) <= alpha)
+
+
+@pytest.fixture(scope="module")
+def length_report():
+    return analyze_scenario(load_scenario(CONFIG / "merlet2019_planar_lengths.yaml"))
+
+
+def test_published_length_case_is_certified(length_report):
+    rep = length_report
+    assert rep.success and rep.certified and rep.status == "ok", rep.message
+    assert len(sides(rep)) == 2 * (3 + 2 * 4)
+    for name, side, c in sides(rep):
+        assert c["certified"] and c["reason"] == "" and c["boxes"] > 0, (name, side)
+        # the bound is within alpha of a value proven to be attained
+        assert abs(c["bound"] - c["best"]) <= rep.alpha, (name, side)
+    check_certified_against_step1(rep)
+    for k, name in enumerate(rep.dof_names):
+        lo_txt, hi_txt = LENGTH_TABLE[name]
+        assert within_last_digit(rep.lower[k], lo_txt) and within_last_digit(rep.upper[k], hi_txt)
+
+
+@pytest.mark.slow
+def test_published_modulus_case_is_certified():
+    rep = analyze_scenario(load_scenario(CONFIG / "merlet2019_planar.yaml"))
+    assert rep.certified and rep.status == "ok", rep.message
+    check_certified_against_step1(rep)
+
+
+def test_too_small_budget_is_not_certified():
+    sc = load_scenario(CONFIG / "merlet2019_planar_lengths.yaml")
+    rep = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
+                  redundancy=sc.nominal.redundancy, budget=Budget(max_boxes=3))
+    assert rep.success and not rep.certified and rep.status == "not_certified"
+    assert "budget exhausted" in rep.message
+    open_sides = [c for _, _, c in sides(rep) if not c["certified"]]
+    assert open_sides
+    for c in open_sides:
+        assert "budget exhausted" in c["reason"] and np.isnan(c["bound"])
+    # uncertified sides keep the step-1 candidates, never a claimed bound
+    step1 = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
+                    redundancy=sc.nominal.redundancy, certify=False)
+    for k, name in enumerate(rep.dof_names):
+        if not rep.certificates[name]["max"]["certified"]:
+            assert rep.upper[k] == step1.upper[k]
+    rep_t = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
+                    redundancy=sc.nominal.redundancy, budget=Budget(max_time=1e-9))
+    assert not rep_t.certified and "budget exhausted" in rep_t.message
+
+
+# -- soundness: random robots near the published one ----------------------------------------
+def _soundness_case(data):
+    """A robot near the published one (anchors moved up to 3 cm, mass, modulus), a
+    random nominal pose near the published one and a random parameter box."""
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    base = sc.robot
+    shift = np.array(data.draw(st.lists(st.floats(-0.03, 0.03), min_size=8, max_size=8)))
+    mass = data.draw(st.floats(0.9, 1.1))
+    e_hi = data.draw(st.floats(4.5e6, 6e6))
+    cables = [CableSpec(c.name, c.anchor + np.array([shift[2 * i], 0.0, shift[2 * i + 1]]),
+                        c.attachment, c.diameter, c.linear_density, e_hi)
+              for i, c in enumerate(base.cables)]
+    robot = RobotModel.build(base.name, True, base.gravity, mass, cables)
+    e_frac = data.draw(st.sampled_from([0.0, 0.002, 0.01, 0.02]))
+    tol = data.draw(st.sampled_from([0.0, 2e-4, 1e-3]))
+    if e_frac == 0.0 and tol == 0.0:
+        tol = 5e-4
+    e_bounds = np.tile([e_hi * (1 - e_frac), e_hi], (4, 1))
+    unc = UncertaintyModel(e_bounds, np.full(4, tol))
+    pose = np.array([data.draw(st.floats(-0.05, 0.05)), data.draw(st.floats(-0.25, -0.15)),
+                     data.draw(st.floats(-0.03, 0.03))])
+    fz = data.draw(st.floats(-22.0, -18.0)) * mass
+    red = Redundancy("fixed_vertical_force", ("cable_1", "cable_2"), (fz, fz))
+    return robot, unc, pose, red
+
+
+def _check_sound(robot, unc, pose, red, rng, samples=12):
+    rep = analyze(robot, unc, pose=pose, redundancy=red)
+    if not rep.success:
+        return None
+    assert rep.certified, rep.message
+    res = Residual(robot)
+    space = ParameterSpace(robot, unc, np.array(rep.lengths), robot.young_moduli)
+    nom = nominal_state(robot, lengths=rep.lengths, pose=rep.nominal_pose)
+    ps = space.lower + (space.upper - space.lower) * rng.uniform(0, 1, (samples, space.m))
+    cr = continue_batch(res, space, np.repeat(nom.y[None], samples, 0),
+                        np.repeat(space.nominal_vector()[None], samples, 0), ps, None)
+    assert cr.success.all()
+    l0, e = space.cable_parameters(ps)
+    ev = res.evaluate(cr.y, l0, e, jacobian=False)
+    err = pose_error(res, res.split(cr.y)[0], np.array(rep.nominal_pose))
+    slack = 1e-12                          # float error of the sampled DK solutions
+    assert np.all(np.array(rep.lower) - slack <= err) and np.all(err <= np.array(rep.upper)
+                                                                   + slack)
+    t = rep.tensions
+    assert np.all(np.array(t.winch_min) - slack <= ev.cable.tau_a)
+    assert np.all(ev.cable.tau_a <= np.array(t.winch_max) + slack)
+    assert np.all(np.array(t.platform_min) - slack <= ev.cable.tau_b)
+    assert np.all(ev.cable.tau_b <= np.array(t.platform_max) + slack)
+    return rep
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_soundness_random_robots_and_boxes(data):
+    robot, unc, pose, red = _soundness_case(data)
+    _check_sound(robot, unc, pose, red, np.random.default_rng(data.draw(st.integers(0, 9999))))
+
+
+@pytest.mark.slow
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_soundness_random_robots_and_boxes_many(data):
+    robot, unc, pose, red = _soundness_case(data)
+    _check_sound(robot, unc, pose, red, np.random.default_rng(data.draw(st.integers(0, 9999))),
+                 samples=40)
