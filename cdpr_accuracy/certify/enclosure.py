@@ -192,13 +192,33 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
     evc = ires.evaluate(IA(y_c), l0_c, e_c, jacobian=True)
     ch = (precond @ evc.h[..., None])[..., 0]
     if second:
+        jq_c = _q_columns(space, evc.jac_l0, evc.jac_k)
         cj_c = precond @ evc.jac                                   # C J(y_c, q_c)
-        cd_c = cj_c @ sens + precond @ _q_columns(space, evc.jac_l0, evc.jac_k)
+        cd_c = cj_c @ sens + precond @ jq_c
+        d_c = evc.jac @ sens + jq_c                                # D at the centre
         wmat = np.concatenate([sens, np.broadcast_to(np.eye(space.m), (batch, space.m,
                                                                      space.m))], axis=1)
+        # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
+        # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
+        # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
+        hs_c = planar_residual_hessian(ires, IA(y_c), l0_c, e_c, qvars).mid()
+        hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
+        dj = (hs_c @ wmat[:, None])[:, :, :size, :]               # (B, N, N, m)
+        emat = -np.einsum("bij,bjkl,bkn->blin", precond, dj, precond)   # (B, m, N, N)
+        emat = np.where(np.isfinite(emat), emat, 0.0)
+        ej_c = (emat @ evc.jac[:, None]).transpose(0, 2, 3, 1)     # E_l J_c (B, N, N, m)
+
+    def e_term(rows, x: IA, d: IA) -> IA:
+        """Enclose ``sum_l E_l x (q_l - q_c,l)`` for x (b, N) or (b, N, K)."""
+        vec = x.ndim == 2
+        xx = x[:, None, :, None] if vec else x[:, None]
+        prod = emat[rows] @ xx                                     # (b, m, N, K)
+        dd = d[:, :, None, None]
+        out = (prod * dd).sum(axis=1)
+        return out[..., 0] if vec else out
 
     def terms(rows, z):
-        """Krawczyk image, M = I - C J and C D over the tube, for the rows ``rows``."""
+        """Krawczyk image, M = I - C(q) J and C(q) D over the tube, for ``rows``."""
         ybox = y0[rows] + z
         if second:
             # second-order forms around the centre with the Hessian over the box
@@ -208,14 +228,25 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
             w = wmat[rows][:, None]                                # (b, 1, V, m)
             chw = chs @ w                                          # (b, N, V, m)
             cr = w.swapaxes(-1, -2) @ chw                          # (b, N, m, m)
+            hw = hs @ w
+            rr = w.swapaxes(-1, -2) @ hw
             d = dq[rows]                                           # (b, m)
-            quad = _quadratic_form(cr, d)                          # (b, N)
-            cg = ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + quad
+            dm = d[:, None, None, :]
+            # G(0, q) = H_c + D_c dq + 1/2 dq' R dq, preconditioned by C(q)
+            g0 = evc.h[rows] + (d_c[rows] @ d[..., None])[..., 0] + _quadratic_form(rr, d)
+            cg = (ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + _quadratic_form(cr, d)
+                  + e_term(rows, g0, d))
             zz = z[:, None, None, :]                               # (b, 1, 1, N)
-            cj = (cj_c[rows] + (chw[:, :, :nn, :] * d[:, None, None, :]).sum(axis=-1)
-                  + (chs[:, :, :nn, :nn] * zz).sum(axis=-1))
-            cd = (cd_c[rows] + (cr * d[:, None, None, :]).sum(axis=-1)
-                  + (chw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2))
+            # J(w) - J_c = sum_l (H W)_l dq_l + H z
+            dj_box = (hw[:, :, :nn, :] * dm).sum(axis=-1) + (hs[:, :, :nn, :nn] * zz).sum(axis=-1)
+            first = chw[:, :, :nn, :] + ej_c[rows]
+            cj = (cj_c[rows] + (first * dm).sum(axis=-1)
+                  + (chs[:, :, :nn, :nn] * zz).sum(axis=-1) + e_term(rows, dj_box, d))
+            d_box = (d_c[rows] + (rr * dm).sum(axis=-1)
+                     + (hw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2))
+            cd = (cd_c[rows] + (cr * dm).sum(axis=-1)
+                  + (chw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2)
+                  + e_term(rows, d_box, d))
         else:
             ev = ires.evaluate(ybox, l0_b[rows], e_b[rows], jacobian=True)
             cj = precond[rows] @ ev.jac                            # C J(Y, Q)

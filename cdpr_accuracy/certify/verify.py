@@ -53,6 +53,9 @@ from .interval import IntervalArray as IA
 from .interval import round_down, round_up
 from .interval_model import IntervalResidual
 
+# work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
+CHUNK = 2048
+
 __all__ = ["Objective", "SideCertificate", "VerificationResult", "verify_extrema",
            "objectives_for", "Budget"]
 
@@ -331,11 +334,17 @@ class _Verifier:
         it_obj, it_side, it_lo, it_hi, it_par = (a[keep] for a in
                                                  (it_obj, it_side, it_lo, it_hi, it_par))
         rounds = 0
+        carry = None
         while len(it_obj):
             reason = self.over_budget()
             if reason:
                 break
             rounds += 1
+            # at most CHUNK items per round (the budget is checked between rounds)
+            if len(it_obj) > CHUNK:
+                carry = [a[CHUNK:] for a in (it_obj, it_side, it_lo, it_hi, it_par)]
+                it_obj, it_side, it_lo, it_hi, it_par = (a[:CHUNK] for a in
+                                                         (it_obj, it_side, it_lo, it_hi, it_par))
             eids = self.enclose(it_lo, it_hi, it_par)
             np.add.at(boxes_side, (it_obj, it_side), 1)
             failed = eids < 0
@@ -356,6 +365,13 @@ class _Verifier:
                 it_par = np.array([a[4] for a in nxt])
             else:
                 it_obj = it_side = np.zeros(0, int)
+                it_lo = it_hi = np.zeros((0, m))
+                it_par = np.zeros(0, int)
+            if carry is not None:
+                it_obj, it_side, it_lo, it_hi, it_par = (
+                    np.concatenate([c, a]) for c, a in zip(carry, (it_obj, it_side, it_lo,
+                                                                   it_hi, it_par)))
+                carry = None
         np.add.at(open_count, (it_obj, it_side), 1)
         link_msg = self._link_roots()
         el = time.perf_counter() - self.t0

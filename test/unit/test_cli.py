@@ -161,13 +161,17 @@ def test_json_matches_report(planar_run):
 
 
 # -- the published example, table -----------------------------------------------------------
-def test_table_output(planar_run, repo_root):
+def test_table_output(planar_run, repo_root, monkeypatch):
+    # the table of the same (certified) analysis as the JSON run, without a second run
+    rep = planar_run["report"]
+    monkeypatch.setattr(analysis_module, "analyze_scenario",
+                        lambda scenario, **kw: copy.deepcopy(rep))
     code, out, err = _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
     assert code == 0 and err == ""
     with pytest.raises(json.JSONDecodeError):
         json.loads(out)
     lines = out.splitlines()
-    assert lines[0].startswith("robot merlet2019_planar: ESTIMATE")
+    assert lines[0].startswith("robot merlet2019_planar: OK")
     assert "nominal pose (x, z, theta)" in out
     assert "E_cable_1, E_cable_2, E_cable_3, E_cable_4" in out
     j = planar_run["json"]                    # the table agrees with the JSON run

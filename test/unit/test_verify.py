@@ -164,3 +164,43 @@ def test_soundness_random_robots_and_boxes_many(data):
     robot, unc, pose, red = _soundness_case(data)
     _check_sound(robot, unc, pose, red, np.random.default_rng(data.draw(st.integers(0, 9999))),
                  samples=40)
+
+
+# -- an extremum that is not at a vertex ----------------------------------------------------
+@pytest.fixture(scope="module")
+def interior_case():
+    """Pose (0.2692, -0.2505, -0.0307) with the minimum-tension-norm IK and only L0 of
+    cable_1 uncertain (+-3 cm): x has its maximum inside the range (dx/dL0 changes
+    sign), as have the tensions of cable_2."""
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    tol = np.array([0.03, 0.0, 0.0, 0.0])
+    unc = UncertaintyModel(np.tile([5e6, 5e6], (4, 1)), tol)
+    pose = np.array([0.2692, -0.2505, -0.0307])
+    red = Redundancy("min_tension_norm", (), (), 1.0)
+    rep = analyze(sc.robot, unc, pose=pose, redundancy=red)
+    return sc, unc, rep
+
+
+def test_interior_extremum_found_refined_and_certified(interior_case):
+    sc, unc, rep = interior_case
+    assert rep.success and rep.certified, rep.message
+    cert = rep.certificates["x"]["max"]
+    step1_max = max(pc["error"][0] for pc in rep.per_code)
+    # step 1 (the two vertices) misses the maximum by more than alpha
+    assert cert["bound"] - step1_max > 1.5 * rep.alpha
+    assert rep.upper[0] == cert["bound"]
+    # the proven maximiser lies strictly inside the range
+    space = ParameterSpace(sc.robot, unc, np.array(rep.lengths), sc.robot.young_moduli)
+    l0 = cert["best_point"][0]
+    assert space.lower[0] + 1e-3 < l0 < space.upper[0] - 1e-3
+    # dense sampling of the branch: never above the bound, and within alpha of it
+    res = Residual(sc.robot)
+    nom = nominal_state(sc.robot, lengths=rep.lengths, pose=rep.nominal_pose)
+    ps = np.linspace(space.lower, space.upper, 2001)
+    cr = continue_batch(res, space, np.repeat(nom.y[None], len(ps), 0),
+                        np.repeat(space.nominal_vector()[None], len(ps), 0), ps, None)
+    assert cr.success.all()
+    x = cr.y[:, 0] - rep.nominal_pose[0]
+    assert x.max() <= cert["bound"] + 1e-12
+    assert cert["bound"] - x.max() <= rep.alpha
+    assert np.argmax(x) not in (0, len(ps) - 1)
