@@ -194,10 +194,16 @@ class _Verifier:
         return _objective_value(obj, t, l0, self.ires.weight, self.nominal, self.dof, self.n)
 
     def prove(self, y_guess: np.ndarray, p: np.ndarray):
-        """Newton-refine and prove solutions at exact parameter points p (B, m)."""
-        y, conv, _ = _newton_batch(self.res, self.space, y_guess.copy(), p, 1e-15, 20)
-        pr = prove_points(self.space, y, p, res=self.res, ires=self.ires)
-        return y, pr.ok & conv, pr.t
+        """Newton-refine and prove solutions at exact parameter points p (B, m); each
+        distinct point is solved and proven once."""
+        p = np.atleast_2d(p)
+        uniq, first, inverse = np.unique(p, axis=0, return_index=True, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        y, conv, _ = _newton_batch(self.res, self.space, y_guess[first].copy(), uniq,
+                                   1e-15, 20)
+        pr = prove_points(self.space, y, uniq, res=self.res, ires=self.ires)
+        ok = pr.ok & conv
+        return y[inverse], ok[inverse], pr.t[inverse]
 
     def predict(self, enc_ids: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Float predictions ``y_c + S (q - q_c)`` of the enclosures at points p."""
@@ -351,7 +357,7 @@ class _Verifier:
             nxt = []                                   # (obj, side, lo, hi, parent)
             # failed enclosures: bisect (parent stays the nearest enclosed ancestor)
             for k in np.flatnonzero(failed):
-                for clo, chi in self._bisect(it_lo[k], it_hi[k], None):
+                for clo, chi in self._split_widest(it_lo[k], it_hi[k]):
                     nxt.append((it_obj[k], it_side[k], clo, chi, it_par[k]))
             okk = np.flatnonzero(~failed)
             if okk.size:
@@ -410,6 +416,18 @@ class _Verifier:
         stats = {"boxes": self.boxes, "enclosures": len(self.store.encs),
                  "rounds": rounds, "roots": int(sum(1 for p in self.store.parent if p < 0))}
         return VerificationResult(bool(all_ok), msg, out, stats, el)
+
+    def _split_widest(self, lo, hi, dims: int = 4):
+        """Bisect the (up to ``dims``) relatively widest dimensions at once: a box whose
+        enclosure failed is usually far too wide, and one split per level would spend
+        an enclosure attempt on every intermediate box."""
+        sp = self.space
+        rel = (hi - lo) / (sp.upper - sp.lower)
+        order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
+        boxes = [(lo.copy(), hi.copy())]
+        for d in order:
+            boxes = [half for b in boxes for half in self._bisect(b[0], b[1], d)]
+        return boxes
 
     def _bisect(self, lo, hi, dim):
         sp = self.space

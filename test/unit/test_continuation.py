@@ -55,7 +55,11 @@ def test_krawczyk_image_encloses_the_solution(setup):
     kr = krawczyk_test(cert.ires, IA(ik.y - r, ik.y + r)[None], ik.y[None], IA(ik.lengths[None]),
                        IA(ik.young_moduli[None]), np.linalg.inv(ev.jac))
     assert kr.ok[0]
-    assert np.all(kr.image.lo[0] <= ik.y) and np.all(ik.y <= kr.image.hi[0])
+    # the image encloses the exact solution; the float IK solution (residual ~4e-13) is
+    # within its accuracy of it (the image itself can be narrower than that error)
+    near = 1e-11 * (1 + np.abs(ik.y))
+    assert np.all(kr.image.lo[0] - near <= ik.y) and np.all(ik.y <= kr.image.hi[0] + near)
+    assert np.all(kr.image.hi[0] - kr.image.lo[0] < 1e-9 * (1 + np.abs(ik.y)))
     assert np.all(kr.image.hi - kr.image.lo < 1e-9 * (1 + np.abs(ik.y)))
 
 
