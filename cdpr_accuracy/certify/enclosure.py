@@ -267,7 +267,7 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
     tests = 0
     eye = np.eye(size)
     last: dict = {}
-    for _ in range(rounds):
+    for rnd in range(rounds):
         if todo.size == 0:
             break
         z = IA(z_lo[todo], z_hi[todo])
@@ -286,9 +286,11 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         fail = ~inside
         img = kimg[fail]
         finite = np.all(np.isfinite(img.lo) & np.isfinite(img.hi), axis=1)
-        # diverging: an image much wider than the box will not contract (give up)
-        wz = z[fail].hi - z[fail].lo
-        finite &= ~np.any(img.hi - img.lo > 4.0 * wz, axis=1)
+        # diverging after inflation: an image much wider than the box will not
+        # contract (give up early; the first boxes are only guesses)
+        if rnd >= 2:
+            wz = z[fail].hi - z[fail].lo
+            finite &= ~np.any(img.hi - img.lo > 4.0 * wz, axis=1)
         nxt = todo[fail][finite]
         img = img[finite]
         grow = 0.25 * (img.hi - img.lo) + 1e-15 * (1.0 + np.abs(y_c[nxt]))

@@ -1122,6 +1122,17 @@ def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
                                _from_batch_last(hi, batch, va, vb))
 
 
+def _round_to_nearest() -> bool:
+    """True if the FPU currently rounds to nearest (probed with float additions below
+    and above half an ulp of 1, on both signs); the BLAS product's error bound needs it."""
+    one = _PROBE_ONE[0]
+    return (one + 5e-17 == 1.0 and one + 1.6653345369377348e-16 == 1.0000000000000002
+            and -one - 5e-17 == -1.0 and -one - 1.6653345369377348e-16 == -1.0000000000000002)
+
+
+_PROBE_ONE = [1.0]          # a runtime value: the probe must not be constant-folded
+
+
 def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:
     """Rigorous batched matrix product with numpy.matmul shape semantics.
 
@@ -1133,15 +1144,19 @@ def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:
       sums evaluated by an explicit numpy loop over k (no BLAS);
     * ``"midrad-blas"``: same bound, sums by ``np.matmul`` (assumes an IEEE
       round-to-nearest BLAS without flush-to-zero; fastest for big matrices);
-    * ``"auto"`` (default): ``"midrad"`` if one operand is a point matrix (it
-      is then as tight as the 4-product form up to rounding, and faster),
-      otherwise ``"loop"``.
+    * ``"auto"`` (default): if one operand is a point matrix (the midpoint-radius
+      form is then as tight as the 4-product form up to rounding, and faster),
+      ``"midrad-blas"`` when the FPU rounds to nearest (probed at every call) and
+      ``"midrad"`` otherwise; ``"loop"`` for two interval operands.
     """
     A = _as_interval(a)
     B = _as_interval(b)
     if method == "auto":
         point = A.lo is A.hi or B.lo is B.hi
-        method = "midrad" if point else "loop"
+        if point:
+            method = "midrad-blas" if _round_to_nearest() else "midrad"
+        else:
+            method = "loop"
     if method == "loop":
         return _matmul_loop(A, B)
     if method == "midrad":

@@ -249,15 +249,45 @@ def _horizontal_direction(dx: IA, dy: IA) -> tuple[IA, IA]:
 
 
 def _second_derivative_means(a: IA, b: IA):
-    """Ranges over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2 t^2)/s^5, t/s^5
-    (natural interval extension over the hull of [b, a]; crude but rigorous)."""
+    """Enclosures of the means over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2t^2)/s^5,
+    t/s^5 (``s = sqrt(1 + t^2)``).
+
+    Each is the intersection of the range of the integrand over the hull of [b, a]
+    (natural extension) with the midpoint rule and its remainder,
+    ``mean_[b,a] phi = phi(c) + phi''(xi) (a - b)^2 / 24`` (``c = (a + b)/2``, ``xi``
+    in [b, a]), which is tight when the box of forces is small: the remainder is of
+    the order of the squared slope change along the cable. The second derivatives are
+    ``P(t) / (1 + t^2)^(9/2)`` with ``P`` = ``12t^4 - 21t^2 + 2``,
+    ``-6t^5 + 63t^3 - 36t``, ``-24t^4 + 72t^2 - 9``, ``20t^3 - 15t`` respectively.
+    """
     tl = np.clip(b.lo, -1e300, 1e300)
     th = np.clip(a.hi, -1e300, 1e300)
     t = IA(np.minimum(tl, th), np.maximum(tl, th))
+
+    def phis(x: IA):
+        x2 = x.sqr()
+        u = x2 + 1.0
+        inv_s5 = 1.0 / (u.sqr() * u.sqrt())
+        return [x2 * inv_s5, x * (2.0 - x2) * inv_s5, (1.0 - 2.0 * x2) * inv_s5, x * inv_s5]
+
+    ranges = phis(t)
     t2 = t.sqr()
     u = t2 + 1.0
-    inv_s5 = 1.0 / (u.sqr() * u.sqrt())
-    return t2 * inv_s5, t * (2.0 - t2) * inv_s5, (1.0 - 2.0 * t2) * inv_s5, t * inv_s5
+    inv_s9 = 1.0 / (u.sqr().sqr() * u.sqrt())
+    t3 = t2 * t
+    second = [(12.0 * t2.sqr() - 21.0 * t2 + 2.0) * inv_s9,
+              (-6.0 * t3 * t2 + 63.0 * t3 - 36.0 * t) * inv_s9,
+              (-24.0 * t2.sqr() + 72.0 * t2 - 9.0) * inv_s9,
+              (20.0 * t3 - 15.0 * t) * inv_s9]
+    c = (a + b) * 0.5
+    rem = (a - b).sqr() / 24.0
+    out = []
+    for rg, at_c, d2 in zip(ranges, phis(c), second):
+        mid_rule = at_c + d2 * rem
+        both = rg.intersect(mid_rule)
+        bad = np.isnan(both.lo) | np.isnan(both.hi)
+        out.append(IA(np.where(bad, rg.lo, both.lo), np.where(bad, rg.hi, both.hi)))
+    return tuple(out)
 
 
 def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,

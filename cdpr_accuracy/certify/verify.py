@@ -199,10 +199,11 @@ class _Verifier:
         p = np.atleast_2d(p)
         uniq, first, inverse = np.unique(p, axis=0, return_index=True, return_inverse=True)
         inverse = inverse.reshape(-1)
-        y, conv, _ = _newton_batch(self.res, self.space, y_guess[first].copy(), uniq,
-                                   1e-15, 20)
+        # Newton to float accuracy (the proof, not a convergence test, decides: with
+        # stiff cables the force updates stay at rounding level ~1e-10 N)
+        y, _, _ = _newton_batch(self.res, self.space, y_guess[first].copy(), uniq, 1e-15, 8)
         pr = prove_points(self.space, y, uniq, res=self.res, ires=self.ires)
-        ok = pr.ok & conv
+        ok = pr.ok
         return y[inverse], ok[inverse], pr.t[inverse]
 
     def predict(self, enc_ids: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -268,7 +269,8 @@ class _Verifier:
                     guess[j] = self.predict(np.array([parent[r]]), pc[j:j + 1])[0]
                 else:
                     guess[j] = self._nearest_vertex_guess(pc[j])
-            yc, conv, _ = _newton_batch(self.res, self.space, guess, pc, 1e-15, 30)
+            yc, _, _ = _newton_batch(self.res, self.space, guess, pc, 1e-15, 10)
+            conv = np.all(np.isfinite(yc), axis=1)
             enc = enclose_branch(self.space, yc, blo, bhi, res=self.res, ires=self.ires)
             okb = enc.ok & conv & enc.sens_ok
             self.boxes += len(rows)
@@ -417,7 +419,7 @@ class _Verifier:
                  "rounds": rounds, "roots": int(sum(1 for p in self.store.parent if p < 0))}
         return VerificationResult(bool(all_ok), msg, out, stats, el)
 
-    def _split_widest(self, lo, hi, dims: int = 4):
+    def _split_widest(self, lo, hi, dims: int = 2):
         """Bisect the (up to ``dims``) relatively widest dimensions at once: a box whose
         enclosure failed is usually far too wide, and one split per level would spend
         an enclosure attempt on every intermediate box."""
@@ -540,7 +542,7 @@ class _Verifier:
             grad = self._float_gradient(ks, it_obj, it_side, y, p)     # d(s f)/dp
             direction = np.sign(grad) * step
             p_new = np.clip(p + direction, blo, bhi)
-            y_new, conv, _ = _newton_batch(self.res, sp, y.copy(), p_new, 1e-15, 20)
+            y_new, conv, _ = _newton_batch(self.res, sp, y.copy(), p_new, 1e-12, 20)
             f_new = self._float_objective(ks, it_obj, it_side, y_new, p_new)
             better = conv & (f_new > fval)
             p[better], y[better], fval[better] = p_new[better], y_new[better], f_new[better]
@@ -585,8 +587,8 @@ class _Verifier:
             pp, pm = p.copy(), p.copy()
             pp[:, j] += h[j]
             pm[:, j] -= h[j]
-            yp, _, _ = _newton_batch(self.res, sp, y.copy(), pp, 1e-15, 20)
-            ym, _, _ = _newton_batch(self.res, sp, y.copy(), pm, 1e-15, 20)
+            yp, _, _ = _newton_batch(self.res, sp, y.copy(), pp, 1e-12, 20)
+            ym, _, _ = _newton_batch(self.res, sp, y.copy(), pm, 1e-12, 20)
             g[:, j] = (self._float_objective(ks, it_obj, it_side, yp, pp)
                        - self._float_objective(ks, it_obj, it_side, ym, pm)) / (2 * h[j])
         return g
