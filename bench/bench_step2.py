@@ -11,7 +11,7 @@ For each case, measured in the same run:
 Cases: the published example (E in [4e6, 5e6] Pa, alpha 1e-5) and a stiff cable
 (E in [4e9, 5e9] Pa, alpha 1e-9; rest lengths from the IK at E = 5e9). Prints the
 times and the ratios to the baseline, and whether every side was certified.
-Usage: python bench/bench_step2.py [--grid N]
+Usage: python bench/bench_step2.py [--grid N] [--max-time S]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cdpr_accuracy.certify.krawczyk import SegmentCertifier
-from cdpr_accuracy.certify.verify import objectives_for, verify_extrema
+from cdpr_accuracy.certify.verify import Budget, objectives_for, verify_extrema
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario, parse_yaml, scenario_from_dict
@@ -55,7 +55,7 @@ def dense_sampling(space: ParameterSpace, nominal, grid: int):
     return len(ps), err.min(axis=0), err.max(axis=0)
 
 
-def run_case(name, sc, grid):
+def run_case(name, sc, grid, max_time):
     ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
     alpha = sc.analysis.alpha
@@ -70,7 +70,7 @@ def run_case(name, sc, grid):
                         ("all", objectives_for(sc.robot))):
         t0 = time.perf_counter()
         vr = verify_extrema(space, ik.pose, walk.y, walk.certified_codes, alpha,
-                            objectives=objs)
+                            Budget(max_time=max_time), objectives=objs)
         out[label] = (time.perf_counter() - t0, vr)
     vr = out["pose"][1]
     print(f"\n{name}: alpha = {alpha:g}, {n_pts} sampled parameter vectors")
@@ -84,21 +84,25 @@ def run_case(name, sc, grid):
         n_ok = sum(int(a.certified) + int(b.certified) for a, b in v.sides.values())
         what = "step 2: 6 pose extrema" if label == "pose" else "step 2: all 22 sides"
         print(f"  {what:<34} {t:>9.3f}s {t / t_base:>10.2f}x  {n_ok}/{n_sides} "
-              f"({v.stats['boxes']} boxes, {v.stats['roots']} root enclosures)")
+              f"({v.stats['boxes']} boxes, {v.stats['roots']} root enclosures)"
+              + ("" if v.certified else f" - {v.message}"))
     print(f"  {'dof':<6} {'sampled min':>13} {'certified min':>14} {'sampled max':>13} "
           f"{'certified max':>14}")
     for k, dof in enumerate(sc.robot.dof_names):
         lo, hi = vr.sides[dof]
-        print(f"  {dof:<6} {s_lo[k]:>13.9f} {lo.bound:>14.9f} {s_hi[k]:>13.9f} {hi.bound:>14.9f}")
+        print(f"  {dof:<6} {s_lo[k]:>13.9f} {lo.bound:>14.9f} {s_hi[k]:>13.9f} "
+              f"{hi.bound:>14.9f}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=11, help="grid points per parameter")
+    ap.add_argument("--max-time", type=float, default=60.0,
+                    help="time budget of each step-2 run (s)")
     args = ap.parse_args()
     run_case("published example, E in [4e6, 5e6] Pa",
-             load_scenario(CONFIG / "merlet2019_planar.yaml"), args.grid)
-    run_case("stiff cable, E in [4e9, 5e9] Pa", stiff_scenario(), args.grid)
+             load_scenario(CONFIG / "merlet2019_planar.yaml"), args.grid, args.max_time)
+    run_case("stiff cable, E in [4e9, 5e9] Pa", stiff_scenario(), args.grid, args.max_time)
 
 
 if __name__ == "__main__":

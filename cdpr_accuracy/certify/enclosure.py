@@ -78,12 +78,6 @@ def cable_boxes(space: ParameterSpace, q: IA) -> tuple[IA, IA]:
     return IA(l0_lo, l0_hi), IA(e_lo, e_hi)
 
 
-def _point_cable_boxes(space: ParameterSpace, p: np.ndarray) -> tuple[IA, IA]:
-    """Point rest lengths and moduli (exact floats) at parameter vectors p (B, m)."""
-    l0, e = space.cable_parameters(p)
-    return IA(l0), IA(e)
-
-
 def _q_columns(space: ParameterSpace, jac_l0, jac_k):
     """dH/dq (..., N, m) from per-cable dH/dL0 and dH/dkappa (floats or IA)."""
     if isinstance(jac_l0, IA):
@@ -376,44 +370,24 @@ class PointProof:
 
 
 def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
-                 q: IA | None = None, radius: float = 1e-10,
-                 res: Residual | None = None,
+                 radius: float = 1e-10, res: Residual | None = None,
                  ires: IntervalResidual | None = None) -> PointProof:
-    """Krawczyk proofs at parameter points ``p`` (B, m) (exact floats: Pa, m) around
-    float solutions ``y`` (B, N), on boxes of radius ``radius (1 + |y|)``. With ``q``
-    (B, m) given, the parameters are that (tiny) q box instead of the point ``p``."""
+    """Krawczyk proofs (:func:`~cdpr_accuracy.certify.krawczyk.krawczyk_test`) at
+    parameter points ``p`` (B, m) (exact floats: Pa, m) around float solutions ``y``
+    (B, N), on boxes of radius ``radius (1 + |y|)``; the enclosure is the image."""
+    from .krawczyk import krawczyk_test
+
     res = res or Residual(space.robot)
     ires = ires or IntervalResidual(space.robot)
     y = np.atleast_2d(np.asarray(y, float))
     l0_p, e_p = space.cable_parameters(p)
-    ev = res.evaluate(y, l0_p, e_p)
-    precond, good = preconditioners(ev.jac)
+    precond, good = preconditioners(res.evaluate(y, l0_p, e_p).jac)
     good &= np.all(np.isfinite(y), axis=1)
     ysafe = np.where(good[:, None], y, 0.0)
     r = radius * (1.0 + np.abs(ysafe))
     box = IA(ysafe - r, ysafe + r)
-    if q is None:
-        l0, e = _point_cable_boxes(space, p)
-    else:
-        l0, e = cable_boxes(space, q)
-    both = ires.evaluate(IA(np.concatenate([ysafe, box.lo]), np.concatenate([ysafe, box.hi])),
-                         _cat_ia([l0, l0]), _cat_ia([e, e]), jacobian=True)
-    batch = len(y)
-    h_c = both.h[:batch]
-    jac = both.jac[batch:]
-    m = np.eye(y.shape[1]) - precond @ jac
-    kimg = ysafe - (precond @ h_c[..., None])[..., 0] + (m @ (box - ysafe)[..., None])[..., 0]
-    if q is not None and space.m:
-        # parameter box: add C dH/dq (q - q_m) (mean value form, over the box)
-        jq = _q_columns(space, both.jac_l0[batch:], both.jac_k[batch:])
-        qm = q.mid()
-        l0m, em = cable_boxes(space, IA(qm))
-        hm = ires.evaluate(IA(ysafe), l0m, em, jacobian=False).h
-        kimg = (ysafe - (precond @ hm[..., None])[..., 0]
-                - ((precond @ jq) @ (q - qm)[..., None])[..., 0]
-                + (m @ (box - ysafe)[..., None])[..., 0])
-    ok = good & np.all((box.lo < kimg.lo) & (kimg.hi < box.hi), axis=1) \
-        & ~np.any(kimg.is_nan(), axis=1)
-    t = kimg.intersect(box)
+    kr = krawczyk_test(ires, box, ysafe, IA(l0_p), IA(e_p), precond)
+    ok = good & kr.ok
+    t = kr.image.intersect(box)
     t = IA(np.where(ok[:, None], t.lo, -np.inf), np.where(ok[:, None], t.hi, np.inf))
     return PointProof(ok, t)
