@@ -27,7 +27,12 @@ from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval_model import IntervalResidual
 
-__all__ = ["KrawczykResult", "krawczyk_test", "ProofResult", "prove_boxes", "SegmentCertifier"]
+__all__ = ["KrawczykResult", "krawczyk_test", "ProofResult", "prove_boxes", "SegmentCertifier",
+           "END_RADIUS"]
+
+# Radius (relative to 1 + |y|) of the proven end boxes of the continuation steps: the
+# step-1 solution of a code is the unique one in that box around its float value.
+END_RADIUS = 1e-9
 
 
 @dataclass
@@ -135,7 +140,7 @@ class SegmentCertifier:
     """
 
     def __init__(self, space: ParameterSpace, inflation: float = 0.25,
-                 end_radius: float = 1e-9, inflation_rounds: int = 3):
+                 end_radius: float = END_RADIUS, inflation_rounds: int = 3):
         self.space = space
         self.res = Residual(space.robot)
         self.ires = IntervalResidual(space.robot)

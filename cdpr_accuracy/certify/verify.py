@@ -52,6 +52,7 @@ from .enclosure import AffineEnclosure, box_centres, enclose_branch, prove_point
 from .interval import IntervalArray as IA
 from .interval import round_down, round_up
 from .interval_model import IntervalResidual
+from .krawczyk import END_RADIUS
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
 CHUNK = 2048
@@ -319,6 +320,7 @@ class _Verifier:
         if good_v.any():
             gi = np.flatnonzero(good_v)
             _, okp, t = self.prove(self.vertex_y[gi], pv[gi])
+            okp &= _in_end_box(t, self.vertex_y[gi])
             for oi, obj in enumerate(self.objs):
                 val = self.value(obj, t, pv[gi])
                 for si, s in enumerate(sides):
@@ -416,7 +418,9 @@ class _Verifier:
         elif reason:
             msg += f": {reason}"
         stats = {"boxes": self.boxes, "enclosures": len(self.store.encs),
-                 "rounds": rounds, "roots": int(sum(1 for p in self.store.parent if p < 0))}
+                 "rounds": rounds, "roots": int(sum(1 for i, p in enumerate(self.store.parent)
+                                                    if p < 0 and self.store.ok[i])),
+                 "link_pairs": getattr(self, "link_pairs", 0)}
         return VerificationResult(bool(all_ok), msg, out, stats, el)
 
     def _split_widest(self, lo, hi, dims: int = 2):
@@ -611,52 +615,51 @@ class _Verifier:
             return "the enclosures could not be linked to the step-1 solution"
         s0 = start[0]
         _, okp, t = self.prove(self.vertex_y[-1][None], top[None])
+        okp &= _in_end_box(t, self.vertex_y[-1][None])
         if not (okp[0] and self.in_tube(np.array([roots[s0]]), t, top[None])[0]):
             return "the step-1 solution at the vertex 'all +1' is not in its enclosure"
-        # adjacency: boxes that intersect (closed), with a common point
+        # every pair of root boxes that intersect (closed boxes: faces, edges, corners)
+        # must carry the same solution at a common point; then the sections agree on
+        # the whole (convex) intersection, and together they form one continuous
+        # branch over the parameter box through the step-1 start (a spanning tree
+        # alone would leave non-tree neighbours free to follow different branches)
         inter_lo = np.maximum(lo[:, None, :], lo[None, :, :])
         inter_hi = np.minimum(hi[:, None, :], hi[None, :, :])
-        adj = np.all(inter_lo <= inter_hi, axis=-1)
-        np.fill_diagonal(adj, False)
+        adj = np.triu(np.all(inter_lo <= inter_hi, axis=-1), k=1)
+        ea, eb = np.nonzero(adj)
+        rid = np.array(roots)
+        bad_pairs = 0
+        for c0 in range(0, len(ea), 4096):
+            a, b = ea[c0:c0 + 4096], eb[c0:c0 + 4096]
+            pt = 0.5 * (inter_lo[a, b] + inter_hi[a, b])
+            guess = self.predict(rid[a], pt)
+            _, okp, t = self.prove(guess, pt)
+            ok = okp & self.in_tube(rid[a], t, pt) & self.in_tube(rid[b], t, pt)
+            bad_pairs += int((~ok).sum())
+        self.link_pairs = len(ea)
+        if bad_pairs:
+            return (f"{bad_pairs} of {len(ea)} pairs of neighbouring enclosures could not be "
+                    "proven to follow the same solution branch")
+        # connected: every root reachable from the start through intersecting boxes
         reached = np.zeros(r, dtype=bool)
         reached[s0] = True
-        frontier = [s0]
-        failed_edges = set()
-        while frontier:
-            edges = []
-            for a in frontier:
-                for b in np.flatnonzero(adj[a] & ~reached):
-                    if (a, b) not in failed_edges:
-                        edges.append((a, int(b)))
-            # one edge per new box
-            seen, uniq = set(), []
-            for a, b in edges:
-                if b not in seen:
-                    seen.add(b)
-                    uniq.append((a, b))
-            if not uniq:
-                break
-            ea = np.array([a for a, _ in uniq])
-            eb = np.array([b for _, b in uniq])
-            pt = 0.5 * (inter_lo[ea, eb] + inter_hi[ea, eb])
-            guess = self.predict(np.array(roots)[ea], pt)
-            _, okp, t = self.prove(guess, pt)
-            ok = (okp & self.in_tube(np.array(roots)[ea], t, pt)
-                  & self.in_tube(np.array(roots)[eb], t, pt))
-            frontier = []
-            for (a, b), good in zip(uniq, ok):
-                if good and not reached[b]:
-                    reached[b] = True
-                    frontier.append(b)
-                elif not good:
-                    failed_edges.add((a, b))
-            if not frontier and any((a, b) not in failed_edges for a in np.flatnonzero(reached)
-                                    for b in np.flatnonzero(adj[a] & ~reached)):
-                frontier = list(np.flatnonzero(reached))
+        sym = adj | adj.T
+        frontier = np.array([s0])
+        while frontier.size:
+            nxt = np.flatnonzero(sym[frontier].any(axis=0) & ~reached)
+            reached[nxt] = True
+            frontier = nxt
         if not reached.all():
-            return (f"{int((~reached).sum())} of {r} root enclosures could not be linked "
-                    "to the branch of the nominal solution")
+            return (f"{int((~reached).sum())} of {r} root enclosures are not connected to "
+                    "the branch of the nominal solution")
         return ""
+
+
+def _in_end_box(t: IA, y_walk: np.ndarray) -> np.ndarray:
+    """The proven boxes ``t`` lie in the step-1 end boxes around ``y_walk`` (in which
+    the certified walk proved its solution unique): then they hold that solution."""
+    r = END_RADIUS * (1.0 + np.abs(y_walk)) * (1.0 - 1e-6)
+    return np.all((t.lo >= y_walk - r) & (t.hi <= y_walk + r), axis=1)
 
 
 def _l0_box(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray):
