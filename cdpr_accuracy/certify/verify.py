@@ -55,7 +55,7 @@ from .interval_model import IntervalResidual
 from .krawczyk import END_RADIUS
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
-CHUNK = 2048
+CHUNK = 512
 
 __all__ = ["Objective", "SideCertificate", "VerificationResult", "verify_extrema",
            "objectives_for", "Budget"]
