@@ -72,9 +72,11 @@ class Objective:
 
 
 def objectives_for(robot) -> list[Objective]:
-    """Pose components (planar: all three; spatial: the position, see below) and the
-    two tensions of every cable. The orientation error of a spatial robot (rotation
-    vector of ``R_r R_n^T``) has no interval enclosure yet and is not verified."""
+    """Pose components and the two tensions of every cable. The orientation error of a
+    spatial robot, the rotation vector of ``R_r R_n^T``, is verified when the nominal
+    orientation is the identity (it is then the rotation vector ``r`` of the pose
+    itself, for ``|r| < pi``); otherwise it has no interval enclosure yet and is
+    reported as not certified."""
     objs = [Objective("pose", k, robot.dof_names[k]) for k in range(robot.dof)]
     objs += [Objective("winch", i, f"winch_{c}") for i, c in enumerate(robot.cable_names)]
     objs += [Objective("platform", i, f"platform_{c}") for i, c in enumerate(robot.cable_names)]
@@ -145,12 +147,23 @@ def _objective_value(obj: Objective, t: IA, l0: IA, w: IA, nominal: np.ndarray,
                      dof: int, n: int) -> IA:
     """Enclosure (B,) of the objective at solutions enclosed by ``t`` (B, N)."""
     if obj.kind == "pose":
-        return t[:, obj.index] - float(nominal[obj.index])
+        val = t[:, obj.index] - float(nominal[obj.index])
+        if dof == 6 and obj.index >= 3:
+            # the error is the rotation vector r itself only for |r| < pi
+            big = ~(_rotation_magnitude(t) < 3.0)
+            val = IA(np.where(big, -np.inf, val.lo), np.where(big, np.inf, val.hi))
+        return val
     fx, fz = t[:, dof + obj.index], t[:, dof + n + obj.index]
     if obj.kind == "platform":
         return (fx.sqr() + fz.sqr()).sqrt()
     v = fz - w[obj.index] * l0[:, obj.index]
     return (fx.sqr() + v.sqr()).sqrt()
+
+
+def _rotation_magnitude(y: IA) -> np.ndarray:
+    """Upper bound (B,) of |r| over boxes of spatial unknowns (rotation vector y[3:6])."""
+    mag = y[:, 3:6].mag()
+    return round_up(np.sqrt(round_up(np.sum(round_up(mag * mag), axis=1))))
 
 
 def _objective_gradient(obj: Objective, space: ParameterSpace, y: IA, dy: IA, l0: IA,
@@ -338,7 +351,8 @@ class _Verifier:
         open_count = np.zeros((n_obj, 2), dtype=int)
         boxes_side = np.zeros((n_obj, 2), dtype=int)
         reason = ""
-        unsupported = np.array([o.kind == "pose" and not self.robot.planar and o.index >= 3
+        rot_nominal = (not self.robot.planar) and bool(np.any(self.nominal[3:6] != 0.0))
+        unsupported = np.array([o.kind == "pose" and rot_nominal and o.index >= 3
                                 for o in self.objs])
         keep = ~unsupported[it_obj]
         it_obj, it_side, it_lo, it_hi, it_par = (a[keep] for a in
@@ -393,8 +407,9 @@ class _Verifier:
                 name = "min" if s < 0 else "max"
                 why = ""
                 if unsupported[oi]:
-                    why = ("the orientation error of a spatial robot has no interval "
-                           "enclosure yet")
+                    why = ("the orientation error of a spatial robot with a nominal "
+                           "orientation other than the identity has no interval enclosure "
+                           "yet")
                 elif open_count[oi, si]:
                     why = reason or "open boxes remain"
                 elif link_msg:
@@ -492,6 +507,10 @@ class _Verifier:
             oi, si = it_obj[k], it_side[k]
             s = sides[si]
             obj = self.objs[oi]
+            if linked[j] and obj.kind == "pose" and dof == 6 and obj.index >= 3:
+                # the mean-value bound needs error = r on the whole box
+                hull = IA(yh_lo[j:j + 1], yh_hi[j:j + 1])
+                linked[j] = bool(_rotation_magnitude(hull)[0] < 3.0)
             if linked[j]:
                 v = self.value(obj, t[j:j + 1], pe[j:j + 1]) * s
                 v_lo, v_hi = float(v.lo[0]), float(v.hi[0])

@@ -124,8 +124,8 @@ def _soundness_case(data):
     return robot, unc, pose, red
 
 
-def _check_sound(robot, unc, pose, red, rng, samples=12):
-    rep = analyze(robot, unc, pose=pose, redundancy=red)
+def _check_sound(robot, unc, pose, red, rng, samples=12, rep=None):
+    rep = rep or analyze(robot, unc, pose=pose, redundancy=red)
     if not rep.success:
         return None
     assert rep.certified, rep.message
@@ -204,3 +204,50 @@ def test_interior_extremum_found_refined_and_certified(interior_case):
     assert x.max() <= cert["bound"] + 1e-12
     assert cert["bound"] - x.max() <= rep.alpha
     assert np.argmax(x) not in (0, len(ps) - 1)
+
+
+# -- spatial robots -------------------------------------------------------------------------
+def _spatial_case(spatial_dict, e_frac, tol, pose=None):
+    """The spatial test robot with the moduli of c1 and c6 and the rest length of c3
+    uncertain (first-order enclosures: spatial robots have no interval Hessian yet,
+    so the boxes are kept narrow)."""
+    d = spatial_dict()
+    e_b = [[1.0e9, 1.0e9]] * 8
+    e_b[0] = e_b[5] = [1.0e9 * (1 - e_frac), 1.0e9]
+    d["uncertainty"] = {"young_modulus": e_b,
+                        "length_tolerance": [0.0, 0.0, tol, 0.0, 0.0, 0.0, 0.0, 0.0]}
+    if pose is not None:
+        d["nominal"]["pose"] = pose
+    d["analysis"] = {"alpha": 1e-4, "certify": True, "max_time": 60}
+    from cdpr_accuracy.model.scenario import scenario_from_dict
+
+    return scenario_from_dict(d)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(e_frac=st.sampled_from([0.0, 1e-4, 1e-3]), tol=st.sampled_from([0.0, 1e-5, 1e-4]),
+       seed=st.integers(0, 999))
+def test_spatial_soundness_with_identity_orientation(spatial_dict, e_frac, tol, seed):
+    if e_frac == 0.0 and tol == 0.0:
+        tol = 5e-5
+    sc = _spatial_case(spatial_dict, e_frac, tol)
+    from cdpr_accuracy.uncertainty.analysis import analyze_scenario as run
+
+    rep = run(sc)
+    assert rep.success and rep.certified, rep.message
+    _check_sound(sc.robot, sc.uncertainty, np.array(sc.nominal.pose), sc.nominal.redundancy,
+                 np.random.default_rng(seed), samples=8, rep=rep)
+
+
+def test_spatial_orientation_with_rotated_nominal_is_not_certified(spatial_dict):
+    sc = _spatial_case(spatial_dict, 1e-4, 0.0, pose=[0.0, 0.0, -0.1, 0.0, 0.0, 0.02])
+    from cdpr_accuracy.uncertainty.analysis import analyze_scenario as run
+
+    rep = run(sc)
+    assert rep.success and not rep.certified and rep.status == "not_certified"
+    for name in ("rx", "ry", "rz"):
+        for side in ("min", "max"):
+            c = rep.certificates[name][side]
+            assert not c["certified"] and "orientation" in c["reason"]
+    for name in ("x", "y", "z"):
+        assert rep.certificates[name]["max"]["certified"]
