@@ -123,6 +123,16 @@ def test_json_keys_and_shapes(planar_run):
     sides = [c for obj in j["certificates"].values() for c in obj.values()]
     assert len(sides) == 2 * (3 + 8) and all(c["certified"] for c in sides)
     assert all(c["boxes"] > 0 and c["reason"] == "" for c in sides)
+    # every certified interval contains the step-1 extrema and exceeds them by <= alpha
+    err = np.array([pc["error"] for pc in j["per_code"]])
+    for k in range(3):
+        assert j["lower"][k] <= err[:, k].min() <= j["lower"][k] + j["alpha"]
+        assert j["upper"][k] - j["alpha"] <= err[:, k].max() <= j["upper"][k]
+    for end in ("winch", "platform"):
+        vals = np.array([pc[end] for pc in j["per_code"]])
+        lo, hi = np.array(j["tensions"][end]["min"]), np.array(j["tensions"][end]["max"])
+        assert np.all(lo <= vals.min(0)) and np.all(vals.min(0) <= lo + j["alpha"])
+        assert np.all(hi - j["alpha"] <= vals.max(0)) and np.all(vals.max(0) <= hi)
     assert isinstance(j["message"], str)
     assert j["success"] is True
 
