@@ -200,6 +200,7 @@ class _Verifier:
         self.dof, self.n = self.robot.dof, self.robot.n_cables
         self.store = _Store(space)
         self.boxes = 0
+        self.stuck: list[tuple[int, int]] = []
         self.t0 = time.perf_counter()
 
     # -- helpers -----------------------------------------------------------------
@@ -397,6 +398,9 @@ class _Verifier:
                                                                    it_hi, it_par)))
                 carry = None
         np.add.at(open_count, (it_obj, it_side), 1)
+        for oi, si in self.stuck:
+            open_count[oi, si] += 1
+            reason = reason or "a parameter point could not be proven on the branch"
         link_msg = self._link_roots()
         el = time.perf_counter() - self.t0
         out: dict[str, tuple[SideCertificate, SideCertificate]] = {}
@@ -468,20 +472,23 @@ class _Verifier:
         sides = np.array([-1.0, 1.0])
         is_e = np.array([p.kind == "E" for p in sp.parameters])
         k_n = len(okk)
-        # gradients over the enclosures
-        grads = []
-        yh_lo = np.empty((k_n, self.res.size))
-        yh_hi = np.empty((k_n, self.res.size))
-        for j, k in enumerate(okk):
-            enc, row = self.store.encs[eids[k]]
-            obj = self.objs[it_obj[k]]
-            l0b = IA(*[np.atleast_2d(v) for v in _l0_box(sp, it_lo[k], it_hi[k])])
-            g = _objective_gradient(obj, sp, enc.y[row:row + 1], enc.dy_dq[row:row + 1],
-                                    l0b, self.ires.weight, dof, n)
-            grads.append((g * sides[it_side[k]]))
-            yh_lo[j], yh_hi[j] = enc.y.lo[row], enc.y.hi[row]
-        g_lo = np.concatenate([g.lo for g in grads])          # (K, m) in q, side-signed
-        g_hi = np.concatenate([g.hi for g in grads])
+        # gradients over the enclosures, one batched evaluation per objective
+        rows = [self.store.encs[eids[k]] for k in okk]
+        yh_lo = np.stack([e.y.lo[r] for e, r in rows])
+        yh_hi = np.stack([e.y.hi[r] for e, r in rows])
+        d_lo = np.stack([e.dy_dq.lo[r] for e, r in rows])
+        d_hi = np.stack([e.dy_dq.hi[r] for e, r in rows])
+        l0_lo, l0_hi = _l0_boxes(sp, it_lo[okk], it_hi[okk])
+        g_lo = np.empty((k_n, m))
+        g_hi = np.empty((k_n, m))
+        objs_k = it_obj[okk]
+        sign_k = sides[it_side[okk]]
+        for oi in np.unique(objs_k):
+            sel = np.flatnonzero(objs_k == oi)
+            g = _objective_gradient(self.objs[oi], sp, IA(yh_lo[sel], yh_hi[sel]),
+                                    IA(d_lo[sel], d_hi[sel]), IA(l0_lo[sel], l0_hi[sel]),
+                                    self.ires.weight, dof, n) * sign_k[sel][:, None]
+            g_lo[sel], g_hi[sel] = g.lo, g.hi                 # (K, m) in q, side-signed
         pos, neg = g_lo > 0, g_hi < 0
         # the maximising end of each fixed dimension, in parameter space (q = 1/E flips)
         up_q = pos
@@ -501,35 +508,48 @@ class _Verifier:
         ye, okp, t = self.prove(guess, pe)
         linked = okp & self.in_tube(eids[okk], t, pe)
         self.boxes += k_n
+        # objective values at the proven points and on the hulls, batched per objective
+        spatial_rot = np.array([self.objs[o].kind == "pose" and dof == 6
+                                and self.objs[o].index >= 3 for o in objs_k])
+        if spatial_rot.any():
+            # the mean-value bound needs error = r on the whole box
+            big = ~(_rotation_magnitude(IA(yh_lo, yh_hi)) < 3.0)
+            linked &= ~(spatial_rot & big)
+        pv_lo, pv_hi = np.empty(k_n), np.empty(k_n)
+        hv_hi = np.empty(k_n)
+        for oi in np.unique(objs_k):
+            sel = np.flatnonzero(objs_k == oi)
+            obj = self.objs[oi]
+            v = self.value(obj, t[sel], pe[sel]) * sign_k[sel]
+            pv_lo[sel], pv_hi[sel] = v.lo, v.hi
+            vh = _objective_value(obj, IA(yh_lo[sel], yh_hi[sel]),
+                                  IA(l0_lo[sel], l0_hi[sel]), self.ires.weight,
+                                  self.nominal, dof, n) * sign_k[sel]
+            hv_hi[sel] = vh.hi
+        ub_pt = round_up(pv_hi + slack_sum)
         out = []
         improved = []
         for j, k in enumerate(okk):
             oi, si = it_obj[k], it_side[k]
-            s = sides[si]
-            obj = self.objs[oi]
-            if linked[j] and obj.kind == "pose" and dof == 6 and obj.index >= 3:
-                # the mean-value bound needs error = r on the whole box
-                hull = IA(yh_lo[j:j + 1], yh_hi[j:j + 1])
-                linked[j] = bool(_rotation_magnitude(hull)[0] < 3.0)
             if linked[j]:
-                v = self.value(obj, t[j:j + 1], pe[j:j + 1]) * s
-                v_lo, v_hi = float(v.lo[0]), float(v.hi[0])
-                ub = float(round_up(v_hi + slack_sum[j]))
+                v_lo = float(pv_lo[j])
+                ub = min(float(ub_pt[j]), float(hv_hi[j]))
                 if v_lo > best[oi, si]:
                     if v_lo > best[oi, si] + 0.5 * self.alpha and not fixed[j].all():
                         improved.append((j, k))
                     best[oi, si], best_pt[oi][si] = v_lo, pe[j].tolist()
             else:
                 # no proven point: the hull of the enclosure bounds the box
-                yh = IA(yh_lo[j:j + 1], yh_hi[j:j + 1])
-                l0b = IA(*[np.atleast_2d(v) for v in _l0_box(sp, lo[j], hi[j])])
-                v = _objective_value(obj, yh, l0b, self.ires.weight, self.nominal, dof, n) * s
-                ub = float(v.hi[0])
+                ub = float(hv_hi[j])
             if fixed[j].all() and linked[j]:
                 ub_max[oi, si] = max(ub_max[oi, si], ub)
                 continue
             if ub <= float(round_down(best[oi, si] + self.alpha)):
                 ub_max[oi, si] = max(ub_max[oi, si], ub)
+                continue
+            if np.all(lo[j] == hi[j]):
+                # a parameter point that could not be bounded: it stays open
+                self.stuck.append((oi, si))
                 continue
             # split: fixed dimensions collapse to their face, bisect the worst free one
             clo, chi = lo[j].copy(), hi[j].copy()
@@ -681,10 +701,11 @@ def _in_end_box(t: IA, y_walk: np.ndarray) -> np.ndarray:
     return np.all((t.lo >= y_walk - r) & (t.hi <= y_walk + r), axis=1)
 
 
-def _l0_box(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray):
+def _l0_boxes(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray):
+    """Rest-length boxes (K, n) (m) of parameter boxes (K, m)."""
     l0_lo, _ = space.cable_parameters(lo)
     l0_hi, _ = space.cable_parameters(hi)
-    return np.minimum(l0_lo, l0_hi)[0], np.maximum(l0_lo, l0_hi)[0]
+    return np.minimum(l0_lo, l0_hi), np.maximum(l0_lo, l0_hi)
 
 
 def verify_extrema(space: ParameterSpace, nominal_pose: np.ndarray, vertex_y: np.ndarray,
