@@ -371,10 +371,13 @@ class PointProof:
 
 def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
                  radius: float = 1e-10, res: Residual | None = None,
-                 ires: IntervalResidual | None = None) -> PointProof:
+                 ires: IntervalResidual | None = None,
+                 p_hi: np.ndarray | None = None) -> PointProof:
     """Krawczyk proofs (:func:`~cdpr_accuracy.certify.krawczyk.krawczyk_test`) at
     parameter points ``p`` (B, m) (exact floats: Pa, m) around float solutions ``y``
-    (B, N), on boxes of radius ``radius (1 + |y|)``; the enclosure is the image."""
+    (B, N), on boxes of radius ``radius (1 + |y|)``; the enclosure is the image. With
+    ``p_hi``, the parameters are the (tiny) boxes ``[p, p_hi]`` instead: the proof and
+    the enclosure then hold for every parameter vector in them."""
     from .krawczyk import krawczyk_test
 
     res = res or Residual(space.robot)
@@ -386,7 +389,13 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     ysafe = np.where(good[:, None], y, 0.0)
     r = radius * (1.0 + np.abs(ysafe))
     box = IA(ysafe - r, ysafe + r)
-    kr = krawczyk_test(ires, box, ysafe, IA(l0_p), IA(e_p), precond)
+    if p_hi is None:
+        l0_b, e_b = IA(l0_p), IA(e_p)
+    else:
+        l0_h, e_h = space.cable_parameters(p_hi)
+        l0_b = IA(np.minimum(l0_p, l0_h), np.maximum(l0_p, l0_h))
+        e_b = IA(np.minimum(e_p, e_h), np.maximum(e_p, e_h))
+    kr = krawczyk_test(ires, box, ysafe, l0_b, e_b, precond)
     ok = good & kr.ok
     t = kr.image.intersect(box)
     t = IA(np.where(ok[:, None], t.lo, -np.inf), np.where(ok[:, None], t.hi, np.inf))

@@ -208,16 +208,20 @@ class _Verifier:
         l0 = IA(self.space.cable_parameters(p)[0])
         return _objective_value(obj, t, l0, self.ires.weight, self.nominal, self.dof, self.n)
 
-    def prove(self, y_guess: np.ndarray, p: np.ndarray):
-        """Newton-refine and prove solutions at exact parameter points p (B, m); each
-        distinct point is solved and proven once."""
+    def prove(self, y_guess: np.ndarray, p: np.ndarray, p_hi: np.ndarray | None = None):
+        """Newton-refine and prove solutions at exact parameter points p (B, m) (or for
+        all parameters of the tiny boxes ``[p, p_hi]``); each distinct point is solved
+        and proven once."""
         p = np.atleast_2d(p)
-        uniq, first, inverse = np.unique(p, axis=0, return_index=True, return_inverse=True)
+        key = p if p_hi is None else np.hstack([p, np.atleast_2d(p_hi)])
+        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
         inverse = inverse.reshape(-1)
         # Newton to float accuracy (the proof, not a convergence test, decides: with
         # stiff cables the force updates stay at rounding level ~1e-10 N)
-        y, _, _ = _newton_batch(self.res, self.space, y_guess[first].copy(), uniq, 1e-15, 8)
-        pr = prove_points(self.space, y, uniq, res=self.res, ires=self.ires)
+        y, _, _ = _newton_batch(self.res, self.space, y_guess[first].copy(), p[first],
+                                1e-15, 8)
+        pr = prove_points(self.space, y, p[first], res=self.res, ires=self.ires,
+                          p_hi=None if p_hi is None else np.atleast_2d(p_hi)[first])
         ok = pr.ok
         return y[inverse], ok[inverse], pr.t[inverse]
 
@@ -230,7 +234,8 @@ class _Verifier:
             out[k] = enc.y_c[row] + enc.sens[row] @ (q[k] - enc.q_c[row])
         return out
 
-    def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray) -> np.ndarray:
+    def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray,
+                p_hi: np.ndarray | None = None) -> np.ndarray:
         """The proven point boxes ``t`` lie in the tubes of ``enc_ids`` at p (one batched
         :meth:`AffineEnclosure.contains_solution` over the gathered rows)."""
         enc_ids = np.asarray(enc_ids)
@@ -246,7 +251,8 @@ class _Verifier:
             np.stack([e.sens[r] for e, r in rows]),
             IA(np.stack([e.z.lo[r] for e, r in rows]), np.stack([e.z.hi[r] for e, r in rows])),
             None, None, None, 0)
-        qp = q_box(self.space, p[sel], p[sel])
+        ph = p if p_hi is None else p_hi
+        qp = q_box(self.space, np.minimum(p[sel], ph[sel]), np.maximum(p[sel], ph[sel]))
         ok[sel] = gathered.contains_solution(t[sel], qp)
         return ok
 
@@ -636,27 +642,34 @@ class _Verifier:
                        - self._float_objective(ks, it_obj, it_side, ym, pm)) / (2 * h[j])
         return g
 
+    def _start_point(self):
+        """The parameter point (m,) where the branch starts, a proven enclosure (1, N)
+        of its solution there, whether that proof holds, and a description: here the
+        step-1 solution at the vertex "all +1" (inside the walk's proven end box)."""
+        top = self.space.upper
+        _, okp, t = self.prove(self.vertex_y[-1][None], top[None])
+        okp &= _in_end_box(t, self.vertex_y[-1][None])
+        ok = bool(okp[0] and self.vertex_ok[-1])
+        return top, t, ok, "the step-1 solution at the vertex 'all +1'"
+
     def _link_roots(self) -> str:
         """Link the root enclosures (no enclosed ancestor) to each other and to the
-        step-1 solution at the vertex "all +1"; '' on success, else the reason."""
+        start of the branch (:meth:`_start_point`); '' on success, else the reason."""
         st = self.store
         roots = [i for i, p in enumerate(st.parent) if p < 0 and st.ok[i]]
         if not roots:
             return ""
-        sp = self.space
         lo = np.array([st.box[i][0] for i in roots])
         hi = np.array([st.box[i][1] for i in roots])
         r = len(roots)
-        # start: the root containing the vertex "all +1"
-        top = sp.upper
+        # start: the root containing the start point of the branch
+        top, t, okp, what = self._start_point()
         start = [k for k in range(r) if np.all(lo[k] <= top) and np.all(top <= hi[k])]
-        if not start or not self.vertex_ok[-1]:
-            return "the enclosures could not be linked to the step-1 solution"
+        if not start or not okp:
+            return f"the enclosures could not be linked to {what}"
         s0 = start[0]
-        _, okp, t = self.prove(self.vertex_y[-1][None], top[None])
-        okp &= _in_end_box(t, self.vertex_y[-1][None])
-        if not (okp[0] and self.in_tube(np.array([roots[s0]]), t, top[None])[0]):
-            return "the step-1 solution at the vertex 'all +1' is not in its enclosure"
+        if not self.in_tube(np.array([roots[s0]]), t, top[None])[0]:
+            return f"{what} is not in its enclosure"
         # every pair of root boxes that intersect (closed boxes: faces, edges, corners)
         # must carry the same solution at a common point; then the sections agree on
         # the whole (convex) intersection, and together they form one continuous
