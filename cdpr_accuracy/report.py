@@ -51,7 +51,10 @@ class AnalysisReport:
     side (pose and tensions) was proven to accuracy ``alpha``. ``certificates``: per
     objective (dof name, ``winch_<cable>``, ``platform_<cable>``) and side
     (``min``/``max``): ``certified``, ``bound``, ``best`` (a value proven to be attained),
-    ``best_point`` (parameters), ``boxes``, ``time``, ``reason``. ``per_code``: one entry per
+    ``best_point`` (parameters), ``boxes``, ``time``, ``reason``. ``lengths_box``: the
+    box of nominal rest lengths analysed (MODEL.md section 6): ``X_n`` then depends
+    on the lengths, ``nominal_pose``/``lengths`` are at its centre, and there are no
+    status codes (no step 1). ``per_code``: one entry per
     status code (``code`` signs, pose ``error``, tensions ``winch``/``platform``,
     ``certified_path``).
     """
@@ -80,6 +83,7 @@ class AnalysisReport:
     per_code: list[dict] = field(default_factory=list)
     certificates: dict = field(default_factory=dict)
     verification_stats: dict = field(default_factory=dict)
+    lengths_box: list[list[float]] = field(default_factory=list)
     timings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -102,12 +106,19 @@ class AnalysisReport:
             f"{n}: {v:.9f} m" for n, v in zip(self.cable_names, self.lengths)))
         if self.redundancy_resolution:
             lines.append(f"IK redundancy resolution: {self.redundancy_resolution}")
-        lines.append(f"uncertain parameters ({len(self.parameter_names)}, "
-                     f"{self.codes_total} extremal combinations): "
-                     + ", ".join(self.parameter_names))
-        cont = "certified (Krawczyk)" if self.continuation_certified else "NOT certified"
-        lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
-                     f"continuation {cont}")
+        if self.lengths_box:
+            lines.append("box of nominal rest lengths: " + ", ".join(
+                f"{n}: [{a:.9f}, {b:.9f}] m" for n, (a, b) in zip(self.cable_names,
+                                                                  self.lengths_box)))
+            lines.append(f"parameters ({len(self.parameter_names)}; l: nominal length, "
+                         "d: tolerance, E: modulus): " + ", ".join(self.parameter_names))
+        else:
+            lines.append(f"uncertain parameters ({len(self.parameter_names)}, "
+                         f"{self.codes_total} extremal combinations): "
+                         + ", ".join(self.parameter_names))
+            cont = "certified (Krawczyk)" if self.continuation_certified else "NOT certified"
+            lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
+                         f"continuation {cont}")
         n_cert = sum(int(c.get("certified", False)) for sides in self.certificates.values()
                      for c in sides.values())
         n_sides = sum(len(sides) for sides in self.certificates.values())
@@ -116,14 +127,16 @@ class AnalysisReport:
                      f"{'yes' if self.certified else 'no'}{detail}")
         lines.append("")
         w = max(len(n) for n in self.dof_names)
-        hdr = f"{'dof':<{w}}  {'min X_r - X_n':>14}  {'code':<{6 * len(self.parameter_names)}}" \
+        cw = 6 * len(self.parameter_names) if self.lower_codes else 4
+        hdr = f"{'dof':<{w}}  {'min X_r - X_n':>14}  {'code':<{cw}}" \
               f"  {'max X_r - X_n':>14}  code"
         lines.append(hdr)
         lines.append("-" * len(hdr))
         for i, name in enumerate(self.dof_names):
-            lines.append(f"{name:<{w}}  {self.lower[i]:>14.7f}  "
-                         f"{format_code(self.lower_codes[i]):<{6 * len(self.parameter_names)}}"
-                         f"  {self.upper[i]:>14.7f}  {format_code(self.upper_codes[i])}")
+            lo_c = format_code(self.lower_codes[i]) if self.lower_codes else "-"
+            hi_c = format_code(self.upper_codes[i]) if self.upper_codes else "-"
+            lines.append(f"{name:<{w}}  {self.lower[i]:>14.7f}  {lo_c:<{cw}}"
+                         f"  {self.upper[i]:>14.7f}  {hi_c}")
         missing = [f"{name} {side}: {c.get('reason', '')}"
                    for name, sides in self.certificates.items()
                    for side, c in sides.items() if not c.get("certified", False)]

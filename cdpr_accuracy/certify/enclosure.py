@@ -124,7 +124,9 @@ class AffineEnclosure:
     """Proven affine enclosures of the branch over parameter boxes (B boxes, N unknowns).
 
     ``ok`` (B,): for every ``q in q_box`` exactly one solution lies in
-    ``y_c + S (q - q_c) + z``. ``y`` (B, N) encloses all of them (m, rad, N).
+    ``y_c + S (q - q_c) + z_unique`` (the box of the Krawczyk test), and it lies in
+    ``y_c + S (q - q_c) + z`` (its image, tighter). ``y`` (B, N) encloses all of them
+    (m, rad, N).
     ``dy_dq`` (B, N, m) encloses dy/dq over the box where ``sens_ok``; q is 1/E
     (1/Pa) for moduli, L0 (m) for rest lengths.
     """
@@ -139,6 +141,7 @@ class AffineEnclosure:
     dy_dq: IA | None
     sens_ok: np.ndarray
     tests: int
+    z_unique: IA | None = None
 
     def offset(self, q: IA, rows: np.ndarray | None = None) -> IA:
         """Enclosure of ``y_c + S (q - q_c)`` (B', N) for point-like boxes ``q`` (B', m)
@@ -148,12 +151,12 @@ class AffineEnclosure:
         return self.y_c[rows] + (self.sens[rows] @ dq[..., None])[..., 0]
 
     def contains_solution(self, t: IA, q: IA, rows: np.ndarray | None = None) -> np.ndarray:
-        """True where the box ``t`` (B', N) lies in ``y_c + S (q - q_c) + z`` for
+        """True where the box ``t`` (B', N) lies in ``y_c + S (q - q_c) + z_unique`` for
         **every** q of the (tiny) box ``q``: then the unique solution of the branch
         enclosure at a parameter of ``q`` is the solution in ``t``."""
         rows = np.arange(len(self.ok)) if rows is None else rows
         off = self.offset(q, rows)
-        z = self.z[rows]
+        z = (self.z_unique if self.z_unique is not None else self.z)[rows]
         lo_ok = t.lo >= round_up(off.hi + z.lo)
         hi_ok = t.hi <= round_down(off.lo + z.hi)
         return self.ok[rows] & np.all(lo_ok & hi_ok, axis=-1)
@@ -309,7 +312,8 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         d_hi[rows] = np.where(ok_s[:, None, None], full.hi, np.inf)
         sens_ok[rows] = ok_s
         dy_dq = IA(d_lo, d_hi)
-    return AffineEnclosure(ok, qb, q_c, y_c, sens, z_fin, y_all, dy_dq, sens_ok, tests)
+    z_box = IA(np.where(ok[:, None], z_lo, -np.inf), np.where(ok[:, None], z_hi, np.inf))
+    return AffineEnclosure(ok, qb, q_c, y_c, sens, z_fin, y_all, dy_dq, sens_ok, tests, z_box)
 
 
 def _quadratic_form(cr: IA, d: IA) -> IA:

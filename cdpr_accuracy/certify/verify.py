@@ -250,7 +250,9 @@ class _Verifier:
             np.stack([e.q_c[r] for e, r in rows]), np.stack([e.y_c[r] for e, r in rows]),
             np.stack([e.sens[r] for e, r in rows]),
             IA(np.stack([e.z.lo[r] for e, r in rows]), np.stack([e.z.hi[r] for e, r in rows])),
-            None, None, None, 0)
+            None, None, None, 0,
+            IA(np.stack([e.z_unique.lo[r] for e, r in rows]),
+               np.stack([e.z_unique.hi[r] for e, r in rows])))
         ph = p if p_hi is None else p_hi
         qp = q_box(self.space, np.minimum(p[sel], ph[sel]), np.maximum(p[sel], ph[sel]))
         ok[sel] = gathered.contains_solution(t[sel], qp)

@@ -72,11 +72,13 @@ class Redundancy:
 
 @dataclass(frozen=True)
 class NominalSpec:
-    """Nominal state: a pose with an IK resolution, or rest lengths (DK)."""
+    """Nominal state: a pose with an IK resolution, rest lengths (DK), or a box of rest
+    lengths ``lengths_box`` ((lo, hi) per cable, m; MODEL.md section 6)."""
 
     pose: tuple[float, ...] | None
     lengths: tuple[float, ...] | None
     redundancy: Redundancy | None
+    lengths_box: tuple[tuple[float, float], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -252,12 +254,24 @@ def _uncertainty_from_dict(d: dict, robot: RobotModel) -> UncertaintyModel:
 
 def _nominal_from_dict(d: dict, robot: RobotModel) -> NominalSpec:
     path = "nominal"
-    _check_keys(d, {"pose", "inverse_kinematics", "lengths"}, path)
+    _check_keys(d, {"pose", "inverse_kinematics", "lengths", "lengths_box"}, path)
     pose = d.get("pose")
     if pose is not None:
         pose = tuple(_vector(pose, robot.dof, "nominal.pose"))
     lengths = d.get("lengths")
     ik = d.get("inverse_kinematics")
+    box = d.get("lengths_box")
+    if box is not None:
+        if lengths is not None or ik is not None:
+            raise ScenarioError("nominal: give one of 'inverse_kinematics', 'lengths' and "
+                                "'lengths_box'")
+        if not robot.planar:
+            raise ScenarioError("nominal.lengths_box: implemented for planar robots only")
+        if not (isinstance(box, (list, tuple)) and len(box) == robot.n_cables):
+            raise ScenarioError(f"nominal.lengths_box: must be a list of {robot.n_cables} "
+                                "[lo, hi] pairs")
+        pairs = _per_cable(box, robot.n_cables, "nominal.lengths_box", pair=True)
+        return NominalSpec(pose, None, None, tuple(tuple(pr) for pr in pairs))
     if lengths is not None and ik is not None:
         raise ScenarioError("nominal: give either 'inverse_kinematics' or 'lengths', not both")
     if lengths is not None:

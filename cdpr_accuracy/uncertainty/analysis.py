@@ -24,7 +24,7 @@ from .walk import ExtremalWalk, WalkResult
 if TYPE_CHECKING:
     from ..certify.verify import Budget
 
-__all__ = ["analyze_scenario", "analyze", "nominal_state"]
+__all__ = ["analyze_scenario", "analyze", "analyze_length_box", "nominal_state"]
 
 
 def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
@@ -164,6 +164,73 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
     return rep
 
 
+def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: ArrayLike,
+                       l_hi: ArrayLike, alpha: float = 1e-5,
+                       budget: "Budget | None" = None) -> AnalysisReport:
+    """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
+    nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (MODEL.md section 6), the length
+    tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
+    nominal moduli; the branch is the one through the DK at the centre of the box.
+    Planar robots."""
+    from ..certify.length_box import verify_length_box
+
+    t0 = time.perf_counter()
+    base = AnalysisReport(False, "failed", "", robot=robot.name,
+                          dof_names=list(robot.dof_names),
+                          cable_names=list(robot.cable_names), alpha=float(alpha))
+    lo, hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
+    base.lengths_box = [[float(a), float(b)] for a, b in zip(lo, hi)]
+    if not (np.isfinite(alpha) and alpha > 0):
+        base.message = f"alpha must be a positive number, got {alpha!r}"
+        return base
+    if (lo.shape != (robot.n_cables,) or hi.shape != lo.shape
+            or not np.all(np.isfinite(lo) & np.isfinite(hi)) or np.any(lo <= 0)
+            or np.any(lo > hi)):
+        base.message = (f"length box: need {robot.n_cables} finite pairs 0 < lo <= hi, got "
+                        f"{base.lengths_box}")
+        return base
+    centre = 0.5 * (lo + hi)
+    nom = solve_direct_kinematics(robot, centre)
+    base.timings = {"nominal": time.perf_counter() - t0}
+    if not nom.success:
+        base.message = f"nominal state at the centre of the length box: {nom.message}"
+        return base
+    base.nominal_pose, base.lengths = nom.pose.tolist(), centre.tolist()
+    base.redundancy_resolution = "none (box of rest lengths given)"
+    try:
+        vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha, budget)
+    except ValueError as exc:
+        base.message = f"length box: {exc}"
+        return base
+    rep = base
+    rep.success = True
+    rep.parameter_names = list(vr.stats.get("parameters", []))
+    rep.certificates = {name: {"min": a.to_dict(), "max": b.to_dict()}
+                        for name, (a, b) in vr.sides.items()}
+    rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
+
+    def side(c):        # the proven bound, else the best proven attained value
+        return c.bound if c.certified else c.best
+
+    rep.lower = [side(vr.sides[d][0]) for d in robot.dof_names]
+    rep.upper = [side(vr.sides[d][1]) for d in robot.dof_names]
+    names = robot.cable_names
+    rep.tensions = TensionReport(
+        cable_names=list(names),
+        winch_nominal=nom.tau_a.tolist(),
+        winch_min=[side(vr.sides[f"winch_{c}"][0]) for c in names],
+        winch_max=[side(vr.sides[f"winch_{c}"][1]) for c in names],
+        platform_nominal=nom.tau_b.tolist(),
+        platform_min=[side(vr.sides[f"platform_{c}"][0]) for c in names],
+        platform_max=[side(vr.sides[f"platform_{c}"][1]) for c in names])
+    rep.certified = vr.certified
+    rep.status = "ok" if vr.certified else "not_certified"
+    rep.message = "" if vr.certified else f"step 2: {vr.message}"
+    rep.timings["step2"] = vr.elapsed
+    rep.timings["total"] = time.perf_counter() - t0
+    return rep
+
+
 def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      certify: bool | None = None,
                      certified_continuation: bool = True,
@@ -174,6 +241,11 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
     nom = scenario.nominal
     budget = Budget(max_boxes=scenario.analysis.max_boxes,
                     max_time=scenario.analysis.max_time if max_time is None else max_time)
+    if nom.lengths_box is not None:
+        box = np.array(nom.lengths_box, dtype=float)
+        return analyze_length_box(scenario.robot, scenario.uncertainty, box[:, 0], box[:, 1],
+                                  alpha=scenario.analysis.alpha if alpha is None else alpha,
+                                  budget=budget)
     return analyze(scenario.robot, scenario.uncertainty, pose=nom.pose, lengths=nom.lengths,
                    redundancy=nom.redundancy,
                    alpha=scenario.analysis.alpha if alpha is None else alpha,

@@ -1,0 +1,157 @@
+"""Step 2 over a box of nominal rest lengths (MODEL.md section 6)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.model.robot import UncertaintyModel
+from cdpr_accuracy.model.scenario import ScenarioError, load_scenario, scenario_from_dict
+from cdpr_accuracy.uncertainty.analysis import analyze, analyze_length_box, analyze_scenario
+from cdpr_accuracy.uncertainty.continuation import continue_batch
+from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+@pytest.fixture(scope="module")
+def published():
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+    return sc, ik
+
+
+def check_box_sound(robot, unc, lo, hi, rep, rng, samples):
+    """X_r(l + d, E) - X_n(l) and the real tensions at random (l, d, E) of the box,
+    solved by continuation from the nominal state at the centre, lie in the bounds."""
+    res = Residual(robot)
+    centre = 0.5 * (lo + hi)
+    tol = unc.length_tolerance
+    full = ParameterSpace(robot, UncertaintyModel(unc.young_modulus_bounds,
+                                                  0.5 * (hi - lo) + tol + 1e-9),
+                          centre, robot.young_moduli)
+    nom = solve_direct_kinematics(robot, centre)
+    assert nom.success
+    n = robot.n_cables
+    lv = lo + (hi - lo) * rng.uniform(0, 1, (samples, n))
+    d = tol * rng.uniform(-1, 1, (samples, n))
+    e_b = unc.young_modulus_bounds
+    e = e_b[:, 0] + (e_b[:, 1] - e_b[:, 0]) * rng.uniform(0, 1, (samples, n))
+    n_e = len(unc.uncertain_moduli)
+    p_real = np.hstack([e[:, unc.uncertain_moduli], lv + d])
+    p_nom = np.hstack([np.tile(robot.young_moduli[unc.uncertain_moduli], (samples, 1)), lv])
+    assert full.m == n_e + n
+    start = np.repeat(full.nominal_vector()[None], samples, 0)
+    y0 = np.repeat(nom.y[None], samples, 0)
+    real = continue_batch(res, full, y0, start, p_real, None)
+    nomi = continue_batch(res, full, y0.copy(), start, p_nom, None)
+    assert real.success.all() and nomi.success.all()
+    err = real.y[:, :3] - nomi.y[:, :3]
+    slack = 1e-12
+    assert np.all(np.array(rep.lower) - slack <= err) and np.all(err <= np.array(rep.upper)
+                                                                 + slack)
+    l0, ee = full.cable_parameters(p_real)
+    ev = res.evaluate(real.y, l0, ee, jacobian=False)
+    t = rep.tensions
+    assert np.all(np.array(t.winch_min) - slack <= ev.cable.tau_a)
+    assert np.all(ev.cable.tau_a <= np.array(t.winch_max) + slack)
+    assert np.all(np.array(t.platform_min) - slack <= ev.cable.tau_b)
+    assert np.all(ev.cable.tau_b <= np.array(t.platform_max) + slack)
+    return err
+
+
+def test_shipped_length_box_is_certified_and_sound():
+    sc = load_scenario(CONFIG / "merlet2019_planar_length_box.yaml")
+    rep = analyze_scenario(sc)
+    assert rep.success and rep.certified and rep.status == "ok", rep.message
+    assert len(rep.parameter_names) == 12 and rep.lower_codes == []
+    for name, sides in rep.certificates.items():
+        for side, c in sides.items():
+            assert c["certified"] and abs(c["bound"] - c["best"]) <= rep.alpha, (name, side)
+    box = np.array(sc.nominal.lengths_box)
+    err = check_box_sound(sc.robot, sc.uncertainty, box[:, 0], box[:, 1], rep,
+                          np.random.default_rng(1), 60)
+    assert err.shape == (60, 3)
+    # tight: the proven maximiser of each pose error, solved again by continuation,
+    # attains the certified bound to within alpha
+    names = rep.parameter_names
+    assert names[:4] == [f"l_cable_{i}" for i in range(1, 5)]
+    assert names[4:8] == [f"d_cable_{i}" for i in range(1, 5)]
+    res = Residual(sc.robot)
+    centre = box.mean(axis=1)
+    full = ParameterSpace(sc.robot, UncertaintyModel(sc.uncertainty.young_modulus_bounds,
+                                                     np.full(4, 0.01)),
+                          centre, sc.robot.young_moduli)
+    nom = solve_direct_kinematics(sc.robot, centre)
+    for k, dof in enumerate(rep.dof_names):
+        bp = np.array(rep.certificates[dof]["max"]["best_point"])
+        lv, dv, ev = bp[:4], bp[4:8], bp[8:12]
+        pts = np.array([np.r_[ev, lv + dv], np.r_[sc.robot.young_moduli, lv]])
+        cr = continue_batch(res, full, np.repeat(nom.y[None], 2, 0),
+                            np.repeat(full.nominal_vector()[None], 2, 0), pts, None)
+        assert cr.success.all()
+        value = cr.y[0, k] - cr.y[1, k]
+        assert rep.upper[k] - rep.alpha - 1e-9 <= value <= rep.upper[k] + 1e-12, dof
+
+
+def test_zero_width_box_equals_the_point_analysis(published):
+    sc, ik = published
+    unc = UncertaintyModel(np.tile([4.95e6, 5e6], (4, 1)), np.zeros(4))
+    box = analyze_length_box(sc.robot, unc, ik.lengths, ik.lengths, alpha=1e-5)
+    point = analyze(sc.robot, unc, lengths=ik.lengths, alpha=1e-5)
+    assert box.certified and point.certified
+    np.testing.assert_allclose(box.lower, point.lower, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(box.upper, point.upper, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(box.tensions.winch_max, point.tensions.winch_max, atol=1e-5,
+                               rtol=0)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(half=st.floats(2e-4, 1.5e-3), tol=st.sampled_from([0.0, 5e-5, 2e-4]),
+       e_frac=st.sampled_from([0.0, 0.005]), seed=st.integers(0, 999))
+def test_random_length_boxes_are_sound(published, half, tol, e_frac, seed):
+    sc, ik = published
+    unc = UncertaintyModel(np.tile([5e6 * (1 - e_frac), 5e6], (4, 1)), np.full(4, tol))
+    lo, hi = ik.lengths - half, ik.lengths + half
+    rep = analyze_length_box(sc.robot, unc, lo, hi, alpha=1e-5)
+    assert rep.success and rep.certified, rep.message
+    check_box_sound(sc.robot, unc, lo, hi, rep, np.random.default_rng(seed), 20)
+
+
+def test_length_box_scenario_errors(planar_scenario_dict):
+    d = planar_scenario_dict()
+    d["nominal"] = {"lengths_box": [[1.4, 1.3]] + [[1.4, 1.41]] * 3}
+    with pytest.raises(ScenarioError, match=r"nominal.lengths_box\[0\]"):
+        scenario_from_dict(d)
+    d["nominal"] = {"lengths_box": [[1.39, 1.4]] * 3}
+    with pytest.raises(ScenarioError, match="nominal.lengths_box"):
+        scenario_from_dict(d)
+    d["nominal"] = {"lengths_box": [[1.39, 1.4]] * 4, "lengths": [1.4] * 4}
+    with pytest.raises(ScenarioError, match="one of"):
+        scenario_from_dict(d)
+
+
+def test_length_box_bad_input_is_a_failed_report(published):
+    sc, ik = published
+    rep = analyze_length_box(sc.robot, sc.uncertainty, ik.lengths + 0.01, ik.lengths)
+    assert not rep.success and rep.status == "failed" and "lo <= hi" in rep.message
+    rep = analyze_length_box(sc.robot, sc.uncertainty, [np.nan] * 4, ik.lengths)
+    assert not rep.success and "finite" in rep.message
+
+
+def test_cli_json_of_a_length_box(capsys):
+    import json
+
+    from cdpr_accuracy.cli import main
+
+    code = main(["analyze", str(CONFIG / "merlet2019_planar_length_box.yaml"), "--json"])
+    out = capsys.readouterr().out
+    assert code == 0
+    j = json.loads(out)
+    assert j["certified"] is True and j["status"] == "ok"
+    assert len(j["lengths_box"]) == 4 and j["lower_codes"] == [] and j["codes_total"] == 0
+    assert j["certificates"]["x"]["max"]["certified"]
