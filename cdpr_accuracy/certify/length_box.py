@@ -27,7 +27,6 @@ the Krawczyk-proven nominal solution at the centre of the box; there is no step 
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -36,8 +35,8 @@ from ..uncertainty.parameters import ParameterSpace, UncertainParameter
 from .enclosure import box_centres, q_box
 from .interval import IntervalArray as IA
 from .interval import round_down, round_up
-from .verify import (CHUNK, Budget, Objective, SideCertificate, VerificationResult, _Verifier,
-                     _objective_gradient, _objective_value, objectives_for)
+from .verify import (CHUNK, Budget, Objective, VerificationResult, _objective_gradient,
+                     _objective_value, _Verifier, objectives_for)
 
 __all__ = ["verify_length_box"]
 
@@ -147,7 +146,6 @@ class _LengthBoxVerifier(_Verifier):
     def run(self) -> VerificationResult:
         ext = self.ext
         n_obj = len(self.objs)
-        sides = (-1.0, 1.0)
         best = np.full((n_obj, 2), -np.inf)
         best_pt: list[list] = [[None, None] for _ in range(n_obj)]
         items = [(oi, si, ext.lower.copy(), ext.upper.copy(), -1, -1)
@@ -173,7 +171,7 @@ class _LengthBoxVerifier(_Verifier):
             failed = (e1 < 0) | (e2 < 0)
             nxt = []
             for k in np.flatnonzero(failed):
-                halves = self._split_ext(lo[k], hi[k], 2)
+                halves = self._split_widest(lo[k], hi[k], 2, self.ext.upper - self.ext.lower)
                 if len(halves) < 2:               # a point whose enclosure failed
                     self.stuck.append((batch[k][0], batch[k][1]))
                     continue
@@ -185,55 +183,8 @@ class _LengthBoxVerifier(_Verifier):
             items = nxt + items
         for b in items:
             open_count[b[0], b[1]] += 1
-        for oi, si in self.stuck:
-            open_count[oi, si] += 1
-            reason = reason or "a parameter point could not be proven on the branch"
-        link_msg = self._link_roots()
-        el = time.perf_counter() - self.t0
-        out = {}
-        all_ok = True
-        for oi, obj in enumerate(self.objs):
-            pair = []
-            for si, s in enumerate(sides):
-                why = ""
-                if open_count[oi, si]:
-                    why = reason or "open boxes remain"
-                elif link_msg:
-                    why = link_msg
-                elif not np.isfinite(best[oi, si]):
-                    why = "no point of the branch was proven"
-                cert = not why
-                bound = float(s * max(ub_max[oi, si], best[oi, si])) if cert else np.nan
-                pair.append(SideCertificate(obj.name, "min" if s < 0 else "max", cert, bound,
-                                            float(s * best[oi, si]), best_pt[oi][si],
-                                            int(boxes_side[oi, si]), el, why))
-                all_ok &= cert
-            out[obj.name] = (pair[0], pair[1])
-        msg = "all sides certified" if all_ok else "some sides not certified"
-        if link_msg:
-            msg += f": {link_msg}"
-        elif reason:
-            msg += f": {reason}"
-        stats = {"boxes": self.boxes, "enclosures": len(self.store.encs), "rounds": rounds,
-                 "roots": int(sum(1 for i, p in enumerate(self.store.parent)
-                                  if p < 0 and self.store.ok[i])),
-                 "link_pairs": getattr(self, "link_pairs", 0),
-                 "parameters": [p.name for p in ext.parameters]}
-        return VerificationResult(bool(all_ok), msg, out, stats, el)
-
-    def _split_ext(self, lo, hi, dims):
-        rel = (hi - lo) / np.maximum(self.ext.upper - self.ext.lower, 1e-300)
-        order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
-        boxes = [(lo.copy(), hi.copy())]
-        for d in order:
-            new = []
-            for a, b in boxes:
-                mid = 0.5 * (a[d] + b[d])
-                b1, a2 = b.copy(), a.copy()
-                b1[d], a2[d] = mid, mid
-                new += [(a.copy(), b1), (a2, b.copy())]
-            boxes = new
-        return boxes
+        return self._result(best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
+                            {}, "length box", {"parameters": [p.name for p in ext.parameters]})
 
     def _points(self, pe):
         """Full-space real point boxes [lo, hi] and exact nominal points of extended
@@ -327,28 +278,10 @@ class _LengthBoxVerifier(_Verifier):
                     best[oi, si], best_pt[oi][si] = float(pv_lo[j]), pe[j].tolist()
             else:
                 ub = float(hv_hi[j])
-            if (fixed[j].all() and linked[j]) or ub <= float(round_down(best[oi, si]
-                                                                        + self.alpha)):
-                ub_max[oi, si] = max(ub_max[oi, si], ub)
-                continue
-            if np.all(lo[j] == hi[j]):
-                self.stuck.append((oi, si))
-                continue
-            clo, chi = lo[j].copy(), hi[j].copy()
-            fx_dims = pos[j] | neg[j]
-            clo[fx_dims] = pe[j][fx_dims]
-            chi[fx_dims] = pe[j][fx_dims]
-            free = ~fixed[j] if (~fixed[j]).any() else lo[j] < hi[j]
-            contrib = np.where(free, slack[j] if slack[j].any() else (hi[j] - lo[j]), -1.0)
-            if not np.any(contrib > 0):
-                contrib = np.where(free, (hi[j] - lo[j])
-                                   / np.maximum(ext.upper - ext.lower, 1e-300), -1.0)
-            dim = int(np.argmax(contrib))
-            mid = 0.5 * (clo[dim] + chi[dim])
-            a_hi, b_lo = chi.copy(), clo.copy()
-            a_hi[dim], b_lo[dim] = mid, mid
-            out.append((oi, si, clo.copy(), a_hi, ids1[j], ids2[j]))
-            out.append((oi, si, b_lo, chi.copy(), ids1[j], ids2[j]))
+            for a, b in self._close_or_split(oi, si, ub, bool(linked[j]), fixed[j],
+                                             pos[j] | neg[j], lo[j], hi[j], pe[j], slack[j],
+                                             best, ub_max, ext.upper - ext.lower):
+                out.append((oi, si, a, b, ids1[j], ids2[j]))
         return out
 
 

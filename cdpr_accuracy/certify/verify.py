@@ -384,7 +384,11 @@ class _Verifier:
             nxt = []                                   # (obj, side, lo, hi, parent)
             # failed enclosures: bisect (parent stays the nearest enclosed ancestor)
             for k in np.flatnonzero(failed):
-                for clo, chi in self._split_widest(it_lo[k], it_hi[k]):
+                halves = self._split_widest(it_lo[k], it_hi[k])
+                if len(halves) < 2:                  # a point whose enclosure failed
+                    self.stuck.append((it_obj[k], it_side[k]))
+                    continue
+                for clo, chi in halves:
                     nxt.append((it_obj[k], it_side[k], clo, chi, it_par[k]))
             okk = np.flatnonzero(~failed)
             if okk.size:
@@ -406,6 +410,18 @@ class _Verifier:
                                                                    it_hi, it_par)))
                 carry = None
         np.add.at(open_count, (it_obj, it_side), 1)
+        unsup_why = ("the orientation error of a spatial robot with a nominal orientation "
+                     "other than the identity has no interval enclosure yet")
+        return self._result(best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
+                            {oi: unsup_why for oi in np.flatnonzero(unsupported)},
+                            "step-1 vertices uncertified")
+
+    def _result(self, best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
+                unsupported: dict, no_point: str, extra_stats: dict | None = None
+                ) -> VerificationResult:
+        """Per-side certificates from the branch-and-bound state (after linking the
+        roots). A side is certified only with no open box, every link proven and a
+        proven point of the branch; ``unsupported`` maps objectives to a reason."""
         for oi, si in self.stuck:
             open_count[oi, si] += 1
             reason = reason or "a parameter point could not be proven on the branch"
@@ -415,26 +431,24 @@ class _Verifier:
         all_ok = True
         for oi, obj in enumerate(self.objs):
             pair = []
-            for si, s in enumerate(sides):
-                name = "min" if s < 0 else "max"
+            for si, s in enumerate((-1.0, 1.0)):
                 why = ""
-                if unsupported[oi]:
-                    why = ("the orientation error of a spatial robot with a nominal "
-                           "orientation other than the identity has no interval enclosure "
-                           "yet")
+                if oi in unsupported:
+                    why = unsupported[oi]
                 elif open_count[oi, si]:
                     why = reason or "open boxes remain"
                 elif link_msg:
                     why = link_msg
                 elif not np.isfinite(best[oi, si]):
-                    why = "no point of the branch was proven (step-1 vertices uncertified)"
+                    why = f"no point of the branch was proven ({no_point})"
                 cert = not why
-                bound = float(s * ub_max[oi, si]) if (not open_count[oi, si]
-                                                      and not unsupported[oi]) else np.nan
+                bound = np.nan
+                if not open_count[oi, si] and oi not in unsupported:
+                    bound = float(s * ub_max[oi, si])
                 if cert:
                     # the returned bound contains the best proven value by construction
                     bound = float(s * max(ub_max[oi, si], best[oi, si]))
-                pair.append(SideCertificate(obj.name, name, cert, bound,
+                pair.append(SideCertificate(obj.name, "min" if s < 0 else "max", cert, bound,
                                             float(s * best[oi, si]), best_pt[oi][si],
                                             int(boxes_side[oi, si]), el, why))
                 all_ok &= cert
@@ -448,14 +462,17 @@ class _Verifier:
                  "rounds": rounds, "roots": int(sum(1 for i, p in enumerate(self.store.parent)
                                                     if p < 0 and self.store.ok[i])),
                  "link_pairs": getattr(self, "link_pairs", 0)}
+        stats.update(extra_stats or {})
         return VerificationResult(bool(all_ok), msg, out, stats, el)
 
-    def _split_widest(self, lo, hi, dims: int = 2):
-        """Bisect the (up to ``dims``) relatively widest dimensions at once: a box whose
-        enclosure failed is usually far too wide, and one split per level would spend
-        an enclosure attempt on every intermediate box."""
+    def _split_widest(self, lo, hi, dims: int = 2, scale: np.ndarray | None = None):
+        """Bisect the (up to ``dims``) widest dimensions relative to ``scale`` (default:
+        the parameter ranges) at once: a box whose enclosure failed is usually far too
+        wide, and one split per level would spend an enclosure attempt on every
+        intermediate box. A point gives itself back (one box)."""
         sp = self.space
-        rel = (hi - lo) / (sp.upper - sp.lower)
+        scale = (sp.upper - sp.lower) if scale is None else scale
+        rel = (hi - lo) / np.maximum(scale, 1e-300)
         order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
         boxes = [(lo.copy(), hi.copy())]
         for d in order:
@@ -549,33 +566,35 @@ class _Verifier:
             else:
                 # no proven point: the hull of the enclosure bounds the box
                 ub = float(hv_hi[j])
-            if fixed[j].all() and linked[j]:
-                ub_max[oi, si] = max(ub_max[oi, si], ub)
-                continue
-            if ub <= float(round_down(best[oi, si] + self.alpha)):
-                ub_max[oi, si] = max(ub_max[oi, si], ub)
-                continue
-            if np.all(lo[j] == hi[j]):
-                # a parameter point that could not be bounded: it stays open
-                self.stuck.append((oi, si))
-                continue
-            # split: fixed dimensions collapse to their face, bisect the worst free one
-            clo, chi = lo[j].copy(), hi[j].copy()
-            fx_dims = (pos[j] | neg[j])
-            clo[fx_dims] = pe[j][fx_dims]
-            chi[fx_dims] = pe[j][fx_dims]
-            free = ~fixed[j]
-            if not free.any():
-                free = lo[j] < hi[j]
-            contrib = np.where(free, slack[j] if slack[j].any() else (hi[j] - lo[j]), -1.0)
-            if not np.any(contrib > 0):
-                contrib = np.where(free, (hi[j] - lo[j]) / (sp.upper - sp.lower), -1.0)
-            dim = int(np.argmax(contrib))
-            for a, b in self._bisect(clo, chi, dim):
+            for a, b in self._close_or_split(oi, si, ub, bool(linked[j]), fixed[j], pos[j] | neg[j],
+                                             lo[j], hi[j], pe[j], slack[j], best, ub_max,
+                                             sp.upper - sp.lower):
                 out.append((oi, si, a, b, eids[k]))
         if improved:
             self._refine(improved, okk, eids, it_obj, it_side, lo, hi, ye, best, best_pt)
         return out
+
+    def _close_or_split(self, oi, si, ub, linked, fixed, mono, lo, hi, pe, slack, best,
+                        ub_max, scale) -> list:
+        """Close a box (its bound is exact, or within alpha of the best proven value;
+        ``ub_max`` records it) or return its two children: dimensions of constant
+        gradient sign (``mono``) collapse to the face at ``pe``, and the free dimension
+        contributing most to the bound (``slack``) is bisected. A parameter point that
+        could not be bounded stays open (``stuck``), never dropped."""
+        if (fixed.all() and linked) or ub <= float(round_down(best[oi, si] + self.alpha)):
+            ub_max[oi, si] = max(ub_max[oi, si], ub)
+            return []
+        if np.all(lo == hi):
+            self.stuck.append((oi, si))
+            return []
+        clo, chi = lo.copy(), hi.copy()
+        clo[mono] = pe[mono]
+        chi[mono] = pe[mono]
+        free = ~fixed if (~fixed).any() else lo < hi
+        contrib = np.where(free, slack if slack.any() else (hi - lo), -1.0)
+        if not np.any(contrib > 0):
+            contrib = np.where(free, (hi - lo) / np.maximum(scale, 1e-300), -1.0)
+        return self._bisect(clo, chi, int(np.argmax(contrib)))
 
     def _refine(self, improved, okk, eids, it_obj, it_side, lo, hi, ye, best, best_pt):
         """Projected gradient ascent along the branch inside the boxes, then proofs."""
