@@ -1124,13 +1124,16 @@ def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
 
 def _round_to_nearest() -> bool:
     """True if the FPU currently rounds to nearest (probed with float additions below
-    and above half an ulp of 1, on both signs); the BLAS product's error bound needs it."""
-    one = _PROBE_ONE[0]
+    and above half an ulp of 1, on both signs) and keeps subnormal numbers (no
+    flush-to-zero / denormals-are-zero); the BLAS product's error bound needs both."""
+    one, tiny = _PROBE[0], _PROBE[1]
     return (one + 5e-17 == 1.0 and one + 1.6653345369377348e-16 == 1.0000000000000002
-            and -one - 5e-17 == -1.0 and -one - 1.6653345369377348e-16 == -1.0000000000000002)
+            and -one - 5e-17 == -1.0 and -one - 1.6653345369377348e-16 == -1.0000000000000002
+            and tiny * 0.5 > 0.0 and tiny + tiny > tiny)
 
 
-_PROBE_ONE = [1.0]          # a runtime value: the probe must not be constant-folded
+# runtime values (the probe must not be constant-folded): 1 and a subnormal 2^-1070
+_PROBE = [1.0, 2.0 ** -1070]
 
 
 def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:

@@ -1077,3 +1077,13 @@ def test_agrees_with_codac(name, b1, b2):
         assert not r.is_nan()[i], (name, cx, cy, c)
         assert _close(r.lo[i], c.lb()) and _close(r.hi[i], c.ub()), (
             name, cx, cy, c, r[i])
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_round_to_nearest_probe(mode):
+    """``matmul(method="auto")`` uses the BLAS product only when the probe sees
+    round-to-nearest (the mode ``import codac`` leaves behind is FE_UPWARD)."""
+    from cdpr_accuracy.certify.interval import _round_to_nearest
+
+    with rounding(mode):
+        assert _round_to_nearest() is (mode == "nearest")
