@@ -32,10 +32,11 @@ box is closed; ``U`` is the largest upper bound of the closed boxes.
 
 **One branch.** Every enclosure is linked to the branch of the nominal solution: a
 box with an enclosed ancestor by a point proof inside both tubes at its centre; the
-first enclosed boxes (the roots, a partition of the parameter box) by a spanning tree
-of point proofs on their common faces, and one root to the step-1 solution at the
-vertex "all +1". By uniqueness in each tube and continuity, all tubes then follow one
-branch. A link that cannot be proven makes every side uncertified.
+first enclosed boxes (the roots, a partition of the parameter box) by a point proof
+inside both tubes for *every* pair of roots that intersect (faces, edges, corners),
+and one root to the start of the branch (the step-1 solution at the vertex "all +1").
+By uniqueness in each tube and continuity, the sections agree on every intersection
+and form one branch. A link that cannot be proven makes every side uncertified.
 """
 
 from __future__ import annotations
