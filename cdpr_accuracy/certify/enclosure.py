@@ -23,9 +23,20 @@ box Q can be several times wider than with the constant-centre Krawczyk test
 (:mod:`cdpr_accuracy.certify.krawczyk`), and the enclosure of ``y(q)`` is a
 first-order Taylor model, not a box.
 
+**Second-order forms (planar robots).** With the interval Hessian ``H2`` of H in
+``w = (y, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.planar_residual_hessian`)
+and ``W = [S; I]``, the terms are enclosed around the centre so that their
+correlation along the branch is kept: ``G(0, q) in H_c + D_c dq + 1/2 dq' W' H2 W dq``,
+``J(w) in J_c + sum_l (H2 W)_l dq_l + H2 z``, ``D(w) in D_c + (W' H2 W) dq + (H2 W)' z``
+(each preconditioned before the contraction with dq). The preconditioner itself
+depends on q: ``C(q) = C - sum_l C (dJ/dq_l) C dq_l`` (any float matrices are valid;
+these make ``I - C(q) J`` of second order in the box width). Spatial robots use the
+first-order forms above.
+
 **Sensitivities.** On that enclosure the implicit-function theorem gives
 ``dy/dq = S + Delta`` with ``J Delta = -(J S + dH/dq)``, so ``Delta`` is a fixed
-point of ``Delta = -C D + M Delta``, ``M = I - C J(Y, Q)``. With the positive
+point of ``Delta = -C D + M Delta``, ``M = I - C J(Y, Q)`` (with ``C(q)`` in the
+second-order case). With the positive
 scale ``v`` (the radius of Z) and ``rho = max_i (|M| v)_i / v_i < 1``, every
 column satisfies ``||Delta_j||_v <= ||C D_j||_v / (1 - rho)`` and hence
 ``Delta_j in -C D_j + M [-xi_j v, xi_j v]``.
