@@ -54,11 +54,12 @@ import numpy as np
 from ..kinematics.residual import Residual
 from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
-from .interval import round_down, round_up
+from .interval import concatenate, round_down, round_up
 from .interval_model import IntervalResidual, planar_residual_hessian
+from .krawczyk import krawczyk_test, preconditioners
 
 __all__ = ["AffineEnclosure", "enclose_branch", "PointProof", "prove_points",
-           "q_box", "cable_boxes", "float_sensitivities", "preconditioners"]
+           "q_box", "cable_boxes", "float_sensitivities"]
 
 
 def q_box(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> IA:
@@ -99,22 +100,6 @@ def _q_columns(space: ParameterSpace, jac_l0, jac_k):
         return IA(lo, hi)
     return np.stack([(jac_k if p.kind == "E" else jac_l0)[..., :, p.cable]
                      for p in space.parameters], axis=-1)
-
-
-def preconditioners(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inverses (B, N, N) of float Jacobians and a mask of the usable ones."""
-    with np.errstate(all="ignore"):
-        try:
-            inv = np.linalg.inv(jac)
-        except np.linalg.LinAlgError:
-            inv = np.full_like(jac, np.nan)
-            for i, jk in enumerate(jac):
-                try:
-                    inv[i] = np.linalg.inv(jk)
-                except np.linalg.LinAlgError:
-                    pass
-    good = np.all(np.isfinite(inv), axis=(1, 2))
-    return np.where(good[:, None, None], inv, 0.0), good
 
 
 def float_sensitivities(space: ParameterSpace, res: Residual, y: np.ndarray,
@@ -313,8 +298,8 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
     dy_dq = None
     if sensitivities and space.m and "rows" in last:
         rows = np.concatenate(last["rows"])
-        m = _cat_ia(last["m"])
-        cd = _cat_ia(last["cd"])
+        m = concatenate(last["m"])
+        cd = concatenate(last["cd"])
         dlt, ok_s = _delta_enclosure(m, cd, np.concatenate(last["v"]))
         d_lo = np.full((batch, size, space.m), -np.inf)
         d_hi = np.full((batch, size, space.m), np.inf)
@@ -358,10 +343,6 @@ def _delta_enclosure(m: IA, cd: IA, v: np.ndarray) -> tuple[IA, np.ndarray]:
     return dlt, ok & np.all(np.isfinite(dlt.lo) & np.isfinite(dlt.hi), axis=(1, 2))
 
 
-def _cat_ia(parts) -> IA:
-    return IA(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
-
-
 def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:
     """Float parameter vectors (Pa, m) of float q vectors (B, m)."""
     q = np.atleast_2d(q)
@@ -393,8 +374,6 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     (B, N), on boxes of radius ``radius (1 + |y|)``; the enclosure is the image. With
     ``p_hi``, the parameters are the (tiny) boxes ``[p, p_hi]`` instead: the proof and
     the enclosure then hold for every parameter vector in them."""
-    from .krawczyk import krawczyk_test
-
     res = res or Residual(space.robot)
     ires = ires or IntervalResidual(space.robot)
     y = np.atleast_2d(np.asarray(y, float))

@@ -24,7 +24,7 @@ import numpy as np
 from ..kinematics.residual import _PLANAR_EQ_ROWS, _PLANAR_POSE_COLS, _PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
-from .interval import asinh, log1p_over_x
+from .interval import asinh, concatenate, log1p_over_x
 
 __all__ = ["IntervalCable", "interval_cable", "interval_cable_position",
            "interval_cable_with_partials", "interval_means",
@@ -309,7 +309,7 @@ def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
     shape = np.broadcast_shapes(fx.shape, fz.shape, l0.shape, e.shape)
     boxes = [v.broadcast_to(shape) for v in (fx, fz, l0, e)]
     mids = [IA(v.mid()) for v in boxes]
-    both = interval_cable(*[_cat([bx[None], md[None]], 0) for bx, md in zip(boxes, mids)],
+    both = interval_cable(*[concatenate([bx[None], md[None]], 0) for bx, md in zip(boxes, mids)],
                           area, w)
     natural = IntervalCable(*[getattr(both, f)[0] for f in IntervalCable.__dataclass_fields__])
     centre = [both.dx_dfx[1], both.dx_dfz[1], both.dz_dfz[1]]
@@ -416,11 +416,6 @@ def _place(shape, blocks) -> IA:
     return IA(lo, hi)
 
 
-def _cat(parts, axis) -> IA:
-    return IA(np.concatenate([p.lo for p in parts], axis=axis),
-              np.concatenate([p.hi for p in parts], axis=axis))
-
-
 @dataclass
 class IntervalResidualEval:
     """Enclosures over a box: ``h`` (B, N), ``jac`` = dH/dy (B, N, N), ``jac_l0`` and
@@ -491,13 +486,13 @@ class IntervalResidual:
             cab, partials = interval_cable_with_partials(fx, fz, l0, e, self.area, self.weight)
         else:
             cab, partials = interval_cable(fx, fz, l0, e, self.area, self.weight), None
-        f = _cat([(-(fx * u0))[..., None], (-(fx * u1))[..., None], (-fz)[..., None]], -1)
+        f = concatenate([(-(fx * u0))[..., None], (-(fx * u1))[..., None], (-fz)[..., None]], -1)
         force = f.sum(axis=1) - _place((3,), [((2,), self.mass_g)])
         skrb = _skew(rb)                                                # (B, n, 3, 3)
         mom = _mm(skrb, f[..., None])[..., 0].sum(axis=1)
-        eq6 = _cat([force, mom], -1)
+        eq6 = concatenate([force, mom], -1)
         eq = eq6[:, _PLANAR_EQ_ROWS] if robot.planar else eq6
-        h = _cat([cab.x - xh, cab.z - dz, eq], 1)
+        h = concatenate([cab.x - xh, cab.z - dz, eq], 1)
         nsz = self.size
         idx = np.arange(n)
         b_all = np.arange(batch)[:, None]
@@ -519,7 +514,7 @@ class IntervalResidual:
         npc = len(pcols)
         jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + eye
         drb_dr = -_mm(skrb, jl[:, None])                                # (B, n, 3, 3)
-        full = _cat([IA(np.broadcast_to(eye, drb_dr.shape)), drb_dr], -1)  # (B, n, 3, 6)
+        full = concatenate([IA(np.broadcast_to(eye, drb_dr.shape)), drb_dr], -1)  # (B, n, 3, 6)
         dd = full[..., pcols]                                           # (B, n, 3, P)
         rows_x = -(u0[..., None] * dd[..., 0, :] + u1[..., None] * dd[..., 1, :])
         rows_z = -dd[..., 2, :]
@@ -532,10 +527,10 @@ class IntervalResidual:
         du0 = p00[..., None] * dd[..., 0, :] + p01[..., None] * dd[..., 1, :]
         du1 = p01[..., None] * dd[..., 0, :] + p11[..., None] * dd[..., 1, :]
         zero_p = IA(np.zeros(du0.shape))
-        dfp = -(fx[..., None, None] * _cat([du0[..., None, :], du1[..., None, :],
+        dfp = -(fx[..., None, None] * concatenate([du0[..., None, :], du1[..., None, :],
                                              zero_p[..., None, :]], -2))  # (B, n, 3, P)
-        dfx = _cat([(-u0)[..., None], (-u1)[..., None], IA(np.zeros(u0.shape + (1,)))], -1)
-        drb = _cat([IA(np.zeros(drb_dr.shape)), drb_dr], -1)[..., pcols]
+        dfx = concatenate([(-u0)[..., None], (-u1)[..., None], IA(np.zeros(u0.shape + (1,)))], -1)
+        drb = concatenate([IA(np.zeros(drb_dr.shape)), drb_dr], -1)[..., pcols]
         sk_m = skrb[..., mrows, :]                                      # (B, n, M, 3)
         dm_dpose = (_mm(sk_m, dfp) - _mm(_skew(f)[..., mrows, :], drb)).sum(axis=1)
         dm_dfx = _mm(sk_m, dfx[..., None])[..., 0]                      # (B, n, M)

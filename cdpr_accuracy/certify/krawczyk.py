@@ -25,10 +25,11 @@ import numpy as np
 from ..kinematics.residual import Residual
 from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
+from .interval import concatenate
 from .interval_model import IntervalResidual
 
 __all__ = ["KrawczykResult", "krawczyk_test", "ProofResult", "prove_boxes", "SegmentCertifier",
-           "END_RADIUS"]
+           "END_RADIUS", "preconditioners"]
 
 # Radius (relative to 1 + |y|) of the proven end boxes of the continuation steps: the
 # step-1 solution of a code is the unique one in that box around its float value.
@@ -60,9 +61,9 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     kappa = 1.0 / e
     kappa_m = kappa.mid()
     e_m = 1.0 / IA(kappa_m)                      # encloses 1/kappa_m
-    ys = _stack_rows([IA(center), box])
-    l0s = _stack_rows([IA(l0_m), l0])
-    es = _stack_rows([e_m, e])
+    ys = concatenate([IA(center), box])
+    l0s = concatenate([IA(l0_m), l0])
+    es = concatenate([e_m, e])
     ev = ires.evaluate(ys, l0s, es, jacobian=True)
     h_c = ev.h[:batch]
     # J_p over the whole box (contains J_p(c, P)); J over the box
@@ -128,8 +129,20 @@ def prove_boxes(ires: IntervalResidual, boxes: IA, centers: np.ndarray, l0: IA, 
     return ProofResult(ok, IA(lo, hi), IA(img_lo, img_hi), tests)
 
 
-def _stack_rows(parts) -> IA:
-    return IA(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
+def preconditioners(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses (B, N, N) of float Jacobians and a mask of the usable ones."""
+    with np.errstate(all="ignore"):
+        try:
+            inv = np.linalg.inv(jac)
+        except np.linalg.LinAlgError:
+            inv = np.full_like(jac, np.nan)
+            for i, jk in enumerate(jac):
+                try:
+                    inv[i] = np.linalg.inv(jk)
+                except np.linalg.LinAlgError:
+                    pass
+    good = np.all(np.isfinite(inv), axis=(1, 2))
+    return np.where(good[:, None, None], inv, 0.0), good
 
 
 class SegmentCertifier:
@@ -191,9 +204,9 @@ class SegmentCertifier:
         ybox = IA(np.minimum(y_a, y_b) - pad, np.maximum(y_a, y_b) + pad)
         # segment boxes (epsilon-inflated on failure) and fixed end boxes, one batch
         n_end = len(uniq)
-        kr = prove_boxes(self.ires, _stack_rows([ybox, self.end_box(y_end)]),
-                         np.concatenate([centers, y_end]), _stack_rows([l0, l0_end]),
-                         _stack_rows([e, e_end]), precond,
+        kr = prove_boxes(self.ires, concatenate([ybox, self.end_box(y_end)]),
+                         np.concatenate([centers, y_end]), concatenate([l0, l0_end]),
+                         concatenate([e, e_end]), precond,
                          inflatable=np.concatenate([np.ones(batch, bool), np.zeros(n_end, bool)]),
                          usable=good, rounds=self.inflation_rounds)
         self.tests += kr.tests
@@ -205,21 +218,9 @@ class SegmentCertifier:
         return seg_ok & ok_ab & inside
 
     def _preconditioners(self, centers, l0_mid, e_mid):
-        ev = self.res.evaluate(centers, l0_mid, e_mid)
-        with np.errstate(all="ignore"):
-            try:
-                precond = np.linalg.inv(ev.jac)
-                good = np.all(np.isfinite(precond), axis=(1, 2))
-            except np.linalg.LinAlgError:
-                precond = np.zeros_like(ev.jac)
-                good = np.zeros(len(centers), dtype=bool)
-                for i, jac in enumerate(ev.jac):
-                    try:
-                        precond[i] = np.linalg.inv(jac)
-                        good[i] = np.all(np.isfinite(precond[i]))
-                    except np.linalg.LinAlgError:
-                        pass
-        return np.where(good[:, None, None], precond, 0.0), good, ev.jac
+        jac = self.res.evaluate(centers, l0_mid, e_mid).jac
+        precond, good = preconditioners(jac)
+        return precond, good, jac
 
     def certify_point(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Prove a unique solution in the end box of each ``y`` (B, N) at ``p`` (B, m)."""

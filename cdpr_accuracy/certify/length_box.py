@@ -76,9 +76,7 @@ class _LengthBoxVerifier(_Verifier):
                           1e-12)
         full = ParameterSpace(robot, UncertaintyModel(uncertainty.young_modulus_bounds,
                                                       half), centre, robot.young_moduli)
-        assert len(full.parameters) == full.m
         self.ext = _extended_space(robot, full, self.l_lo, self.l_hi, tol)
-        self.tol = tol
         self.e_nominal = np.asarray(robot.young_moduli, float)
         super().__init__(full, nominal_y[:robot.dof], np.zeros((1 << 0, len(nominal_y))),
                          np.zeros(1, bool), alpha, budget, objectives)

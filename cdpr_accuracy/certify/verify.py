@@ -131,8 +131,7 @@ class VerificationResult:
 class _Store:
     """Enclosures computed so far (one row each), with their link to the branch."""
 
-    def __init__(self, space: ParameterSpace):
-        self.m = space.m
+    def __init__(self):
         self.keys: dict[bytes, int] = {}
         self.encs: list[tuple[AffineEnclosure, int]] = []
         self.ok: list[bool] = []
@@ -199,7 +198,7 @@ class _Verifier:
         self.budget = budget
         self.objs = objectives
         self.dof, self.n = self.robot.dof, self.robot.n_cables
-        self.store = _Store(space)
+        self.store = _Store()
         self.boxes = 0
         self.stuck: list[tuple[int, int]] = []
         self.t0 = time.perf_counter()

@@ -23,6 +23,7 @@ import pytest
 import cdpr_accuracy.uncertainty.analysis as analysis_module
 from cdpr_accuracy.cli import main
 from cdpr_accuracy.report import format_code
+from certified_checks import check_certified_against_step1
 
 REQUIRED_KEYS = {"dof_names", "nominal_pose", "lengths", "parameter_names", "lower", "upper",
                  "lower_codes", "upper_codes", "certified", "alpha", "status", "message",
@@ -124,15 +125,8 @@ def test_json_keys_and_shapes(planar_run):
     assert len(sides) == 2 * (3 + 8) and all(c["certified"] for c in sides)
     assert all(c["boxes"] > 0 and c["reason"] == "" for c in sides)
     # every certified interval contains the step-1 extrema and exceeds them by <= alpha
-    err = np.array([pc["error"] for pc in j["per_code"]])
-    for k in range(3):
-        assert j["lower"][k] <= err[:, k].min() <= j["lower"][k] + j["alpha"]
-        assert j["upper"][k] - j["alpha"] <= err[:, k].max() <= j["upper"][k]
-    for end in ("winch", "platform"):
-        vals = np.array([pc[end] for pc in j["per_code"]])
-        lo, hi = np.array(j["tensions"][end]["min"]), np.array(j["tensions"][end]["max"])
-        assert np.all(lo <= vals.min(0)) and np.all(vals.min(0) <= lo + j["alpha"])
-        assert np.all(hi - j["alpha"] <= vals.max(0)) and np.all(vals.max(0) <= hi)
+    # (the report of this run; test_json_matches_report ties it to the JSON)
+    check_certified_against_step1(planar_run["report"])
     assert isinstance(j["message"], str)
     assert j["success"] is True
 
@@ -171,12 +165,17 @@ def test_json_matches_report(planar_run):
 
 
 # -- the published example, table -----------------------------------------------------------
-def test_table_output(planar_run, repo_root, monkeypatch):
-    # the table of the same (certified) analysis as the JSON run, without a second run
+def _replay_table(planar_run, repo_root, monkeypatch):
+    """Run the table CLI on the published example with the report of the JSON run
+    (the same certified analysis, without a second run)."""
     rep = planar_run["report"]
     monkeypatch.setattr(analysis_module, "analyze_scenario",
                         lambda scenario, **kw: copy.deepcopy(rep))
-    code, out, err = _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
+    return _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
+
+
+def test_table_output(planar_run, repo_root, monkeypatch):
+    code, out, err = _replay_table(planar_run, repo_root, monkeypatch)
     assert code == 0 and err == ""
     with pytest.raises(json.JSONDecodeError):
         json.loads(out)
@@ -200,12 +199,9 @@ def test_table_output(planar_run, repo_root, monkeypatch):
 
 def test_table_replays_the_report(planar_run, repo_root, monkeypatch):
     """main prints exactly the report's table (no re-analysis needed)."""
-    rep = planar_run["report"]
-    monkeypatch.setattr(analysis_module, "analyze_scenario",
-                        lambda scenario, **kw: copy.deepcopy(rep))
-    code, out, err = _run(["analyze", "config/merlet2019_planar.yaml"], cwd=repo_root)
+    code, out, err = _replay_table(planar_run, repo_root, monkeypatch)
     assert code == 0 and err == ""
-    assert out == rep.format_table() + "\n"
+    assert out == planar_run["report"].format_table() + "\n"
 
 
 def test_lengths_example_json(repo_root):

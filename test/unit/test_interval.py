@@ -591,6 +591,18 @@ def _np_error_ulps(fname: str, pts: np.ndarray, mode: str = "nearest") -> float:
     return worst
 
 
+def _in_domain(fname, pts):
+    """The sample points inside the domain of ``fname`` (finite results)."""
+    if fname == "log":
+        pts = np.abs(pts)
+        pts = pts[pts > 0]
+    if fname == "log1p":
+        pts = pts[pts > -1]
+    if fname in ("exp", "expm1"):
+        pts = pts[pts < 709]
+    return pts
+
+
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("fname", sorted(NP_FUNCS))
 def test_numpy_ulp_model(fname, mode):
@@ -600,13 +612,7 @@ def test_numpy_ulp_model(fname, mode):
         _hard_points(fname),
         rng.uniform(-5, 5, 300),
         np.exp(rng.uniform(-700, 690, 300)) * rng.choice([-1, 1], 300)])
-    if fname == "log":
-        pts = np.abs(pts)
-        pts = pts[pts > 0]
-    if fname == "log1p":
-        pts = pts[pts > -1]
-    if fname in ("exp", "expm1"):
-        pts = pts[pts < 709]
+    pts = _in_domain(fname, pts)
     w = _np_error_ulps(fname, pts, mode)
     assert w <= K / 2, f"{fname} ({mode}): observed {w} ulps (budget {K})"
 
@@ -621,13 +627,7 @@ def test_numpy_ulp_model_long(fname, mode):
         rng.uniform(-2, 2, n), rng.uniform(-50, 50, n),
         np.exp(rng.uniform(-745, 709, n)) * rng.choice([-1, 1], n),
         1 + rng.integers(-1000, 1000, n) * 2.0**-52])
-    if fname == "log":
-        pts = np.abs(pts)
-        pts = pts[pts > 0]
-    if fname == "log1p":
-        pts = pts[pts > -1]
-    if fname in ("exp", "expm1"):
-        pts = pts[pts < 709]
+    pts = _in_domain(fname, pts)
     w = _np_error_ulps(fname, pts, mode)
     print(f"\n{fname} ({mode}): max observed error {w:.3f} ulps over {pts.size} points")
     assert w <= K

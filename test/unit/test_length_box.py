@@ -7,6 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from certified_checks import assert_inside
+
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
@@ -51,16 +53,9 @@ def check_box_sound(robot, unc, lo, hi, rep, rng, samples):
     nomi = continue_batch(res, full, y0.copy(), start, p_nom, None)
     assert real.success.all() and nomi.success.all()
     err = real.y[:, :3] - nomi.y[:, :3]
-    slack = 1e-12
-    assert np.all(np.array(rep.lower) - slack <= err) and np.all(err <= np.array(rep.upper)
-                                                                 + slack)
     l0, ee = full.cable_parameters(p_real)
     ev = res.evaluate(real.y, l0, ee, jacobian=False)
-    t = rep.tensions
-    assert np.all(np.array(t.winch_min) - slack <= ev.cable.tau_a)
-    assert np.all(ev.cable.tau_a <= np.array(t.winch_max) + slack)
-    assert np.all(np.array(t.platform_min) - slack <= ev.cable.tau_b)
-    assert np.all(ev.cable.tau_b <= np.array(t.platform_max) + slack)
+    assert_inside(rep, err, ev.cable.tau_a, ev.cable.tau_b)
     return err
 
 

@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdpr_accuracy.certify.verify import Budget
+from certified_checks import assert_inside, check_certified_against_step1
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.model.robot import CableSpec, RobotModel, UncertaintyModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
@@ -30,25 +31,6 @@ def within_last_digit(value: float, text: float) -> bool:
 def sides(rep):
     return [(name, side, c) for name, obj in rep.certificates.items()
             for side, c in obj.items()]
-
-
-def check_certified_against_step1(rep):
-    """Every certified interval contains the step-1 extremum and exceeds it by <= alpha."""
-    alpha = rep.alpha
-    solved = [pc for pc in rep.per_code if pc["solved"]]
-    err = np.array([pc["error"] for pc in solved])
-    for k, name in enumerate(rep.dof_names):
-        lo, hi = err[:, k].min(), err[:, k].max()
-        assert rep.lower[k] <= lo and hi <= rep.upper[k], name
-        assert lo - rep.lower[k] <= alpha and rep.upper[k] - hi <= alpha, name
-    t = rep.tensions
-    for key, mins, maxs in (("winch", t.winch_min, t.winch_max),
-                            ("platform", t.platform_min, t.platform_max)):
-        vals = np.array([pc[key] for pc in solved])
-        assert np.all(np.array(mins) <= vals.min(axis=0))
-        assert np.all(vals.max(axis=0) <= np.array(maxs))
-        assert np.all(vals.min(axis=0) - np.array(mins) <= alpha)
-        assert np.all(np.array(maxs) - vals.max(axis=0) <= alpha)
 
 
 @pytest.fixture(scope="module")
@@ -139,14 +121,7 @@ def _check_sound(robot, unc, pose, red, rng, samples=12, rep=None):
     l0, e = space.cable_parameters(ps)
     ev = res.evaluate(cr.y, l0, e, jacobian=False)
     err = pose_error(res, res.split(cr.y)[0], np.array(rep.nominal_pose))
-    slack = 1e-12                          # float error of the sampled DK solutions
-    assert np.all(np.array(rep.lower) - slack <= err) and np.all(err <= np.array(rep.upper)
-                                                                   + slack)
-    t = rep.tensions
-    assert np.all(np.array(t.winch_min) - slack <= ev.cable.tau_a)
-    assert np.all(ev.cable.tau_a <= np.array(t.winch_max) + slack)
-    assert np.all(np.array(t.platform_min) - slack <= ev.cable.tau_b)
-    assert np.all(ev.cable.tau_b <= np.array(t.platform_max) + slack)
+    assert_inside(rep, err, ev.cable.tau_a, ev.cable.tau_b)
     return rep
 
 
