@@ -599,7 +599,6 @@ class _Verifier:
     def _refine(self, improved, okk, eids, it_obj, it_side, lo, hi, ye, best, best_pt):
         """Projected gradient ascent along the branch inside the boxes, then proofs."""
         sp = self.space
-        is_e = np.array([p.kind == "E" for p in sp.parameters])
         sides = np.array([-1.0, 1.0])
         js = np.array([j for j, _ in improved])
         ks = np.array([k for _, k in improved])
@@ -617,7 +616,6 @@ class _Verifier:
             better = conv & (f_new > fval)
             p[better], y[better], fval[better] = p_new[better], y_new[better], f_new[better]
             step = np.where(better[:, None], step, 0.5 * step)
-        del is_e
         _, okp, t = self.prove(y, p)
         linked = okp & self.in_tube(eids[okk][js], t, p)
         for r, k in enumerate(ks):
