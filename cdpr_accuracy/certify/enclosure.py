@@ -55,7 +55,8 @@ from ..kinematics.residual import Residual
 from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval import concatenate, round_down, round_up
-from .interval_model import IntervalResidual, planar_residual_hessian
+from .interval_model import (IntervalResidual, force_coordinates, force_derivatives,
+                             planar_slope_hessian, slope_coordinates, slope_jacobian)
 from .krawczyk import krawczyk_test, preconditioners
 
 __all__ = ["AffineEnclosure", "enclose_branch", "PointProof", "prove_points",
@@ -103,59 +104,101 @@ def _q_columns(space: ParameterSpace, jac_l0, jac_k):
 
 
 def float_sensitivities(space: ParameterSpace, res: Residual, y: np.ndarray,
-                        p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                        p: np.ndarray, slope: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """At solutions ``y`` (B, N) for parameters ``p`` (B, m): ``(C, good, S, jac)`` with
-    ``C`` the inverse Jacobian, ``S = dy/dq`` (B, N, m) (q: 1/E or L0) and ``jac`` dH/dy."""
+    ``C`` the inverse Jacobian, ``S = dy/dq`` (B, N, m) (q: 1/E or L0) and ``jac`` dH/dy.
+    With ``slope``, all three are in the slope coordinates ``v`` of
+    :func:`~cdpr_accuracy.certify.interval_model.slope_coordinates` (``S = dv/dq``)."""
     l0, e = space.cable_parameters(p)
     ev = res.evaluate(y, l0, e, parameter_jacobian=True)
-    precond, good = preconditioners(ev.jac)
+    jac = slope_jacobian(ev.jac, slope_coordinates(y)) if slope else ev.jac
+    precond, good = preconditioners(jac)
     jac_k = -ev.jac_e * (e * e)[:, None, :]             # dH/dkappa = -E^2 dH/dE
     jq = _q_columns(space, ev.jac_l0, jac_k)
     sens = -(precond @ jq)
-    return precond, good, sens, ev.jac
+    return precond, good, sens, jac
 
 
 @dataclass
 class AffineEnclosure:
     """Proven affine enclosures of the branch over parameter boxes (B boxes, N unknowns).
 
-    ``ok`` (B,): for every ``q in q_box`` exactly one solution lies in
-    ``y_c + S (q - q_c) + z_unique`` (the box of the Krawczyk test), and it lies in
-    ``y_c + S (q - q_c) + z`` (its image, tighter). ``y`` (B, N) encloses all of them
-    (m, rad, N).
-    ``dy_dq`` (B, N, m) encloses dy/dq over the box where ``sens_ok``; q is 1/E
-    (1/Pa) for moduli, L0 (m) for rest lengths.
+    The tube is written in the coordinates ``v`` of the proof: the unknowns y
+    themselves, or (``slope``, planar robots) the slope coordinates
+    ``v = (pose, Fx, Fz/Fx)`` of :func:`~cdpr_accuracy.certify.interval_model.slope_coordinates`
+    (a bijection for ``Fx > 0``). ``ok`` (B,): for every ``q in q_box`` exactly one
+    solution lies in ``v_c + S (q - q_c) + z_unique`` (the box of the Krawczyk test),
+    and it lies in ``v_c + S (q - q_c) + z`` (its image, tighter); ``v_c`` is stored
+    as ``y_c`` and ``S = dv/dq`` as ``sens``. ``y`` (B, N) encloses all of these
+    solutions in the unknowns y (m, rad, N), and ``dy_dq`` (B, N, m) encloses dy/dq
+    over the box where ``sens_ok``; q is 1/E (1/Pa) for moduli, L0 (m) for rest lengths.
     """
 
     ok: np.ndarray
-    q_box: IA
+    q_box: IA | None
     q_c: np.ndarray
     y_c: np.ndarray
     sens: np.ndarray
     z: IA
-    y: IA
+    y: IA | None
     dy_dq: IA | None
-    sens_ok: np.ndarray
+    sens_ok: np.ndarray | None
     tests: int
     z_unique: IA | None = None
+    slope: bool = False
+
+    @classmethod
+    def gather(cls, pairs: list[tuple["AffineEnclosure", int]]) -> "AffineEnclosure":
+        """The tubes of rows ``(enclosure, row)`` of enclosures of one robot, stacked
+        (for :meth:`contains_solution` and :meth:`predict`)."""
+        first = pairs[0][0]
+        z_u = [(e.z_unique if e.z_unique is not None else e.z) for e, _ in pairs]
+        return cls(np.array([e.ok[r] for e, r in pairs]), None,
+                   np.stack([e.q_c[r] for e, r in pairs]),
+                   np.stack([e.y_c[r] for e, r in pairs]),
+                   np.stack([e.sens[r] for e, r in pairs]),
+                   IA(np.stack([e.z.lo[r] for e, r in pairs]),
+                      np.stack([e.z.hi[r] for e, r in pairs])),
+                   None, None, None, 0,
+                   IA(np.stack([z.lo[r] for z, (_, r) in zip(z_u, pairs)]),
+                      np.stack([z.hi[r] for z, (_, r) in zip(z_u, pairs)])),
+                   first.slope)
+
+    def tube_coordinates(self, y):
+        """Unknowns y (floats or boxes, (..., N)) in the coordinates of the tube."""
+        return slope_coordinates(y) if self.slope else y
 
     def offset(self, q: IA, rows: np.ndarray | None = None) -> IA:
-        """Enclosure of ``y_c + S (q - q_c)`` (B', N) for point-like boxes ``q`` (B', m)
-        inside the parameter boxes ``rows``."""
+        """Enclosure of ``v_c + S (q - q_c)`` (B', N) for point-like boxes ``q`` (B', m)
+        inside the parameter boxes ``rows`` (tube coordinates)."""
         rows = np.arange(len(self.ok)) if rows is None else rows
         dq = q - self.q_c[rows]
         return self.y_c[rows] + (self.sens[rows] @ dq[..., None])[..., 0]
 
-    def contains_solution(self, t: IA, q: IA, rows: np.ndarray | None = None) -> np.ndarray:
-        """True where the box ``t`` (B', N) lies in ``y_c + S (q - q_c) + z_unique`` for
-        **every** q of the (tiny) box ``q``: then the unique solution of the branch
-        enclosure at a parameter of ``q`` is the solution in ``t``."""
+    def predict(self, q: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Float predictions of the unknowns y (B', N) at float q (B', m) (first order)."""
         rows = np.arange(len(self.ok)) if rows is None else rows
+        v = self.y_c[rows] + (self.sens[rows] @ (q - self.q_c[rows])[..., None])[..., 0]
+        return force_coordinates(v) if self.slope else v
+
+    def contains_solution(self, t: IA, q: IA, rows: np.ndarray | None = None) -> np.ndarray:
+        """True where the box ``t`` (B', N) of unknowns y lies in the tube
+        ``v_c + S (q - q_c) + z_unique`` for **every** q of the (tiny) box ``q``: then
+        the unique solution of the branch enclosure at a parameter of ``q`` is the
+        solution in ``t``."""
+        rows = np.arange(len(self.ok)) if rows is None else rows
+        ok = self.ok[rows].copy()
+        if self.slope:
+            n = (t.shape[-1] - 3) // 2
+            ok &= np.all(t.lo[..., 3:3 + n] > 0.0, axis=-1)
+            safe = IA(np.where(ok[:, None], t.lo, 1.0), np.where(ok[:, None], t.hi, 1.0))
+            t = slope_coordinates(safe)
         off = self.offset(q, rows)
         z = (self.z_unique if self.z_unique is not None else self.z)[rows]
         lo_ok = t.lo >= round_up(off.hi + z.lo)
         hi_ok = t.hi <= round_down(off.lo + z.hi)
-        return self.ok[rows] & np.all(lo_ok & hi_ok, axis=-1)
+        return ok & np.all(lo_ok & hi_ok, axis=-1)
 
 
 def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray,
@@ -164,42 +207,53 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
                    ires: IntervalResidual | None = None) -> AffineEnclosure:
     """Affine enclosures of the branch through float solutions ``y_center`` (B, N),
     solved at the centres ``q_c`` of the boxes ``q_box(space, p_lo, p_hi)`` (the
-    centre is the midpoint in q, so solve at :func:`box_centres`)."""
+    centre is the midpoint in q, so solve at :func:`box_centres`). Planar robots are
+    proven in the slope coordinates (``slope``), spatial ones in y."""
     res = res or Residual(space.robot)
     ires = ires or IntervalResidual(space.robot)
     y_c = np.atleast_2d(np.asarray(y_center, float))
     batch, size = y_c.shape
+    n = space.robot.n_cables
+    second = space.robot.planar
     qb = q_box(space, p_lo, p_hi)
     q_c = qb.mid()
     p_c = q_to_p(space, q_c)
-    precond, good, sens, _ = float_sensitivities(space, res, y_c, p_c)
-    good &= np.all(np.isfinite(sens), axis=(1, 2)) & np.all(np.isfinite(y_c), axis=1)
+    good = np.all(np.isfinite(y_c), axis=1)
+    if second:
+        # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
+        good &= np.all(y_c[:, 3:3 + n] > 0.0, axis=1)
+    y_c = np.where(good[:, None], y_c, np.where(np.arange(size) < 3, 0.0, 1.0))
+    precond, good_c, sens, _ = float_sensitivities(space, res, y_c, p_c, slope=second)
+    good &= good_c & np.all(np.isfinite(sens), axis=(1, 2))
     sens = np.where(good[:, None, None], sens, 0.0)
+    v_c = slope_coordinates(y_c) if second else y_c               # centre of the tube
     dq = qb - q_c
-    y0 = y_c + (sens @ dq[..., None])[..., 0]                     # y_c + S (Q - q_c)
+    y0 = v_c + (sens @ dq[..., None])[..., 0]                     # v_c + S (Q - q_c)
     l0_b, e_b = cable_boxes(space, qb)
     l0_c, e_c = cable_boxes(space, IA(q_c))
     qvars = [(par.kind, par.cable) for par in space.parameters]
-    second = space.robot.planar
-    # H, J and dH/dq at the centre (point boxes; q_c enters as a tiny E interval)
-    evc = ires.evaluate(IA(y_c), l0_c, e_c, jacobian=True)
+    # G, its Jacobian and dG/dq at the centre (point boxes; q_c enters as a tiny E
+    # interval; in slope coordinates G(v_c) = H(y') on the tiny box y' = (pose, Fx, Fx t))
+    y_at_c = force_coordinates(IA(v_c)) if second else IA(y_c)
+    evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True)
     ch = (precond @ evc.h[..., None])[..., 0]
     if second:
+        jac_c = slope_jacobian(evc.jac, IA(v_c))                   # dG/dv at the centre
         jq_c = _q_columns(space, evc.jac_l0, evc.jac_k)
-        cj_c = precond @ evc.jac                                   # C J(y_c, q_c)
+        cj_c = precond @ jac_c                                     # C J(v_c, q_c)
         cd_c = cj_c @ sens + precond @ jq_c
-        d_c = evc.jac @ sens + jq_c                                # D at the centre
+        d_c = jac_c @ sens + jq_c                                  # D at the centre
         wmat = np.concatenate([sens, np.broadcast_to(np.eye(space.m), (batch, space.m,
                                                                      space.m))], axis=1)
         # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
         # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
         # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
-        hs_c = planar_residual_hessian(ires, IA(y_c), l0_c, e_c, qvars).mid()
+        hs_c = planar_slope_hessian(ires, IA(v_c), l0_c, e_c, qvars).mid()
         hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
         dj = (hs_c @ wmat[:, None])[:, :, :size, :]               # (B, N, N, m)
         emat = -np.einsum("bij,bjkl,bkn->blin", precond, dj, precond)   # (B, m, N, N)
         emat = np.where(np.isfinite(emat), emat, 0.0)
-        ej_c = (emat @ evc.jac[:, None]).transpose(0, 2, 3, 1)     # E_l J_c (B, N, N, m)
+        ej_c = (emat @ jac_c[:, None]).transpose(0, 2, 3, 1)       # E_l J_c (B, N, N, m)
 
     def e_term(rows, x: IA, d: IA) -> IA:
         """Enclose ``sum_l E_l x (q_l - q_c,l)`` for x (b, N) or (b, N, K)."""
@@ -215,7 +269,7 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         ybox = y0[rows] + z
         if second:
             # second-order forms around the centre with the Hessian over the box
-            hs = planar_residual_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars)
+            hs = planar_slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars)
             nb, nn, nv, _ = hs.shape
             chs = (precond[rows] @ hs.reshape(nb, nn, nv * nv)).reshape(nb, nn, nv, nv)
             w = wmat[rows][:, None]                                # (b, 1, V, m)
@@ -251,7 +305,7 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
 
     # first remainder box: the centre residual plus a fraction of the first-order motion
     rad0 = (0.01 * (np.abs(sens) @ dq.rad()[..., None])[..., 0] + 2.0 * ch.mag()
-            + 1e-13 * (1.0 + np.abs(y_c)))
+            + 1e-13 * (1.0 + np.abs(v_c)))
     z_lo, z_hi = -rad0, rad0.copy()
     ok = np.zeros(batch, dtype=bool)
     todo = np.flatnonzero(good)
@@ -286,14 +340,15 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
             finite &= ~np.any(img.hi - img.lo > 4.0 * wz, axis=1)
         nxt = todo[fail][finite]
         img = img[finite]
-        grow = 0.25 * (img.hi - img.lo) + 1e-15 * (1.0 + np.abs(y_c[nxt]))
+        grow = 0.25 * (img.hi - img.lo) + 1e-15 * (1.0 + np.abs(v_c[nxt]))
         z_lo[nxt] = np.minimum(z_lo[nxt], img.lo) - grow
         z_hi[nxt] = np.maximum(z_hi[nxt], img.hi) + grow
         todo = nxt
     z_fin = IA(np.where(ok[:, None], k_lo, -np.inf), np.where(ok[:, None], k_hi, np.inf))
     # the proof holds on Z; the image K (inside Z) is a tighter enclosure of z
-    y_all = IA(np.where(ok[:, None], (y0 + z_fin).lo, -np.inf),
-               np.where(ok[:, None], (y0 + z_fin).hi, np.inf))
+    v_all = y0 + IA(np.where(ok[:, None], k_lo, 0.0), np.where(ok[:, None], k_hi, 0.0))
+    y_ok = force_coordinates(v_all) if second else v_all
+    y_all = IA(np.where(ok[:, None], y_ok.lo, -np.inf), np.where(ok[:, None], y_ok.hi, np.inf))
     sens_ok = np.zeros(batch, dtype=bool)
     dy_dq = None
     if sensitivities and space.m and "rows" in last:
@@ -303,13 +358,17 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         dlt, ok_s = _delta_enclosure(m, cd, np.concatenate(last["v"]))
         d_lo = np.full((batch, size, space.m), -np.inf)
         d_hi = np.full((batch, size, space.m), np.inf)
-        full = sens[rows] + dlt
+        full = sens[rows] + dlt                                    # dv/dq over the box
+        if second:
+            full = force_derivatives(full, v_all[rows])            # dy/dq
+        ok_s &= np.all(np.isfinite(full.lo) & np.isfinite(full.hi), axis=(1, 2))
         d_lo[rows] = np.where(ok_s[:, None, None], full.lo, -np.inf)
         d_hi[rows] = np.where(ok_s[:, None, None], full.hi, np.inf)
         sens_ok[rows] = ok_s
         dy_dq = IA(d_lo, d_hi)
     z_box = IA(np.where(ok[:, None], z_lo, -np.inf), np.where(ok[:, None], z_hi, np.inf))
-    return AffineEnclosure(ok, qb, q_c, y_c, sens, z_fin, y_all, dy_dq, sens_ok, tests, z_box)
+    return AffineEnclosure(ok, qb, q_c, v_c, sens, z_fin, y_all, dy_dq, sens_ok, tests, z_box,
+                           slope=second)
 
 
 def _quadratic_form(cr: IA, d: IA) -> IA:

@@ -29,7 +29,8 @@ from .interval import asinh, concatenate, log1p_over_x
 __all__ = ["IntervalCable", "interval_cable", "interval_cable_position",
            "interval_cable_with_partials", "interval_means",
            "IntervalResidual",
-           "IntervalResidualEval", "PI"]
+           "IntervalResidualEval", "PI", "force_coordinates", "force_derivatives", "planar_slope_hessian",
+           "slope_coordinates", "slope_jacobian"]
 
 PI = IA(np.pi, np.nextafter(np.pi, np.inf))   # np.pi < pi < next double
 
@@ -566,36 +567,86 @@ class IntervalResidual:
         return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
 
 
-def planar_residual_hessian(ires: IntervalResidual, y: IA, l0: IA, e: IA,
-                            qvars: list[tuple[str, int]]) -> IA | None:
-    """Enclosure over boxes of the Hessian tensor ``d2 H_i / dw_a dw_b`` (B, N, V, V)
-    of a planar robot's residual in the variables ``w = (y, q)``, V = N + len(qvars),
-    ``q`` the uncertain parameters ``(kind, cable)``: ``"E"`` enters as the compliance
-    ``kappa = 1/E``, ``"L0"`` as the rest length. None for spatial robots.
+def slope_coordinates(y):
+    """Unknowns ``(pose, Fx, Fz)`` to the slope coordinates ``v = (pose, Fx, t)``,
+    ``t = Fz / Fx`` the slope of the cable at its platform end (float arrays or
+    interval boxes, last axis N; ``Fx > 0`` is the caller's condition)."""
+    n = (y.shape[-1] - 3) // 2
+    if isinstance(y, IA):
+        return concatenate([y[..., :3 + n], y[..., 3 + n:] / y[..., 3:3 + n]], -1)
+    return np.concatenate([y[..., :3 + n], y[..., 3 + n:] / y[..., 3:3 + n]], -1)
 
-    With ``V(s) = Fz - w s``, ``T = sqrt(Fx^2 + V^2)`` and ``c = kappa / A``:
-    ``x = c Fx L0 + int_0^L0 Fx/T ds``, ``z = c (Fz L0 - w L0^2 / 2) + int_0^L0 V/T ds``.
-    Second derivatives (the integrals as ``L0 / Fx^2`` times the means over
-    ``t = V/Fx`` of the functions of :func:`_second_derivative_means`; ``_A``: at
-    ``s = L0``)::
 
-        x_FxFx = -3 I[t^2/s^5]   x_FxFz = z_FxFx = I[t(2 - t^2)/s^5]
-        x_FzFz = z_FxFz = -I[(1 - 2t^2)/s^5]   z_FzFz = -3 I[t/s^5]
-        x_FxL0 = c + V_A^2/T_A^3   x_FzL0 = z_FxL0 = -Fx V_A/T_A^3   x_L0L0 = w Fx V_A/T_A^3
-        z_FzL0 = c + Fx^2/T_A^3    z_L0L0 = -w c - w Fx^2/T_A^3
-        x_Fxk = L0/A  x_L0k = Fx/A  z_Fzk = L0/A  z_L0k = (Fz - w L0)/A  (k = kappa)
+def force_coordinates(v):
+    """Inverse of :func:`slope_coordinates`: ``Fz = Fx t``."""
+    n = (v.shape[-1] - 3) // 2
+    if isinstance(v, IA):
+        return concatenate([v[..., :3 + n], v[..., 3 + n:] * v[..., 3:3 + n]], -1)
+    return np.concatenate([v[..., :3 + n], v[..., 3 + n:] * v[..., 3:3 + n]], -1)
 
-    Geometry (``rb`` = R(theta) b, ``drb/dtheta = (-rb_z, rb_x)``, ``sigma_i`` the sign
-    of ``dx_i``, constant on the box or the result is the whole line there): the
+
+def slope_jacobian(jac, v):
+    """``dH/dv = dH/dy . dy/dv`` (..., N, N) from ``jac = dH/dy`` and ``v``: the Fx
+    columns gain ``t dH/dFz``, the t columns are ``Fx dH/dFz`` (floats or intervals)."""
+    n = (v.shape[-1] - 3) // 2
+    fx, t = v[..., None, 3:3 + n], v[..., None, 3 + n:]
+    jf, jz = jac[..., 3:3 + n], jac[..., 3 + n:]
+    parts = [jac[..., :3], jf + jz * t, jz * fx]
+    if isinstance(jac, IA) or isinstance(v, IA):
+        return concatenate(parts, -1)
+    return np.concatenate(parts, -1)
+
+
+def force_derivatives(dv: IA, v: IA) -> IA:
+    """Derivatives ``dy/ds = dy/dv . dv/ds`` (..., N, K) of the unknowns from those of
+    the slope coordinates ``dv`` (..., N, K) over boxes ``v`` (..., N):
+    ``dFz = t dFx + Fx dt``."""
+    n = (v.shape[-1] - 3) // 2
+    fx, t = v[..., 3:3 + n, None], v[..., 3 + n:, None]
+    return concatenate([dv[..., :3 + n, :], t * dv[..., 3:3 + n, :] + fx * dv[..., 3 + n:, :]],
+                       -2)
+
+
+def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
+                         qvars: list[tuple[str, int]]) -> IA | None:
+    """Enclosure over boxes of the Hessian tensor ``d2 G_i / dw_a dw_b`` (B, N, V, V)
+    of a planar robot's residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope
+    coordinates ``v = (x, z, theta, Fx_1..n, t_1..n)`` (:func:`slope_coordinates`)
+    and the uncertain parameters: ``w = (v, q)``, V = N + len(qvars), ``q`` given as
+    ``(kind, cable)`` with ``"E"`` entering as the compliance ``kappa = 1/E`` and
+    ``"L0"`` as the rest length. None for spatial robots.
+
+    Why these coordinates: along a solution branch a cable's force mostly changes in
+    magnitude at a fixed direction, and the chord of a light cable depends on the
+    force mainly through its direction. In ``(Fx, Fz)`` that dependence is a strongly
+    curved function whose interval Hessian, multiplied by the force variation squared
+    and by the cable stiffness in the preconditioned contraction, dominates the
+    remainder; in ``(Fx, t)`` it depends on ``t`` alone, which barely moves.
+
+    With ``d = w L0 / Fx``, ``b = t - d``, ``phi_x = 1/s``, ``phi_z = t/s``
+    (``s = sqrt(1 + t^2)``) and ``P = (Fx/w) (Phi(t) - Phi(b))`` (``Phi' = phi``) the
+    sag part of the x (z) equation, the Irvine model gives exactly::
+
+        P_FxFx = -(w L0^2 / Fx^3) phi'(b)   P_FxL0 = (w L0 / Fx^2) phi'(b)
+        P_L0L0 = -(w / Fx) phi'(b)          P_tL0 = phi'(b)
+        P_tFx = (L0/Fx) (mean_[b,t] phi' - phi'(b)) = (w L0^2/Fx^2) int_0^1 r phi''(t - d r) dr
+        P_tt = L0 mean_[b,t] phi''
+
+    (``phi_x' = -t/s^3``, ``phi_x'' = (2t^2 - 1)/s^5``, ``phi_z' = 1/s^3``,
+    ``phi_z'' = -3t/s^5``), plus the elastic parts ``kappa L0 Fx / A`` and
+    ``kappa L0 (Fx t - w L0/2) / A``, bilinear in their variables. Geometry
+    (``rb = R(theta) b``, ``drb/dtheta = (-rb_z, rb_x)``, ``sigma_i`` the sign of
+    ``dx_i``, constant on the box or the result is the whole line there): the
     x-equation has ``d2/dtheta2 = sigma rb_x``, the z-equation ``rb_z``; the moment
-    ``M_i = -sigma rb_z Fx + rb_x Fz`` has ``M_thth = -M_i``, ``M_thFx = -sigma rb_x``,
-    ``M_thFz = -rb_z``; the force equations are linear.
+    ``M_i = Fx (rb_x t - sigma rb_z)`` has ``M_thth = -M_i``,
+    ``M_thFx = -(sigma rb_x + t rb_z)``, ``M_tht = -Fx rb_z``, ``M_Fxt = rb_x``; the
+    vertical force ``-sum Fx t`` has ``-1`` in (Fx, t); the horizontal one is linear.
     """
     robot = ires.robot
     if not robot.planar:
         return None
     n = ires.n
-    batch = y.shape[0]
+    batch = v.shape[0]
     size = ires.size
     nv = size + len(qvars)
     lo = np.zeros((batch, size, nv, nv))
@@ -606,65 +657,84 @@ def planar_residual_hessian(ires: IntervalResidual, y: IA, l0: IA, e: IA,
             lo[:, i, aa, bb] = val.lo
             hi[:, i, aa, bb] = val.hi
 
-    rb = ires._rotated_attachments(y[:, 0:3])[-1]
+    def add(i, a, b, val: IA):
+        put(i, a, b, IA(lo[:, i, a, b], hi[:, i, a, b]) + val)
+
+    rb = ires._rotated_attachments(v[:, 0:3])[-1]
     rbx, rbz = rb[..., 0], rb[..., 2]                                 # (B, n)
-    dx = y[:, 0:1] + rbx - ires.anchors[None, :, 0]
+    dx = v[:, 0:1] + rbx - ires.anchors[None, :, 0]
     sigma = np.where(dx.lo > 0.0, 1.0, np.where(dx.hi < 0.0, -1.0, np.nan))
-    fx = y[:, 3:3 + n]
-    fz = y[:, 3 + n:3 + 2 * n]
+    fx = v[:, 3:3 + n]
+    t = v[:, 3 + n:3 + 2 * n]
     w = ires.weight
     area = ires.area
     kappa = 1.0 / e
-    c = kappa / area
-    a = fz / fx
-    b = (fz - w * l0) / fx
-    q2, q21, q12, q1 = _second_derivative_means(a, b)
-    k = l0 / fx.sqr()
-    va = fz - w * l0
-    ta2 = fx.sqr() + va.sqr()
-    ta3 = ta2 * ta2.sqrt()
+    wl = w * l0
+    d = wl / fx
+    b = t - d
+    sb2 = b.sqr() + 1.0
+    inv_sb3 = 1.0 / (sb2 * sb2.sqrt())
+    dphi_b = [-(b * inv_sb3), inv_sb3]                                # phi_x'(b), phi_z'(b)
+    _, _, m2, m3, _ = interval_means(t, b, d)
+    mean_dphi = [-m3, m2]                                             # means of phi' over [b, t]
+    _, _, q12, q1 = _second_derivative_means(t, b)
+    mean_ddphi = [-q12, -3.0 * q1]                                    # means of phi''
+    # range of phi'' over the hull of [b, t] (for int_0^1 r phi'' = range / 2)
+    tl = np.clip(b.lo, -1e300, 1e300)
+    th = np.clip(t.hi, -1e300, 1e300)
+    tt = IA(np.minimum(tl, th), np.maximum(tl, th))
+    tt2 = tt.sqr()
+    inv_s5 = 1.0 / ((tt2 + 1.0).sqr() * (tt2 + 1.0).sqrt())
+    range_ddphi = [(2.0 * tt2 - 1.0) * inv_s5, -3.0 * tt * inv_s5]
+    l0fx = l0 / fx
     col_fx = 3 + np.arange(n)
-    col_fz = 3 + n + np.arange(n)
-    qcol = {}
-    for j, (kind, cab) in enumerate(qvars):
-        qcol[(kind, cab)] = size + j
-    mom = 2 * n + 2
+    col_t = 3 + n + np.arange(n)
+    qcol = {(kind, cab): size + j for j, (kind, cab) in enumerate(qvars)}
+    fz_row, mom = 2 * n + 1, 2 * n + 2
     m_sum = None
     for i in range(n):
         sg = sigma[:, i]
-        fxi, fzi = fx[:, i], fz[:, i]
-        cf, cz = col_fx[i], col_fz[i]
-        xr, zr = i, n + i
-        put(xr, cf, cf, -3.0 * k[:, i] * q2[:, i])
-        put(xr, cf, cz, k[:, i] * q21[:, i])
-        put(xr, cz, cz, -(k[:, i] * q12[:, i]))
-        put(zr, cf, cf, k[:, i] * q21[:, i])
-        put(zr, cf, cz, -(k[:, i] * q12[:, i]))
-        put(zr, cz, cz, -3.0 * k[:, i] * q1[:, i])
+        fxi, ti, l0i = fx[:, i], t[:, i], l0[:, i]
+        cf, ct = col_fx[i], col_t[i]
+        cl, ck = qcol.get(("L0", i)), qcol.get(("E", i))
+        for row, k in ((i, 0), (n + i, 1)):
+            p1 = dphi_b[k][:, i]
+            put(row, cf, cf, -(w[i] * l0i.sqr() / (fxi.sqr() * fxi)) * p1)
+            natural = l0fx[:, i] * (mean_dphi[k][:, i] - p1)
+            weighted = (w[i] * l0i.sqr() / fxi.sqr()) * range_ddphi[k][:, i] * 0.5
+            both = natural.intersect(weighted)
+            bad = np.isnan(both.lo) | np.isnan(both.hi)
+            put(row, cf, ct, IA(np.where(bad, natural.lo, both.lo),
+                                np.where(bad, natural.hi, both.hi)))
+            put(row, ct, ct, l0i * mean_ddphi[k][:, i])
+            if cl is not None:
+                put(row, cf, cl, (wl[:, i] / fxi.sqr()) * p1)
+                put(row, cl, cl, -(w[i] / fxi) * p1)
+                put(row, ct, cl, p1)
+        # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
+        kap_a = kappa[:, i] / area[i]
+        add(n + i, cf, ct, l0i * kap_a)
+        if cl is not None:
+            add(i, cf, cl, kap_a)
+            add(n + i, cf, cl, ti * kap_a)
+            add(n + i, ct, cl, fxi * kap_a)
+            add(n + i, cl, cl, -(w[i] * kap_a))
+        if ck is not None:
+            put(i, cf, ck, l0i / area[i])
+            put(n + i, cf, ck, l0i * ti / area[i])
+            put(n + i, ct, ck, l0i * fxi / area[i])
+            if cl is not None:
+                put(i, cl, ck, fxi / area[i])
+                put(n + i, cl, ck, (fxi * ti - w[i] * l0i) / area[i])
         # geometry
-        put(xr, 2, 2, rbx[:, i] * sg)
-        put(zr, 2, 2, rbz[:, i])
-        m_i = -(rbz[:, i] * fxi * sg) + rbx[:, i] * fzi
+        put(i, 2, 2, rbx[:, i] * sg)
+        put(n + i, 2, 2, rbz[:, i])
+        m_i = fxi * (rbx[:, i] * ti - rbz[:, i] * sg)
         m_sum = m_i if m_sum is None else m_sum + m_i
-        put(mom, 2, cf, -(rbx[:, i] * sg))
-        put(mom, 2, cz, -rbz[:, i])
-        if ("L0", i) in qcol:
-            cl = qcol[("L0", i)]
-            va_i, ta3_i = va[:, i], ta3[:, i]
-            put(xr, cf, cl, c[:, i] + va_i.sqr() / ta3_i)
-            put(xr, cz, cl, -(fxi * va_i) / ta3_i)
-            put(zr, cf, cl, -(fxi * va_i) / ta3_i)
-            put(zr, cz, cl, c[:, i] + fxi.sqr() / ta3_i)
-            put(xr, cl, cl, w[i] * fxi * va_i / ta3_i)
-            put(zr, cl, cl, -(w[i] * c[:, i]) - w[i] * fxi.sqr() / ta3_i)
-        if ("E", i) in qcol:
-            ck = qcol[("E", i)]
-            put(xr, cf, ck, l0[:, i] / area[i])
-            put(zr, cz, ck, l0[:, i] / area[i])
-            if ("L0", i) in qcol:
-                cl = qcol[("L0", i)]
-                put(xr, cl, ck, fxi / area[i])
-                put(zr, cl, ck, (fzi - w[i] * l0[:, i]) / area[i])
+        put(mom, 2, cf, -(rbx[:, i] * sg + ti * rbz[:, i]))
+        put(mom, 2, ct, -(fxi * rbz[:, i]))
+        put(mom, cf, ct, rbx[:, i])
+        put(fz_row, cf, ct, IA(np.full(batch, -1.0)))
     put(mom, 2, 2, -m_sum)
     # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
     bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
@@ -673,4 +743,3 @@ def planar_residual_hessian(ires: IntervalResidual, y: IA, l0: IA, e: IA,
     lo = np.where(np.isnan(lo), -np.inf, lo)
     hi = np.where(np.isnan(hi), np.inf, hi)
     return IA(lo, hi)
-

@@ -231,7 +231,7 @@ class _Verifier:
         q = np.atleast_2d(q_box(self.space, p, p).mid())
         for k, eid in enumerate(enc_ids):
             enc, row = self.store.encs[eid]
-            out[k] = enc.y_c[row] + enc.sens[row] @ (q[k] - enc.q_c[row])
+            out[k] = enc.predict(q[k:k + 1], np.array([row]))[0]
         return out
 
     def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray,
@@ -244,15 +244,7 @@ class _Verifier:
         if not valid.any():
             return ok
         sel = np.flatnonzero(valid)
-        rows = [self.store.encs[enc_ids[k]] for k in sel]
-        gathered = AffineEnclosure(
-            np.array([e.ok[r] for e, r in rows]), None,
-            np.stack([e.q_c[r] for e, r in rows]), np.stack([e.y_c[r] for e, r in rows]),
-            np.stack([e.sens[r] for e, r in rows]),
-            IA(np.stack([e.z.lo[r] for e, r in rows]), np.stack([e.z.hi[r] for e, r in rows])),
-            None, None, None, 0,
-            IA(np.stack([e.z_unique.lo[r] for e, r in rows]),
-               np.stack([e.z_unique.hi[r] for e, r in rows])))
+        gathered = AffineEnclosure.gather([self.store.encs[enc_ids[k]] for k in sel])
         ph = p if p_hi is None else p_hi
         qp = q_box(self.space, np.minimum(p[sel], ph[sel]), np.maximum(p[sel], ph[sel]))
         ok[sel] = gathered.contains_solution(t[sel], qp)
