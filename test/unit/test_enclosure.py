@@ -8,7 +8,9 @@ import pytest
 from cdpr_accuracy.certify.enclosure import (box_centres, enclose_branch, prove_points,
                                              q_box, q_to_p)
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_model import IntervalResidual, planar_residual_hessian
+from cdpr_accuracy.certify.interval_model import (IntervalResidual, force_coordinates,
+                                                 planar_slope_hessian, slope_coordinates,
+                                                 slope_jacobian)
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
@@ -50,14 +52,16 @@ def test_tube_contains_solutions_and_sensitivities(case):
     ys, conv, _ = _newton_batch(res, space, np.repeat(yc, 200, axis=0), ps, 1e-14, 20)
     assert conv.all()
     # every solution lies in the hull and in the affine tube at its own parameters
+    # (the tube of a planar robot is in the slope coordinates)
+    assert enc.slope
     assert np.all(enc.y.lo[0] <= ys) and np.all(ys <= enc.y.hi[0])
     q = q_box(space, ps, ps)
     off = enc.offset(q, np.zeros(200, dtype=int))
-    z = ys - off.mid()
+    z = enc.tube_coordinates(ys) - off.mid()
     tol = off.rad() + 1e-15
     assert np.all(enc.z.lo[0] - tol <= z) and np.all(z <= enc.z.hi[0] + tol)
     # the remainder is second order: far narrower than the motion over the box
-    motion = enc.y.hi[0] - enc.y.lo[0]
+    motion = slope_coordinates(enc.y[0:1]).rad()[0] * 2
     assert np.all(enc.z.hi[0] - enc.z.lo[0] <= 0.5 * motion + 1e-9)
     # finite-difference sensitivities dy/dq at random points lie in the IFT enclosure
     qc = q_box(space, ps, ps).mid()
@@ -110,46 +114,46 @@ def test_point_proofs_are_tight_and_fail_off_solution(case):
     assert not prove_points(space, off, p).ok[0]
 
 
-def _jw(res, y, l0, e):
-    """Float Jacobian of H in (y, kappa, L0) (N, N + 2n)."""
-    ev = res.evaluate(y[None], l0[None], e[None], parameter_jacobian=True)
+def _jw(res, v, l0, e):
+    """Float Jacobian of G(v) = H(pose, Fx, Fx t) in (v, kappa, L0) (N, N + 2n)."""
+    ev = res.evaluate(force_coordinates(v)[None], l0[None], e[None], parameter_jacobian=True)
     jk = -ev.jac_e * (e * e)[None, None, :]
-    return np.concatenate([ev.jac, jk, ev.jac_l0], axis=-1)[0]
+    return np.concatenate([slope_jacobian(ev.jac, v[None]), jk, ev.jac_l0], axis=-1)[0]
 
 
-def test_planar_hessian_matches_finite_differences_and_encloses_a_box():
+def test_planar_slope_hessian_matches_finite_differences_and_encloses_a_box():
     sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
     ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
     res, ires = Residual(sc.robot), IntervalResidual(sc.robot)
     n, size = 4, 11
     qvars = [("E", i) for i in range(n)] + [("L0", i) for i in range(n)]
     rng = np.random.default_rng(0)
-    scale = np.r_[0.01, 0.01, 0.05, 0.5 * np.ones(2 * n)]
-    box_y = IA(ik.y - 2 * scale, ik.y + 2 * scale)[None]
+    v_nom = slope_coordinates(ik.y)
+    scale = np.r_[0.01, 0.01, 0.05, 0.5 * np.ones(n), 0.02 * np.ones(n)]
+    box_v = IA(v_nom - 2 * scale, v_nom + 2 * scale)[None]
     box_l0 = IA(ik.lengths * 0.98, ik.lengths * 1.02)[None]
     box_e = IA(np.full(n, 4.0e6), np.full(n, 5.0e6))[None]
-    hbox = planar_residual_hessian(ires, box_y, box_l0, box_e, qvars)
+    hbox = planar_slope_hessian(ires, box_v, box_l0, box_e, qvars)
     for _ in range(6):
-        y = ik.y + rng.uniform(-1, 1, size) * scale
+        v = v_nom + rng.uniform(-1, 1, size) * scale
         l0 = ik.lengths * (1 + 0.01 * rng.uniform(-1, 1, n))
         e = rng.uniform(4.1e6, 4.9e6, n)
-        v0 = np.r_[y, 1 / e, l0]
+        w0 = np.r_[v, 1 / e, l0]
+        steps = np.array([1e-6 * abs(w0[b]) if size <= b < size + n else 1e-6 * (1 + abs(w0[b]))
+                          for b in range(size + 2 * n)])
         fd = np.zeros((size, size + 2 * n, size + 2 * n))
         for b in range(size + 2 * n):
-            h = 1e-6 * abs(v0[b]) if size <= b < size + n else 1e-6 * (1 + abs(v0[b]))
             vals = []
             for sg in (1, -1):
-                v = v0.copy()
-                v[b] += sg * h
-                vals.append(_jw(res, v[:size], v[size + n:], 1 / v[size:size + n]))
-            fd[:, :, b] = (vals[0] - vals[1]) / (2 * h)
+                w = w0.copy()
+                w[b] += sg * steps[b]
+                vals.append(_jw(res, w[:size], w[size + n:], 1 / w[size:size + n]))
+            fd[:, :, b] = (vals[0] - vals[1]) / (2 * steps[b])
         # FD noise: ~eps |J| / h per entry
-        jmag = np.abs(_jw(res, y, l0, e))
-        steps = np.array([1e-6 * abs(v0[b]) if size <= b < size + n else 1e-6 * (1 + abs(v0[b]))
-                          for b in range(size + 2 * n)])
+        jmag = np.abs(_jw(res, v, l0, e))
         noise = 1e-9 * jmag.max(axis=1, keepdims=True)[:, :, None] / steps[None, None, :] * 1e3
         tol = 1e-5 * np.abs(fd) + noise + 1e-9
-        hp = planar_residual_hessian(ires, IA(y)[None], IA(l0)[None], IA(e)[None], qvars)
+        hp = planar_slope_hessian(ires, IA(v)[None], IA(l0)[None], IA(e)[None], qvars)
         assert np.all(np.abs(hp.mid()[0] - fd) <= tol)
         # the point Hessian lies in the box enclosure
         assert np.all(hbox.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= hbox.hi[0])

@@ -129,8 +129,8 @@ def _arb_cable_xz(fx, fz, l0, kappa):
 
 
 def _arb_hessian(v):
-    """Second derivatives of (x, z) in (Fx, Fz, kappa, L0) by central differences of
-    the arb closed form at 500-bit precision (step 1e-20 relative for kappa:
+    """Second derivatives of (x, z) in the slope coordinates (Fx, t = Fz/Fx, kappa, L0)
+    by central differences of the arb closed form at 500-bit precision (step 1e-20 relative for kappa:
     truncation ~1e-40, rounding ~1e-100)."""
     old_prec, flint.ctx.prec = flint.ctx.prec, 500
     try:
@@ -150,7 +150,7 @@ def _arb_hessian_at(v):
                 p = list(base)
                 p[i] = p[i] + si * h * (1 if i != 2 else base[2])
                 p[j] = p[j] + sj * h * (1 if j != 2 else base[2])
-                xz = _arb_cable_xz(p[0], p[1], p[3], p[2])       # (Fx, Fz, L0, kappa)
+                xz = _arb_cable_xz(p[0], p[0] * p[1], p[3], p[2])   # (Fx, Fz, L0, kappa)
                 acc = [acc[k] + sign * xz[k] for k in range(2)]
             scale = 4 * h * h * (1 if i != 2 else base[2]) * (1 if j != 2 else base[2])
             out[0, i, j], out[1, i, j] = acc[0] / scale, acc[1] / scale
@@ -159,23 +159,24 @@ def _arb_hessian_at(v):
 
 @pytest.mark.parametrize("width", [0.0, 1e-6, 1e-3])
 def test_cable_hessian_enclosure_contains_arb_values(width):
-    """The cable block of the planar Hessian of H (rows x_1, z_1; columns Fx_1, Fz_1,
-    kappa_1, L0_1) over random boxes contains arb values at random points inside."""
+    """The cable block of the planar Hessian of H in slope coordinates (rows x_1, z_1;
+    columns Fx_1, t_1, kappa_1, L0_1) over random boxes contains arb values at random
+    points inside."""
     from pathlib import Path
 
-    from cdpr_accuracy.certify.interval_model import IntervalResidual, planar_residual_hessian
+    from cdpr_accuracy.certify.interval_model import IntervalResidual, planar_slope_hessian
     from cdpr_accuracy.model.scenario import load_scenario
 
     sc = load_scenario(Path(__file__).resolve().parents[2] / "config" /
                        "merlet2019_planar.yaml")
     ires = IntervalResidual(sc.robot)
     qvars = [("E", 0), ("L0", 0)]
-    cols = [3, 7, 11, 12]                      # Fx_1, Fz_1, kappa_1, L0_1
+    cols = [3, 7, 11, 12]                      # Fx_1, t_1, kappa_1, L0_1
     rng = np.random.default_rng(int(width * 1e7) + 5)
-    y0 = np.array([0.0, -0.2, 0.0, 11.0, 11.0, 9.7, 9.7, -19.8, -19.8, 14.9, 14.9])
+    y0 = np.array([0.0, -0.2, 0.0, 11.0, 11.0, 9.7, 9.7, -1.8, -1.8, 1.54, 1.54])
     for _ in range(6):
-        c = np.array([10 ** rng.uniform(0, 1.5), rng.uniform(-40, 40), rng.uniform(0.5, 3),
-                      1.0 / 10 ** rng.uniform(6, 9)])             # Fx, Fz, L0, kappa
+        c = np.array([10 ** rng.uniform(0, 1.5), rng.uniform(-4, 4), rng.uniform(0.5, 3),
+                      1.0 / 10 ** rng.uniform(6, 9)])             # Fx, t, L0, kappa
         r = width * np.abs(c)
         y_lo, y_hi = y0.copy(), y0.copy()
         y_lo[3], y_hi[3] = c[0] - r[0], c[0] + r[0]
@@ -184,7 +185,7 @@ def test_cable_hessian_enclosure_contains_arb_values(width):
         kap = IA(c[3] - r[3], c[3] + r[3])
         e = 1.0 / kap
         e_box = IA(np.r_[e.lo, 5e6, 5e6, 5e6], np.r_[e.hi, 5e6, 5e6, 5e6])
-        hs = planar_residual_hessian(ires, IA(y_lo, y_hi)[None], l0[None], e_box[None], qvars)
+        hs = planar_slope_hessian(ires, IA(y_lo, y_hi)[None], l0[None], e_box[None], qvars)
         for _ in range(3):
             p = c + r * rng.uniform(-1, 1, 4)
             ref = _arb_hessian([p[0], p[1], p[3], p[2]])

@@ -60,9 +60,11 @@ def test_published_modulus_case_is_certified():
 
 
 def test_too_small_budget_is_not_certified():
-    sc = load_scenario(CONFIG / "merlet2019_planar_lengths.yaml")
+    # the modulus case needs a few dozen boxes (the length case is proven on its root
+    # box alone, so no box budget can be too small for it)
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
     rep = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
-                  redundancy=sc.nominal.redundancy, budget=Budget(max_boxes=3))
+                  redundancy=sc.nominal.redundancy, budget=Budget(max_boxes=2))
     assert rep.success and not rep.certified and rep.status == "not_certified"
     assert "budget exhausted" in rep.message
     open_sides = [c for _, _, c in sides(rep) if not c["certified"]]
