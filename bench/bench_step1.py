@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import fsolve
 
-from cdpr_accuracy.certify.krawczyk import SegmentCertifier
+from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
@@ -64,10 +64,10 @@ def main() -> None:
         nom = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
         space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.nominal_moduli)
         # warm up imports and caches once
-        ExtremalWalk(space, nom, SegmentCertifier(space)).run()
+        ExtremalWalk(space, nom, BranchCertifier(space)).run()
         t_base, poses = timed(lambda: baseline(space, nom), args.repeat)
         t_float, wf = timed(lambda: ExtremalWalk(space, nom).run(), args.repeat)
-        t_cert, wc = timed(lambda: ExtremalWalk(space, nom, SegmentCertifier(space)).run(),
+        t_cert, wc = timed(lambda: ExtremalWalk(space, nom, BranchCertifier(space)).run(),
                            args.repeat)
         assert wc.certified_path, wc.message
         # the baseline solves the same problem: same poses (it has no branch guarantee)

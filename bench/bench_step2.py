@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cdpr_accuracy.certify.krawczyk import SegmentCertifier
+from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.certify.verify import Budget, objectives_for, verify_extrema
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
@@ -63,7 +63,7 @@ def run_case(name, sc, grid, max_time):
     n_pts, s_lo, s_hi = dense_sampling(space, ik, grid)
     t_base = time.perf_counter() - t0
     t0 = time.perf_counter()
-    walk = ExtremalWalk(space, ik, SegmentCertifier(space)).run()
+    walk = ExtremalWalk(space, ik, BranchCertifier(space)).run()
     t_step1 = time.perf_counter() - t0
     out = {}
     for label, objs in (("pose", objectives_for(sc.robot)[:sc.robot.dof]),

@@ -651,14 +651,16 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     nv = size + len(qvars)
     lo = np.zeros((batch, size, nv, nv))
     hi = np.zeros_like(lo)
+    cab = np.arange(n)
 
-    def put(i, a, b, val: IA):
-        for aa, bb in {(a, b), (b, a)}:
-            lo[:, i, aa, bb] = val.lo
-            hi[:, i, aa, bb] = val.hi
-
-    def add(i, a, b, val: IA):
-        put(i, a, b, IA(lo[:, i, a, b], hi[:, i, a, b]) + val)
+    def put(rows, a, b, val: IA, add: bool = False):
+        """Entries (rows[k], a[k], b[k]) and their transposes := (or +=) val[:, k]."""
+        val = val.broadcast_to((batch, len(rows)))
+        if add:
+            val = IA(lo[:, rows, a, b], hi[:, rows, a, b]) + val
+        for aa, bb in ((a, b), (b, a)):
+            lo[:, rows, aa, bb] = val.lo
+            hi[:, rows, aa, bb] = val.hi
 
     rb = ires._rotated_attachments(v[:, 0:3])[-1]
     rbx, rbz = rb[..., 0], rb[..., 2]                                 # (B, n)
@@ -668,74 +670,78 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     t = v[:, 3 + n:3 + 2 * n]
     w = ires.weight
     area = ires.area
-    kappa = 1.0 / e
+    kap_a = (1.0 / e) / area                                          # kappa / A
     wl = w * l0
     d = wl / fx
     b = t - d
     sb2 = b.sqr() + 1.0
     inv_sb3 = 1.0 / (sb2 * sb2.sqrt())
-    dphi_b = [-(b * inv_sb3), inv_sb3]                                # phi_x'(b), phi_z'(b)
     _, _, m2, m3, _ = interval_means(t, b, d)
-    mean_dphi = [-m3, m2]                                             # means of phi' over [b, t]
     _, _, q12, q1 = _second_derivative_means(t, b)
-    mean_ddphi = [-q12, -3.0 * q1]                                    # means of phi''
     # range of phi'' over the hull of [b, t] (for int_0^1 r phi'' = range / 2)
     tl = np.clip(b.lo, -1e300, 1e300)
     th = np.clip(t.hi, -1e300, 1e300)
     tt = IA(np.minimum(tl, th), np.maximum(tl, th))
     tt2 = tt.sqr()
     inv_s5 = 1.0 / ((tt2 + 1.0).sqr() * (tt2 + 1.0).sqrt())
-    range_ddphi = [(2.0 * tt2 - 1.0) * inv_s5, -3.0 * tt * inv_s5]
-    l0fx = l0 / fx
-    col_fx = 3 + np.arange(n)
-    col_t = 3 + n + np.arange(n)
-    qcol = {(kind, cab): size + j for j, (kind, cab) in enumerate(qvars)}
+    col_fx = 3 + cab
+    col_t = 3 + n + cab
+    rows_x, rows_z = cab, n + cab
+    qcol = {(kind, c): size + j for j, (kind, c) in enumerate(qvars)}
+    l_cab = np.array([c for c in cab if ("L0", c) in qcol], dtype=int)
+    k_cab = np.array([c for c in cab if ("E", c) in qcol], dtype=int)
+    lk_cab = np.array([c for c in l_cab if c in set(k_cab)], dtype=int)
+    col_l = np.array([qcol[("L0", c)] for c in l_cab], dtype=int)
+    col_k = np.array([qcol[("E", c)] for c in k_cab], dtype=int)
+    wl2_fx2 = w * l0.sqr() / fx.sqr()
+    # sag parts: phi = 1/s (x rows), t/s (z rows); phi'(b), means of phi' and phi''
+    for rows, dphi_b, mean_dphi, mean_ddphi, range_ddphi in (
+            (rows_x, -(b * inv_sb3), -m3, -q12, (2.0 * tt2 - 1.0) * inv_s5),
+            (rows_z, inv_sb3, m2, -3.0 * q1, -3.0 * tt * inv_s5)):
+        put(rows, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_b)
+        natural = (l0 / fx) * (mean_dphi - dphi_b)
+        weighted = wl2_fx2 * range_ddphi * 0.5
+        both = natural.intersect(weighted)
+        bad = np.isnan(both.lo) | np.isnan(both.hi)
+        put(rows, col_fx, col_t, IA(np.where(bad, natural.lo, both.lo),
+                                    np.where(bad, natural.hi, both.hi)))
+        put(rows, col_t, col_t, l0 * mean_ddphi)
+        if l_cab.size:
+            p1 = dphi_b[:, l_cab]
+            put(rows[l_cab], col_fx[l_cab], col_l, (wl[:, l_cab] / fx[:, l_cab].sqr()) * p1)
+            put(rows[l_cab], col_l, col_l, -(w[l_cab] / fx[:, l_cab]) * p1)
+            put(rows[l_cab], col_t[l_cab], col_l, p1)
+    # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
+    put(rows_z, col_fx, col_t, l0 * kap_a, add=True)
+    if l_cab.size:
+        ka = kap_a[:, l_cab]
+        put(rows_x[l_cab], col_fx[l_cab], col_l, ka, add=True)
+        put(rows_z[l_cab], col_fx[l_cab], col_l, t[:, l_cab] * ka, add=True)
+        put(rows_z[l_cab], col_t[l_cab], col_l, fx[:, l_cab] * ka, add=True)
+        put(rows_z[l_cab], col_l, col_l, -(w[l_cab] * ka), add=True)
+    if k_cab.size:
+        ar = area[k_cab]
+        put(rows_x[k_cab], col_fx[k_cab], col_k, l0[:, k_cab] / ar)
+        put(rows_z[k_cab], col_fx[k_cab], col_k, l0[:, k_cab] * t[:, k_cab] / ar)
+        put(rows_z[k_cab], col_t[k_cab], col_k, l0[:, k_cab] * fx[:, k_cab] / ar)
+    if lk_cab.size:
+        ar = area[lk_cab]
+        cl = np.array([qcol[("L0", c)] for c in lk_cab], dtype=int)
+        ck = np.array([qcol[("E", c)] for c in lk_cab], dtype=int)
+        put(rows_x[lk_cab], cl, ck, fx[:, lk_cab] / ar)
+        put(rows_z[lk_cab], cl, ck, (fx[:, lk_cab] * t[:, lk_cab] - w[lk_cab] * l0[:, lk_cab]) / ar)
+    # geometry
+    two = np.full(n, 2)
+    put(rows_x, two, two, rbx * sigma)
+    put(rows_z, two, two, rbz)
     fz_row, mom = 2 * n + 1, 2 * n + 2
-    m_sum = None
-    for i in range(n):
-        sg = sigma[:, i]
-        fxi, ti, l0i = fx[:, i], t[:, i], l0[:, i]
-        cf, ct = col_fx[i], col_t[i]
-        cl, ck = qcol.get(("L0", i)), qcol.get(("E", i))
-        for row, k in ((i, 0), (n + i, 1)):
-            p1 = dphi_b[k][:, i]
-            put(row, cf, cf, -(w[i] * l0i.sqr() / (fxi.sqr() * fxi)) * p1)
-            natural = l0fx[:, i] * (mean_dphi[k][:, i] - p1)
-            weighted = (w[i] * l0i.sqr() / fxi.sqr()) * range_ddphi[k][:, i] * 0.5
-            both = natural.intersect(weighted)
-            bad = np.isnan(both.lo) | np.isnan(both.hi)
-            put(row, cf, ct, IA(np.where(bad, natural.lo, both.lo),
-                                np.where(bad, natural.hi, both.hi)))
-            put(row, ct, ct, l0i * mean_ddphi[k][:, i])
-            if cl is not None:
-                put(row, cf, cl, (wl[:, i] / fxi.sqr()) * p1)
-                put(row, cl, cl, -(w[i] / fxi) * p1)
-                put(row, ct, cl, p1)
-        # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
-        kap_a = kappa[:, i] / area[i]
-        add(n + i, cf, ct, l0i * kap_a)
-        if cl is not None:
-            add(i, cf, cl, kap_a)
-            add(n + i, cf, cl, ti * kap_a)
-            add(n + i, ct, cl, fxi * kap_a)
-            add(n + i, cl, cl, -(w[i] * kap_a))
-        if ck is not None:
-            put(i, cf, ck, l0i / area[i])
-            put(n + i, cf, ck, l0i * ti / area[i])
-            put(n + i, ct, ck, l0i * fxi / area[i])
-            if cl is not None:
-                put(i, cl, ck, fxi / area[i])
-                put(n + i, cl, ck, (fxi * ti - w[i] * l0i) / area[i])
-        # geometry
-        put(i, 2, 2, rbx[:, i] * sg)
-        put(n + i, 2, 2, rbz[:, i])
-        m_i = fxi * (rbx[:, i] * ti - rbz[:, i] * sg)
-        m_sum = m_i if m_sum is None else m_sum + m_i
-        put(mom, 2, cf, -(rbx[:, i] * sg + ti * rbz[:, i]))
-        put(mom, 2, ct, -(fxi * rbz[:, i]))
-        put(mom, cf, ct, rbx[:, i])
-        put(fz_row, cf, ct, IA(np.full(batch, -1.0)))
-    put(mom, 2, 2, -m_sum)
+    mom_rows = np.full(n, mom)
+    put(mom_rows, two, col_fx, -(rbx * sigma + t * rbz))
+    put(mom_rows, two, col_t, -(fx * rbz))
+    put(mom_rows, col_fx, col_t, rbx)
+    put(np.full(n, fz_row), col_fx, col_t, IA(np.full((batch, n), -1.0)))
+    m_sum = (fx * (rbx * t - rbz * sigma)).sum(axis=1)
+    put(np.array([mom]), np.array([2]), np.array([2]), -m_sum[:, None])
     # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
     bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
     lo[bad] = -np.inf

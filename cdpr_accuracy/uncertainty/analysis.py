@@ -78,9 +78,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         return base
     certifier = None
     if certified_continuation:
-        from ..certify.krawczyk import SegmentCertifier
+        from ..certify.enclosure import BranchCertifier
 
-        certifier = SegmentCertifier(space)
+        certifier = BranchCertifier(space)
     t1 = time.perf_counter()
     walk = ExtremalWalk(space, nom, certifier).run()
     timings["step1"] = time.perf_counter() - t1

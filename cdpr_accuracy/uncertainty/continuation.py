@@ -24,7 +24,11 @@ __all__ = ["ContinuationResult", "Segments", "continue_batch", "certify_segments
            "Certifier"]
 
 class Certifier(Protocol):
-    """Proves continuation steps (see :class:`cdpr_accuracy.certify.krawczyk.SegmentCertifier`)."""
+    """Proves continuation steps (see :class:`cdpr_accuracy.certify.enclosure.BranchCertifier`).
+
+    ``pieces``: into how many sub-steps :func:`certify_segments` first cuts a step."""
+
+    pieces: int
 
     def __call__(self, y_a: np.ndarray, y_b: np.ndarray, p_a: np.ndarray,
                  p_b: np.ndarray) -> np.ndarray:
@@ -200,7 +204,7 @@ def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
 
 
 def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
-                     certifier: Certifier, pieces: int = 8, max_depth: int = 12,
+                     certifier: Certifier, pieces: int | None = None, max_depth: int = 12,
                      tol: float = 1e-13, max_newton: int = 12,
                      max_certificates: int | None = None,
                      max_seconds: float = 10.0, chunk: int = 256) -> tuple[np.ndarray, dict]:
@@ -215,6 +219,7 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     uncertified and ``stats["budget_exhausted"]`` is set (default budget: 20
     certificates per step, at least 5000); likewise after ``max_seconds`` (checked
     between batches of ``chunk`` sub-steps, which also bounds the memory used).
+    ``pieces=None`` takes the certifier's own ``pieces``.
     """
     t_start = time.perf_counter()
     n_seg = len(segs)
@@ -225,6 +230,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
         return ok, stats
     if max_certificates is None:
         max_certificates = max(5000, 20 * n_seg)
+    if pieces is None:
+        pieces = certifier.pieces
     ya, yb, pa, pb, valid = _cut(res, space, segs.y_a, segs.y_b, segs.p_a, segs.p_b, pieces,
                                  tol, max_newton)
     sid = np.repeat(np.arange(n_seg), pieces)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.krawczyk import SegmentCertifier, krawczyk_test
+from cdpr_accuracy.certify.enclosure import BranchCertifier
+from cdpr_accuracy.certify.krawczyk import krawczyk_test
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
@@ -33,7 +34,7 @@ def wide_space(sc, ik, lo):
 def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(setup):
     sc, ik = setup
     space = wide_space(sc, ik, 4e6)
-    cert = SegmentCertifier(space)
+    cert = BranchCertifier(space)
     assert cert.certify_point(ik.y[None], space.upper[None])[0]
     # a box that does not contain the solution cannot pass
     shifted = ik.y + 1e-3
@@ -48,7 +49,7 @@ def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(setup):
 def test_krawczyk_image_encloses_the_solution(setup):
     sc, ik = setup
     space = wide_space(sc, ik, 4e6)
-    cert = SegmentCertifier(space)
+    cert = BranchCertifier(space)
     res = Residual(sc.robot)
     ev = res.evaluate(ik.y[None], ik.lengths[None], ik.young_moduli[None])
     r = 1e-7 * (1 + np.abs(ik.y))
@@ -77,7 +78,7 @@ def test_direct_newton_fails_where_certified_continuation_succeeds(setup):
     assert not conv[0]                                    # one direct Newton solve fails
     cr = continue_batch(res, space, ik.y[None], pa, pb, None)
     assert cr.success[0]
-    cert = SegmentCertifier(space)
+    cert = BranchCertifier(space)
     ok, stats = certify_segments(res, space, cr.segments, cert)
     assert ok.all()
     assert stats["subdivision_depth"] >= 1               # the certificate needed halving
@@ -98,10 +99,19 @@ def first_modulus_step(sc, ik):
 
 
 def test_in_loop_certifier_halves_steps(setup):
-    """With the certifier inside the loop a full-range step is refused and halved."""
+    """With the certifier inside the loop, a step longer than one branch enclosure can
+    prove (E of cables 1 and 3 from 5e6 to 2e6 Pa, which plain continuation takes in
+    one step) is refused and halved; the published edge (5e6 to 4e6) is one step."""
     sc, ik = setup
     space, res, pa, pb = first_modulus_step(sc, ik)
-    cr = continue_batch(res, space, ik.y[None], pa, pb, SegmentCertifier(space))
+    one = continue_batch(res, space, ik.y[None], pa, pb, BranchCertifier(space))
+    assert one.success[0] and one.steps == one.certified_steps == 1 and one.halvings == 0
+    space = wide_space(sc, ik, 2e6)
+    pb = pa.copy()
+    pb[0, [0, 2]] = 2e6
+    plain = continue_batch(res, space, ik.y[None], pa, pb, None)
+    assert plain.success[0] and plain.steps == 1
+    cr = continue_batch(res, space, ik.y[None], pa, pb, BranchCertifier(space))
     assert cr.success[0]
     assert cr.halvings >= 1 and cr.certified_steps == cr.steps >= 2
     plain = continue_batch(res, space, ik.y[None], pa, pb, None)
@@ -113,7 +123,7 @@ def test_certifier_rejects_a_step_that_jumps_branches(setup):
     sc, ik = setup
     space, res, pa, pb = first_modulus_step(sc, ik)
     good = continue_batch(res, space, ik.y[None], pa, pb, None).y
-    cert = SegmentCertifier(space)
+    cert = BranchCertifier(space)
     bogus = good.copy()
     bogus[0, 0] += 0.05                                   # not a solution at pb
     assert not cert(ik.y[None], bogus, pa, pb)[0]
@@ -127,7 +137,7 @@ def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(setup)
     sc, ik = setup
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
     plain = ExtremalWalk(space, ik).run()
-    walk = ExtremalWalk(space, ik, SegmentCertifier(space), certificate_budget=1).run()
+    walk = ExtremalWalk(space, ik, BranchCertifier(space), certificate_budget=1).run()
     assert walk.stats["budget_exhausted"] and walk.stats["redo_codes"] == 15
     assert walk.certified_path and walk.certified_codes.all()
     np.testing.assert_allclose(walk.error, plain.error, atol=1e-11)
@@ -138,8 +148,8 @@ def test_exhausted_budget_is_never_reported_as_certified(setup):
 
     sc, ik = setup
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
-    walk = ExtremalWalk(space, ik, SegmentCertifier(space), certificate_budget=1,
-                        redo_rounds=1).run()
+    walk = ExtremalWalk(space, ik, BranchCertifier(space), certificate_budget=1,
+                        redo_rounds=0).run()
     assert walk.success                         # every code has a (float) solution
     assert not walk.certified_path
     assert not walk.certified_codes[:-1].any()
