@@ -28,9 +28,8 @@ from .interval import asinh, concatenate, log1p_over_x
 
 __all__ = ["IntervalCable", "interval_cable", "interval_cable_position",
            "interval_cable_with_partials", "interval_means",
-           "IntervalResidual",
-           "IntervalResidualEval", "PI", "force_coordinates", "force_derivatives", "planar_slope_hessian",
-           "slope_coordinates", "slope_jacobian"]
+           "IntervalResidual", "IntervalResidualEval", "PI", "force_coordinates",
+           "force_derivatives", "planar_slope_hessian", "slope_coordinates", "slope_jacobian"]
 
 PI = IA(np.pi, np.nextafter(np.pi, np.inf))   # np.pi < pi < next double
 

@@ -130,8 +130,8 @@ def _arb_cable_xz(fx, fz, l0, kappa):
 
 def _arb_hessian(v):
     """Second derivatives of (x, z) in the slope coordinates (Fx, t = Fz/Fx, kappa, L0)
-    by central differences of the arb closed form at 500-bit precision (step 1e-20 relative for kappa:
-    truncation ~1e-40, rounding ~1e-100)."""
+    by central differences of the arb closed form at 500-bit precision (step 1e-20,
+    relative for kappa: truncation ~1e-40, rounding ~1e-100)."""
     old_prec, flint.ctx.prec = flint.ctx.prec, 500
     try:
         return _arb_hessian_at(v)
