@@ -8,10 +8,12 @@ For each case, measured in the same run:
 - step 2: the verification of the 6 pose-error extrema (``pose``), and of all sides
   including the 16 tension extrema (``all``), to accuracy alpha.
 
-Cases: the published example (E in [4e6, 5e6] Pa, alpha 1e-5) and a stiff cable
-(E in [4e9, 5e9] Pa, alpha 1e-9; rest lengths from the IK at E = 5e9). Prints the
-times and the ratios to the baseline, and whether every side was certified.
-Usage: python bench/bench_step2.py [--grid N] [--max-time S]
+Cases: the published example (E in [4e6, 5e6] Pa, alpha 1e-5), its stiff variant
+(``config/merlet2019_planar_stiff.yaml``: E in [4e9, 5e9] Pa, alpha 1e-9) and, with
+``--combined``, E and L0 (+- 0.01 m) together (8 parameters, 3 grid points per
+parameter for the baseline). Prints the times and the ratios to the baseline, and
+whether every side was certified.
+Usage: python bench/bench_step2.py [--grid N] [--max-time S] [--combined]
 """
 
 from __future__ import annotations
@@ -34,14 +36,12 @@ from cdpr_accuracy.uncertainty.walk import ExtremalWalk, pose_error
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 
-def stiff_scenario():
+def combined_scenario():
+    """The published example with both E in [4e6, 5e6] Pa and L0 +- 0.01 m (8 parameters)."""
     d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
-    for c in d["robot"]["cables"]:
-        c["young_modulus"] = 5.0e9
-    d["uncertainty"]["young_modulus"] = [4.0e9, 5.0e9]
-    d["analysis"]["alpha"] = 1e-9
-    d["robot"]["name"] = "merlet2019_planar_stiff"
-    return scenario_from_dict(d, "stiff variant of config/merlet2019_planar.yaml")
+    d["uncertainty"]["length_tolerance"] = 0.01
+    d["robot"]["name"] = "merlet2019_planar_combined"
+    return scenario_from_dict(d, "combined variant of config/merlet2019_planar.yaml")
 
 
 def dense_sampling(space: ParameterSpace, nominal, grid: int):
@@ -90,8 +90,8 @@ def run_case(name, sc, grid, max_time):
           f"{'certified max':>14}")
     for k, dof in enumerate(sc.robot.dof_names):
         lo, hi = vr.sides[dof]
-        print(f"  {dof:<6} {s_lo[k]:>13.9f} {lo.bound:>14.9f} {s_hi[k]:>13.9f} "
-              f"{hi.bound:>14.9f}")
+        print(f"  {dof:<6} {s_lo[k]:>13.10f} {lo.bound:>14.10f} {s_hi[k]:>13.10f} "
+              f"{hi.bound:>14.10f}")
 
 
 def main() -> None:
@@ -99,10 +99,16 @@ def main() -> None:
     ap.add_argument("--grid", type=int, default=11, help="grid points per parameter")
     ap.add_argument("--max-time", type=float, default=60.0,
                     help="time budget of each step-2 run (s)")
+    ap.add_argument("--combined", action="store_true",
+                    help="also the combined E and L0 case (8 parameters, ~1 min)")
     args = ap.parse_args()
     run_case("published example, E in [4e6, 5e6] Pa",
              load_scenario(CONFIG / "merlet2019_planar.yaml"), args.grid, args.max_time)
-    run_case("stiff cable, E in [4e9, 5e9] Pa", stiff_scenario(), args.grid, args.max_time)
+    run_case("stiff cable, E in [4e9, 5e9] Pa",
+             load_scenario(CONFIG / "merlet2019_planar_stiff.yaml"), args.grid, args.max_time)
+    if args.combined:
+        run_case("combined, E in [4e6, 5e6] Pa and L0 +- 0.01 m", combined_scenario(), 3,
+                 max(args.max_time, 120.0))
 
 
 if __name__ == "__main__":

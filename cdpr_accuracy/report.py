@@ -128,15 +128,20 @@ class AnalysisReport:
         lines.append("")
         w = max(len(n) for n in self.dof_names)
         cw = 6 * len(self.parameter_names) if self.lower_codes else 4
-        hdr = f"{'dof':<{w}}  {'min X_r - X_n':>14}  {'code':<{cw}}" \
-              f"  {'max X_r - X_n':>14}  code"
+        # decimals: 7, or one more than alpha resolves (alpha = 1e-9: 10)
+        dec = 7
+        if math.isfinite(self.alpha) and self.alpha > 0:
+            dec = min(12, max(7, math.ceil(-math.log10(self.alpha)) + 1))
+        fw = max(14, dec + 5)
+        hdr = f"{'dof':<{w}}  {'min X_r - X_n':>{fw}}  {'code':<{cw}}" \
+              f"  {'max X_r - X_n':>{fw}}  code"
         lines.append(hdr)
         lines.append("-" * len(hdr))
         for i, name in enumerate(self.dof_names):
             lo_c = format_code(self.lower_codes[i]) if self.lower_codes else "-"
             hi_c = format_code(self.upper_codes[i]) if self.upper_codes else "-"
-            lines.append(f"{name:<{w}}  {self.lower[i]:>14.7f}  {lo_c:<{cw}}"
-                         f"  {self.upper[i]:>14.7f}  {hi_c}")
+            lines.append(f"{name:<{w}}  {self.lower[i]:>{fw}.{dec}f}  {lo_c:<{cw}}"
+                         f"  {self.upper[i]:>{fw}.{dec}f}  {hi_c}")
         missing = [f"{name} {side}: {c.get('reason', '')}"
                    for name, sides in self.certificates.items()
                    for side, c in sides.items() if not c.get("certified", False)]

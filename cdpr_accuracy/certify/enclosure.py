@@ -23,8 +23,21 @@ box Q can be several times wider than with the constant-centre Krawczyk test
 (:mod:`cdpr_accuracy.certify.krawczyk`), and the enclosure of ``y(q)`` is a
 first-order Taylor model, not a box.
 
-**Second-order forms (planar robots).** With the interval Hessian ``H2`` of H in
-``w = (y, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.planar_residual_hessian`)
+**Slope coordinates (planar robots).** The test runs in ``v = (pose, Fx, t)``,
+``t = Fz/Fx`` the slope of each cable at the platform
+(:func:`~cdpr_accuracy.certify.interval_model.slope_coordinates`), on
+``G(v; q) = H(pose, Fx, Fx t; q)``; y, z, S above then stand for v, its remainder and
+``dv/dq``. Along the branch a cable's force mostly changes in magnitude at a fixed
+direction, and the chord of a light cable depends on the force mainly through its
+direction: in ``(Fx, Fz)`` that is a strongly curved function whose interval Hessian,
+times the force variation squared, times the cable stiffness in the preconditioned
+contraction, made the remainder 1000 times too wide for the stiff published variant
+(E in [4e9, 5e9] Pa; measured). In ``(Fx, t)`` the curvature in Fx is the sag's alone
+and t barely moves; the full enclosure of y and dy/dq is mapped back with
+``Fz = Fx t`` in interval arithmetic, and the tube (for links) stays in v.
+
+**Second-order forms (planar robots).** With the interval Hessian ``H2`` of G in
+``w = (v, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.planar_slope_hessian`)
 and ``W = [S; I]``, the terms are enclosed around the centre so that their
 correlation along the branch is kept: ``G(0, q) in H_c + D_c dq + 1/2 dq' W' H2 W dq``,
 ``J(w) in J_c + sum_l (H2 W)_l dq_l + H2 z``, ``D(w) in D_c + (W' H2 W) dq + (H2 W)' z``

@@ -52,10 +52,39 @@ def test_published_length_case_is_certified(length_report):
         assert within_last_digit(rep.lower[k], lo_txt) and within_last_digit(rep.upper[k], hi_txt)
 
 
-@pytest.mark.slow
 def test_published_modulus_case_is_certified():
     rep = analyze_scenario(load_scenario(CONFIG / "merlet2019_planar.yaml"))
     assert rep.certified and rep.status == "ok", rep.message
+    assert rep.continuation_certified
+    check_certified_against_step1(rep)
+
+
+def test_stiff_modulus_case_is_certified_to_1e_9():
+    """E in [4e9, 5e9] Pa at alpha 1e-9: step 1 and all 22 sides of step 2 proven."""
+    rep = analyze_scenario(load_scenario(CONFIG / "merlet2019_planar_stiff.yaml"))
+    assert rep.alpha == 1e-9
+    assert rep.certified and rep.status == "ok", rep.message
+    assert rep.continuation_certified
+    assert all(c["certified"] for _, _, c in sides(rep))
+    check_certified_against_step1(rep)
+    # the extrema are at vertices and of the order of 5e-5 m: no tolerance hides them
+    assert 1e-5 < rep.upper[0] < 1e-4
+    # interior moduli solved by continuation lie inside the certified intervals
+    sc = load_scenario(CONFIG / "merlet2019_planar_stiff.yaml")
+    _check_sound(sc.robot, sc.uncertainty, None, None, np.random.default_rng(9), samples=200,
+                 rep=rep)
+
+
+@pytest.mark.slow
+def test_combined_modulus_and_length_case_is_certified():
+    """E in [4e6, 5e6] Pa and L0 +- 0.01 m together (8 parameters, 256 codes)."""
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+
+    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = 0.01
+    rep = analyze_scenario(scenario_from_dict(d, "combined"), max_time=600)
+    assert rep.certified and rep.status == "ok", rep.message
+    assert len(rep.parameter_names) == 8
     check_certified_against_step1(rep)
 
 
