@@ -3,8 +3,17 @@
 #     --params-file $(ros2 pkg prefix --share cdpr_accuracy)/config/merlet2019_planar_node.yaml
 cdpr_accuracy:
   ros__parameters:
-    # Relative paths are resolved against the package share directory
-    # (share/cdpr_accuracy/), so this is <share>/config/merlet2019_planar.yaml.
+    # Robot description, uncertainty model, IK redundancy resolution (for target
+    # poses of ~/analyze_pose) and analysis defaults. Relative paths are resolved
+    # against the package share directory (share/cdpr_accuracy/).
     scenario_file: config/merlet2019_planar.yaml
-    alpha: 1.0e-5      # accuracy of the certified bounds (m, rad)
-    certify: true      # run step 2 (certification) after the fast estimate
+    alpha: 1.0e-5          # accuracy of the certified bounds (m, rad, N); 0: the scenario's
+    certify: true          # run step 2 (certification) after the fast estimate
+    max_time: 30.0         # time-out of one certification (s); 0: the scenario's
+    max_boxes: 0           # box budget of one certification; 0: the scenario's
+    publish_estimate: true # publish the step-1 estimate (status ESTIMATE) first
+    queue_policy: latest   # 'latest': a new sample replaces the waiting one; 'fifo'
+    queue_size: 1          # waiting samples kept with 'fifo'
+    frame_id: world        # frame of headers and markers
+    diagnostics_period: 1.0
+    marker_points: 30

@@ -1,18 +1,50 @@
-"""The `cdpr_accuracy` node (executable `cdpr_accuracy_node`).
+"""The `cdpr_accuracy` node (executable `cdpr_accuracy_node`): a thin ROS adapter.
 
-For now it declares its parameters, logs that it started and spins; the
-analysis pipeline is attached later. Only rclpy is imported at module import so
-that the node starts fast; the numerical library is imported when it is needed.
+Cable-length samples (``cable_lengths``, JointState) and ``~/analyze_pose`` requests
+become jobs of the ROS-free library (:func:`cdpr_accuracy.uncertainty.analysis.analyze`)
+run by worker threads (:mod:`cdpr_accuracy.ros.worker`); the executor threads only
+validate input, take a snapshot of the configuration and publish. Every job uses
+one immutable :class:`NodeConfig`, so a parameter change or a new
+``robot_parameters`` message never mixes into a running computation.
+
+Executor: a ``MultiThreadedExecutor`` with two threads; the service has its own
+callback group, so while a request waits for its computation (in the service
+worker) the subscriptions, timers and parameter services keep being served.
 """
 
+from __future__ import annotations
+
+import math
 import os
 import sys
+import threading
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
-from rcl_interfaces.msg import ParameterDescriptor
+from builtin_interfaces.msg import Time
+from cdpr_accuracy_msgs.msg import PoseErrorBounds, RobotParameters, TensionRanges
+from cdpr_accuracy_msgs.srv import AnalyzePose
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .. import messages as mf
+from ..certify.verify import Budget
+from ..kinematics.solvers import solve_direct_kinematics
+from ..model.scenario import Scenario, ScenarioError, load_scenario
+from ..report import AnalysisReport
+from ..uncertainty.analysis import analyze
+from .worker import QUEUE_POLICIES, Job, Worker
 
 NODE_NAME = 'cdpr_accuracy'
 PACKAGE_NAME = 'cdpr_accuracy'
@@ -35,30 +67,464 @@ def resolve_scenario_file(value):
     return os.path.join(package_share_directory(), value)
 
 
+class ConfigError(ValueError):
+    """A parameter value the node cannot work with (the text names it)."""
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Immutable snapshot of everything one analysis depends on (SI units)."""
+
+    scenario: Scenario
+    scenario_file: str
+    alpha: float
+    certify: bool
+    max_time: float
+    max_boxes: int
+    publish_estimate: bool
+    frame_id: str
+    marker_points: int
+    version: int = 1
+
+    @property
+    def budget(self) -> Budget:
+        return Budget(max_boxes=self.max_boxes, max_time=self.max_time)
+
+
+# name: (default, description, range) of the parameters besides the robot description
+_PARAMETERS = {
+    'scenario_file': ('', 'YAML robot description (scenario: robot, uncertainty, nominal IK '
+                          'resolution, analysis); a relative path is resolved against '
+                          'share/cdpr_accuracy, e.g. config/merlet2019_planar.yaml', None),
+    'alpha': (0.0, 'accuracy of the certified bounds (m, rad, N); 0: the scenario value',
+              FloatingPointRange(from_value=0.0, to_value=1.0)),
+    'certify': (True, 'run step 2 (certification) after the fast step-1 estimate', None),
+    'max_time': (0.0, 'time-out of one certification (s); 0: the scenario value (the side '
+                      'is then reported not certified with the reason)',
+                 FloatingPointRange(from_value=0.0, to_value=86400.0)),
+    'max_boxes': (0, 'box budget of one certification; 0: the scenario value',
+                  IntegerRange(from_value=0, to_value=1_000_000_000)),
+    'publish_estimate': (True, 'publish the step-1 estimate (status ESTIMATE) before the '
+                               'certified result', None),
+    'queue_policy': ('latest', "samples waiting while one computes: 'latest' (a new sample "
+                               "replaces the waiting one) or 'fifo' (queue_size, oldest "
+                               "dropped)", None),
+    'queue_size': (1, "waiting samples kept with queue_policy 'fifo'",
+                   IntegerRange(from_value=1, to_value=10000)),
+    'frame_id': ('world', 'frame of the published headers and markers', None),
+    'diagnostics_period': (1.0, 'period of /diagnostics (s)',
+                           FloatingPointRange(from_value=0.05, to_value=60.0)),
+    'marker_points': (30, 'points per cable LINE_STRIP in ~/markers',
+                      IntegerRange(from_value=2, to_value=1000)),
+}
+
+
+def _stamp_to_float(stamp: Time) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 class CdprAccuracyNode(Node):
-    """Analyses cable-length samples and publishes certified pose error bounds."""
+    """Analyses cable-length samples and publishes guaranteed pose error bounds."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.declare_parameter(
-            'scenario_file', '',
-            ParameterDescriptor(description=(
-                'YAML robot description (scenario); a relative path is resolved '
-                'against share/cdpr_accuracy, e.g. config/merlet2019_planar.yaml')))
-        value = self.get_parameter('scenario_file').get_parameter_value().string_value
-        scenario_file = resolve_scenario_file(value)
-        if scenario_file and not os.path.isfile(scenario_file):
-            self.get_logger().warning(f"scenario_file '{scenario_file}' does not exist")
-        self.get_logger().info(f"started (scenario_file: '{scenario_file or '<none>'}')")
+        for name, (default, text, rng) in _PARAMETERS.items():
+            desc = ParameterDescriptor(description=text)
+            if isinstance(rng, FloatingPointRange):
+                desc.floating_point_range = [rng]
+            elif isinstance(rng, IntegerRange):
+                desc.integer_range = [rng]
+            self.declare_parameter(name, default, desc)
+        self._lock = threading.Lock()
+        values = {name: self.get_parameter(name).value for name in _PARAMETERS}
+        self._config = self._build_config(values, None)   # ConfigError: caller exits
+        self._values = values
+        self.counts = {'samples_received': 0, 'samples_invalid': 0, 'samples_analysed': 0,
+                       'samples_failed': 0, 'robot_parameters_accepted': 0,
+                       'robot_parameters_rejected': 0, 'service_calls': 0,
+                       'service_failed': 0}
+        self.last_error = ''
+        self.last_times = {'estimate': math.nan, 'result': math.nan, 'service': math.nan}
+        self._closing = False
+        self.worker = Worker(values['queue_policy'], values['queue_size'],
+                             name='cdpr_accuracy_samples')
+        self.service_worker = Worker('fifo', 16, name='cdpr_accuracy_service')
+
+        self.pub_bounds = self.create_publisher(PoseErrorBounds, '~/pose_error_bounds', 10)
+        self.pub_tensions = self.create_publisher(TensionRanges, '~/tension_ranges', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'cable_lengths', self._on_cable_lengths, 10)
+        self.create_subscription(RobotParameters, 'robot_parameters',
+                                 self._on_robot_parameters, 10)
+        self.create_service(AnalyzePose, '~/analyze_pose', self._on_analyze_pose,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self._diag_timer = self.create_timer(values['diagnostics_period'],
+                                             self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        cfg = self._config
+        self.get_logger().info(
+            f"started (scenario_file: '{cfg.scenario_file}', robot '{cfg.scenario.robot.name}', "
+            f"{cfg.scenario.robot.n_cables} cables, alpha {cfg.alpha:g}, certify {cfg.certify})")
+
+    # -- configuration -----------------------------------------------------------------
+    def _build_config(self, values: dict, old: NodeConfig | None) -> NodeConfig:
+        """Validate parameter values into a new config (loads the scenario when its file
+        changed or on the first call). Raises :class:`ConfigError`."""
+        path = resolve_scenario_file(values['scenario_file'])
+        if old is not None and path == old.scenario_file:
+            scenario = old.scenario
+        else:
+            if not path:
+                raise ConfigError('parameter scenario_file is empty: give a robot scenario '
+                                  '(e.g. config/merlet2019_planar.yaml)')
+            try:
+                scenario = load_scenario(path)
+            except ScenarioError as exc:
+                raise ConfigError(f'scenario_file: {exc}') from None
+            if scenario.nominal.lengths_box is not None:
+                raise ConfigError(f"scenario_file '{path}': a box of nominal lengths cannot "
+                                  'be a node description (the node analyses samples)')
+        alpha = float(values['alpha'])
+        if not math.isfinite(alpha) or alpha < 0:
+            raise ConfigError(f'alpha must be >= 0 (0: the scenario value), got {alpha!r}')
+        max_time = float(values['max_time'])
+        if not math.isfinite(max_time) or max_time < 0:
+            raise ConfigError(f'max_time must be >= 0 s, got {max_time!r}')
+        if values['queue_policy'] not in QUEUE_POLICIES:
+            raise ConfigError(f"queue_policy must be one of {', '.join(QUEUE_POLICIES)}, "
+                              f"got {values['queue_policy']!r}")
+        if not values['frame_id']:
+            raise ConfigError('frame_id must not be empty')
+        an = scenario.analysis
+        return NodeConfig(
+            scenario=scenario, scenario_file=path,
+            alpha=alpha if alpha > 0 else an.alpha, certify=bool(values['certify']),
+            max_time=max_time if max_time > 0 else an.max_time,
+            max_boxes=int(values['max_boxes']) or an.max_boxes,
+            publish_estimate=bool(values['publish_estimate']), frame_id=values['frame_id'],
+            marker_points=int(values['marker_points']),
+            version=1 if old is None else old.version + 1)
+
+    def config(self) -> NodeConfig:
+        with self._lock:
+            return self._config
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        with self._lock:
+            values = dict(self._values)
+            values.update({p.name: p.value for p in params if p.name in _PARAMETERS})
+            try:
+                new = self._build_config(values, self._config)
+                self.worker.configure(values['queue_policy'], values['queue_size'])
+            except (ConfigError, ValueError) as exc:
+                self.get_logger().warning(f'parameter change rejected: {exc}')
+                return SetParametersResult(successful=False, reason=str(exc))
+            self._config, self._values = new, values
+        if any(p.name == 'diagnostics_period' for p in params):
+            self._diag_timer.cancel()
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(values['diagnostics_period'],
+                                                 self._publish_diagnostics)
+        self.get_logger().info('parameters changed: ' + ', '.join(
+            f'{p.name}={p.value!r}' for p in params) + f' (description version {new.version})')
+        return SetParametersResult(successful=True)
+
+    # -- inputs ------------------------------------------------------------------------
+    def _stamp(self, stamp: Time) -> Time:
+        """The sample's stamp, or now (node clock: /clock under use_sim_time) when unset."""
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            return self.get_clock().now().to_msg()
+        return stamp
+
+    def _on_cable_lengths(self, msg: JointState) -> None:
+        cfg = self.config()
+        stamp = self._stamp(msg.header.stamp)
+        with self._lock:
+            self.counts['samples_received'] += 1
+        try:
+            lengths = mf.lengths_from_joint_state(msg.name, msg.position, cfg.scenario.robot)
+        except mf.InputError as exc:
+            self._reject('samples_invalid', f'cable_lengths: {exc}', stamp, cfg)
+            return
+        label = f'sample {_stamp_to_float(stamp):.9f}'
+        self.worker.submit(Job(lambda: self._run_sample(cfg, stamp, lengths),
+                               lambda exc: self._job_failed(cfg, stamp, exc, lengths),
+                               label))
+
+    def _on_robot_parameters(self, msg: RobotParameters) -> None:
+        stamp = self._stamp(msg.header.stamp)
+        with self._lock:
+            old = self._config
+            try:
+                scenario = mf.scenario_from_robot_parameters(msg, old.scenario)
+            except mf.InputError as exc:
+                err = str(exc)
+            else:
+                err = ''
+                alpha = float(msg.alpha)
+                self._config = replace(old, scenario=scenario, version=old.version + 1,
+                                       alpha=alpha if math.isfinite(alpha) and alpha > 0
+                                       else old.alpha)
+                self.counts['robot_parameters_accepted'] += 1
+                version = self._config.version
+        if err:
+            self._reject('robot_parameters_rejected',
+                         f'robot_parameters rejected, the previous description stays: {err}',
+                         stamp, old)
+            return
+        self.get_logger().info(f"robot description replaced by robot_parameters "
+                               f"('{scenario.robot.name}', {scenario.robot.n_cables} cables, "
+                               f'version {version})')
+
+    def _reject(self, counter: str, text: str, stamp: Time, cfg: NodeConfig) -> None:
+        """Bad input: log, count, remember and publish a FAILED result naming it."""
+        self.get_logger().warning(text)
+        with self._lock:
+            self.counts[counter] += 1
+            self.last_error = text
+        self._publish(mf.failed_report(cfg.scenario.robot, text, cfg.alpha), stamp, cfg)
+
+    # -- computation (worker threads) --------------------------------------------------
+    def _analyse(self, cfg: NodeConfig, lengths=None, pose=None, robot=None,
+                 uncertainty=None, alpha=None, certify=None, on_estimate=None
+                 ) -> AnalysisReport:
+        sc = cfg.scenario
+        return analyze(robot or sc.robot, uncertainty or sc.uncertainty, pose=pose,
+                       lengths=lengths, redundancy=sc.nominal.redundancy if pose is not None
+                       else None, alpha=cfg.alpha if alpha is None else alpha,
+                       certify=cfg.certify if certify is None else certify,
+                       budget=cfg.budget, on_estimate=on_estimate)
+
+    def _run_sample(self, cfg: NodeConfig, stamp: Time, lengths: np.ndarray) -> None:
+        t0 = time.perf_counter()
+
+        def estimate(rep: AnalysisReport) -> None:
+            self._publish(rep, stamp, cfg)
+            with self._lock:
+                self.last_times['estimate'] = time.perf_counter() - t0
+
+        rep = self._analyse(cfg, lengths=lengths,
+                            on_estimate=estimate if cfg.publish_estimate else None)
+        with self._lock:                # counted before it is published
+            self.counts['samples_analysed'] += 1
+            self.last_times['result'] = time.perf_counter() - t0
+            if not rep.success:
+                self.counts['samples_failed'] += 1
+                self.last_error = f'sample: {rep.message}'
+        self._publish(rep, stamp, cfg)
+        if not rep.success:
+            self.get_logger().warning(f'sample not analysed: {rep.message}')
+        else:
+            self._publish_markers(rep, stamp, cfg)
+
+    def _job_failed(self, cfg: NodeConfig, stamp: Time, exc: BaseException,
+                    lengths=()) -> None:
+        text = f'internal error while analysing: {type(exc).__name__}: {exc}'
+        self.get_logger().error(text)
+        with self._lock:
+            self.counts['samples_failed'] += 1
+            self.last_error = text
+        self._publish(mf.failed_report(cfg.scenario.robot, text, cfg.alpha, lengths), stamp, cfg)
+
+    # -- service -----------------------------------------------------------------------
+    def _on_analyze_pose(self, request, response):
+        cfg = self.config()
+        stamp = self.get_clock().now().to_msg()
+        with self._lock:
+            self.counts['service_calls'] += 1
+        try:
+            kwargs = self._request_inputs(request, cfg)
+        except mf.InputError as exc:
+            return self._service_failed(response, cfg, stamp, str(exc))
+        done = threading.Event()
+        box: dict = {}
+
+        def run():
+            try:
+                box['report'] = self._analyse(cfg, **kwargs)
+            finally:
+                done.set()
+
+        def failed(exc):
+            box['error'] = f'internal error: {type(exc).__name__}: {exc}'
+
+        t0 = time.perf_counter()
+        self.service_worker.submit(Job(run, failed, 'analyze_pose'))
+        # wait in short slices so that a shutdown is not held up by a computation
+        while not done.wait(0.1):
+            if self._closing or not rclpy.ok(context=self.context):
+                return self._service_failed(response, cfg, stamp, 'node shutting down')
+        if 'error' in box:
+            return self._service_failed(response, cfg, stamp, box['error'])
+        rep = box['report']
+        with self._lock:
+            self.last_times['service'] = time.perf_counter() - t0
+            if not rep.success:
+                self.counts['service_failed'] += 1
+        self._fill(response.bounds, response.tensions, rep, stamp, cfg)
+        response.success = bool(rep.success)
+        response.message = rep.message
+        return response
+
+    def _request_inputs(self, request, cfg: NodeConfig) -> dict:
+        """Analysis arguments of an AnalyzePose request; raises InputError."""
+        robot = cfg.scenario.robot
+        kwargs: dict = {}
+        if request.override_uncertainty:
+            kwargs['robot'], kwargs['uncertainty'] = mf.uncertainty_override(
+                robot, request.young_modulus_lower, request.young_modulus_upper,
+                request.length_tolerances)
+            robot = kwargs['robot']
+        if len(request.lengths):
+            names = list(request.cable_names) or list(robot.cable_names)
+            kwargs['lengths'] = mf.lengths_from_joint_state(names, request.lengths, robot)
+        elif len(request.target_pose):
+            if cfg.scenario.nominal.redundancy is None:
+                raise mf.InputError('target_pose given, but the scenario has no IK '
+                                    'redundancy resolution (nominal.inverse_kinematics)')
+            kwargs['pose'] = mf.target_pose(request.target_pose, robot)
+        else:
+            raise mf.InputError('give lengths (with cable_names) or a target_pose')
+        alpha = float(request.alpha)
+        if math.isnan(alpha) or math.isinf(alpha):
+            raise mf.InputError(f'alpha must be a finite number, got {alpha!r}')
+        if alpha > 0:
+            kwargs['alpha'] = alpha
+        if request.certify == AnalyzePose.Request.CERTIFY_YES:
+            kwargs['certify'] = True
+        elif request.certify == AnalyzePose.Request.CERTIFY_NO:
+            kwargs['certify'] = False
+        elif request.certify != AnalyzePose.Request.CERTIFY_DEFAULT:
+            raise mf.InputError(f'certify must be CERTIFY_DEFAULT (0), CERTIFY_YES (1) or '
+                                f'CERTIFY_NO (2), got {request.certify}')
+        return kwargs
+
+    def _service_failed(self, response, cfg: NodeConfig, stamp: Time, text: str):
+        self.get_logger().warning(f'analyze_pose: {text}')
+        with self._lock:
+            self.counts['service_failed'] += 1
+            self.last_error = f'analyze_pose: {text}'
+        self._fill(response.bounds, response.tensions,
+                   mf.failed_report(cfg.scenario.robot, text, cfg.alpha), stamp, cfg)
+        response.success = False
+        response.message = text
+        return response
+
+    # -- outputs -----------------------------------------------------------------------
+    def _fill(self, bounds: PoseErrorBounds, tensions: TensionRanges, rep: AnalysisReport,
+              stamp: Time, cfg: NodeConfig) -> None:
+        for msg, fields in ((bounds, mf.bounds_fields(rep)), (tensions, mf.tension_fields(rep))):
+            msg.header.stamp = stamp
+            msg.header.frame_id = cfg.frame_id
+            for key, value in fields.items():
+                setattr(msg, key, value)
+
+    def _publish(self, rep: AnalysisReport, stamp: Time, cfg: NodeConfig) -> None:
+        bounds, tensions = PoseErrorBounds(), TensionRanges()
+        self._fill(bounds, tensions, rep, stamp, cfg)
+        try:
+            self.pub_bounds.publish(bounds)
+            self.pub_tensions.publish(tensions)
+        except Exception as exc:        # noqa: BLE001 - the context went down at shutdown
+            if not self._closing:
+                raise RuntimeError(f'publishing failed: {exc}') from exc
+
+    def _publish_markers(self, rep: AnalysisReport, stamp: Time, cfg: NodeConfig) -> None:
+        robot = cfg.scenario.robot
+        lengths = np.array(rep.lengths)
+        dk = solve_direct_kinematics(robot, lengths, initial_pose=np.array(rep.nominal_pose))
+        if not dk.success:
+            return
+        arr = MarkerArray()
+        for i, pts in enumerate(mf.cable_curves(robot, dk.y, lengths, cfg.marker_points)):
+            m = Marker(ns='cables', id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
+            m.header.stamp, m.header.frame_id = stamp, cfg.frame_id
+            m.pose.orientation.w = 1.0
+            m.scale.x = max(float(robot.cables[i].diameter), 0.002)
+            m.color.r, m.color.g, m.color.b, m.color.a = 0.9, 0.5, 0.1, 1.0
+            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
+            m.text = robot.cable_names[i]
+            arr.markers.append(m)
+        box = mf.error_box(rep)
+        if box is not None:
+            centre, size = box
+            m = Marker(ns='error_box', id=0, type=Marker.CUBE, action=Marker.ADD)
+            m.header.stamp, m.header.frame_id = stamp, cfg.frame_id
+            m.pose.position = Point(x=float(centre[0]), y=float(centre[1]), z=float(centre[2]))
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = (float(max(v, 1e-4)) for v in size)
+            certified = bool(rep.certified)
+            m.color.r, m.color.g, m.color.b = (0.1, 0.8, 0.2) if certified else (0.9, 0.8, 0.1)
+            m.color.a = 0.4
+            arr.markers.append(m)
+        try:
+            self.pub_markers.publish(arr)
+        except Exception:               # noqa: BLE001 - shutdown
+            if not self._closing:
+                raise
+
+    def _publish_diagnostics(self) -> None:
+        cfg = self.config()
+        st = self.worker.state()
+        with self._lock:
+            counts = dict(self.counts)
+            last_error = self.last_error
+            times = dict(self.last_times)
+        values = {
+            'worker_state': st['state'], 'running_for': f"{st['running_for']:.3f}",
+            'queue_depth': st['waiting'], 'queue_policy': st['policy'],
+            'samples_received': counts['samples_received'],
+            'samples_invalid': counts['samples_invalid'],
+            'samples_analysed': counts['samples_analysed'],
+            'samples_replaced': st['replaced'],
+            'samples_failed': counts['samples_failed'],
+            'worker_exceptions': st['failed'],
+            'robot_parameters_accepted': counts['robot_parameters_accepted'],
+            'robot_parameters_rejected': counts['robot_parameters_rejected'],
+            'service_calls': counts['service_calls'], 'service_failed': counts['service_failed'],
+            'last_estimate_time': f"{times['estimate']:.4f}",
+            'last_result_time': f"{times['result']:.4f}",
+            'last_service_time': f"{times['service']:.4f}",
+            'last_error': last_error, 'robot': cfg.scenario.robot.name,
+            'description_version': cfg.version, 'alpha': f'{cfg.alpha:g}',
+            'certify': cfg.certify,
+        }
+        alive = self.worker._thread.is_alive()
+        status = DiagnosticStatus(name=f'{self.get_name()}: analysis worker',
+                                  hardware_id=cfg.scenario.robot.name)
+        if not alive:
+            status.level, status.message = DiagnosticStatus.ERROR, 'worker thread stopped'
+        elif last_error:
+            status.level, status.message = DiagnosticStatus.WARN, last_error[:200]
+        else:
+            status.level, status.message = DiagnosticStatus.OK, st['state']
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+    def close(self) -> None:
+        self._closing = True
+        self.worker.stop(0.2)
+        self.service_worker.stop(0.2)
 
 
 def main(args=None):
-    """Create the node and spin until SIGINT / SIGTERM or an external shutdown."""
+    """Create the node and spin until SIGINT / SIGTERM or an external shutdown.
+
+    Returns 0 on a clean shutdown, 1 when the parameters are unusable (the reason is
+    logged)."""
     rclpy.init(args=args)
     node = None
-    executor = SingleThreadedExecutor()
+    executor = MultiThreadedExecutor(num_threads=2)
+    code = 0
     try:
-        node = CdprAccuracyNode()
+        try:
+            node = CdprAccuracyNode()
+        except ConfigError as exc:
+            rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
+            return 1
         executor.add_node(node)
         # spin_once with a timeout instead of spin(): a SIGINT/SIGTERM whose shutdown
         # lands between the executor's context check and its wait would otherwise
@@ -75,11 +541,13 @@ def main(args=None):
         if rclpy.ok():
             raise
     finally:
-        executor.shutdown()
+        if node is not None:
+            node.close()
+        executor.shutdown(timeout_sec=0.5)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == '__main__':

@@ -7,8 +7,9 @@ unreachable nominal configuration, incomplete walk) are reports with
 
 from __future__ import annotations
 
+import copy
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,14 +45,17 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
             lengths: ArrayLike | None = None,
             redundancy: Redundancy | None = None, alpha: float = 1e-5,
             certify: bool = True, certified_continuation: bool = True,
-            budget: "Budget | None" = None) -> AnalysisReport:
+            budget: "Budget | None" = None,
+            on_estimate: Callable[[AnalysisReport], None] | None = None) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
 
     Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
     ``pose`` + ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
     (:mod:`cdpr_accuracy.certify.verify`). ``certified_continuation=False`` runs step 1
-    without Krawczyk certificates (baseline for benchmarks only).
+    without Krawczyk certificates (baseline for benchmarks only). ``on_estimate``, when
+    given and step 2 is to run, receives a copy of the step-1 report (status
+    ``estimate``, ``certified`` false) before step 2 starts.
     """
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
@@ -90,6 +94,12 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
+        if on_estimate is not None:
+            est = copy.deepcopy(rep)
+            if notes:
+                est.message = "; ".join(notes)
+            est.timings = dict(timings, total=time.perf_counter() - t0)
+            on_estimate(est)
         t2 = time.perf_counter()
         notes += _verify(rep, space, nom, walk, alpha, budget)
         timings["step2"] = time.perf_counter() - t2

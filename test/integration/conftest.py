@@ -116,3 +116,105 @@ def node_process(ros_isolation, tmp_path):
         node.stop()
     finally:
         node.close()
+
+
+@pytest.fixture
+def start_node(ros_isolation, tmp_path):
+    """Factory: start the real node with the example parameters plus `-p name:=value`
+    overrides (and extra --ros-args); every node started is stopped at teardown."""
+    started = []
+
+    def start(*params, args=()):
+        cmd = [node_executable(), '--ros-args', '--params-file', str(NODE_PARAMS)]
+        for p in params:
+            cmd += ['-p', p]
+        cmd += list(args)
+        node = NodeProcess(cmd, tmp_path / f'cdpr_accuracy_node_{len(started)}.log')
+        started.append(node)
+        return node
+
+    yield start
+    for node in started:
+        try:
+            node.stop()
+        finally:
+            node.close()
+
+
+class Probe:
+    """A test-side node spinning in a background thread: publishers, collected
+    subscriptions and service calls towards the node under test."""
+
+    def __init__(self, context, name='cdpr_accuracy_test_probe'):
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.node = rclpy.create_node(name, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.received = {}
+        self._lock = threading.Lock()
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop:
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:   # context shut down at teardown
+                return
+
+    def collect(self, msg_type, topic, depth=100):
+        with self._lock:
+            self.received[topic] = []
+
+        def cb(msg):
+            with self._lock:
+                self.received[topic].append((time.monotonic(), msg))
+
+        self.node.create_subscription(msg_type, topic, cb, depth)
+        return topic
+
+    def messages(self, topic):
+        with self._lock:
+            return [m for _, m in self.received[topic]]
+
+    def timed(self, topic):
+        with self._lock:
+            return list(self.received[topic])
+
+    def wait_for(self, predicate, timeout, what='condition'):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = predicate()
+            if value:
+                return value
+            time.sleep(0.02)
+        pytest.fail(f'timed out after {timeout} s waiting for {what}')
+
+    def wait_for_subscribers(self, publisher, timeout=20.0):
+        self.wait_for(lambda: publisher.get_subscription_count() > 0, timeout,
+                      f'a subscriber on {publisher.topic_name}')
+
+    def call(self, client, request, timeout=120.0):
+        if not client.wait_for_service(timeout_sec=20.0):
+            pytest.fail(f'service {client.srv_name} not available')
+        future = client.call_async(request)
+        self.wait_for(future.done, timeout, f'a response of {client.srv_name}')
+        return future.result()
+
+    def close(self):
+        self._stop = True
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
