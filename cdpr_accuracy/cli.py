@@ -1,9 +1,12 @@
 """Command line tool ``cdpr-accuracy``.
 
 ``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A] [--max-time S]``
+``cdpr-accuracy replay INPUT_BAG --output OUTPUT_BAG [--scenario SCENARIO.yaml] [--csv FILE]
+[--topic /cable_lengths] [--storage mcap|sqlite3] [--no-certify] [--alpha A] [--max-time S]``
 
-Exit status: 0 analysis done, 1 analysis failed (the report says why), 2 bad
-scenario file or bad arguments.
+Exit status: 0 analysis done (replay: every input has its output, FAILED ones
+included), 1 analysis failed (the report says why), 2 bad scenario file, bad bag or
+bad arguments.
 """
 
 from __future__ import annotations
@@ -45,6 +48,43 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_positive(name: str, value: float | None) -> str:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        return f"{name} must be a finite positive number, got {value}"
+    return ""
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .model.scenario import ScenarioError, load_scenario
+    from .replay import ReplayError, replay
+
+    for name, value in (("--alpha", args.alpha), ("--max-time", args.max_time)):
+        err = _check_positive(name, value)
+        if err:
+            print(f"cdpr-accuracy: error: {err}", file=sys.stderr)
+            return 2
+    scenario = None
+    if args.scenario:
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as exc:
+            print(f"cdpr-accuracy: error: {exc}", file=sys.stderr)
+            return 2
+    try:
+        summary = replay(args.input_bag, args.output, scenario=scenario, topic=args.topic,
+                         csv_path=args.csv, alpha=args.alpha,
+                         certify=False if args.no_certify else None, max_time=args.max_time,
+                         storage=args.storage, progress=not args.quiet)
+    except ReplayError as exc:
+        print(f"cdpr-accuracy: error: {exc}", file=sys.stderr)
+        return 2
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(summary.by_status.items()))
+    print(f"replay: {summary.inputs} samples in, {summary.outputs} results out ({counts}); "
+          f"{summary.description_updates} description update(s); {summary.elapsed:.1f} s; "
+          f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cdpr-accuracy",
@@ -64,6 +104,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "reported as not certified); default: the scenario's "
                         "analysis.max_time")
     p.set_defaults(func=_cmd_analyze)
+    r = sub.add_parser("replay", help="analyse every JointState sample of a rosbag2 bag "
+                                      "and write the results as a new bag (and a CSV)")
+    r.add_argument("input_bag", help="rosbag2 bag directory (MCAP or sqlite3)")
+    r.add_argument("--output", required=True, help="output bag directory (must not exist)")
+    r.add_argument("--scenario", default=None,
+                   help="robot description (scenario YAML); default: the bag's "
+                        "/robot_parameters messages")
+    r.add_argument("--csv", default=None, help="also write one CSV row per input sample")
+    r.add_argument("--topic", default="/cable_lengths",
+                   help="JointState topic of the cable lengths (default /cable_lengths)")
+    r.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                   help="storage of the output bag (default mcap)")
+    r.add_argument("--no-certify", action="store_true", help="step-1 estimates only")
+    r.add_argument("--alpha", type=float, default=None, help="accuracy of the bounds")
+    r.add_argument("--max-time", type=float, default=None,
+                   help="time budget of step 2 per sample (s)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_replay)
     return parser
 
 

@@ -234,7 +234,8 @@ def scenario_from_robot_parameters(msg: Any, base: Scenario) -> Scenario:
     if not nom:
         nom["lengths"] = [1.0] * n          # placeholder: samples bring their own lengths
     alpha = float(msg.alpha)
-    d = {"robot": {"name": str(msg.name) or base.robot.name, "planar": planar,
+    d = {"robot": {"name": str(msg.name) or (base.robot.name if base.robot else "robot"),
+                   "planar": planar,
                    "gravity": float(msg.gravity), "platform": {"mass": float(msg.platform_mass)},
                    "cables": cables},
          "uncertainty": {"young_modulus": bounds,

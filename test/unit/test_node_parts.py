@@ -1,0 +1,178 @@
+"""The ROS-free parts of the node: the worker queue and the message contents."""
+
+import threading
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from cdpr_accuracy import messages as mf
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
+from cdpr_accuracy.model.scenario import load_scenario
+from cdpr_accuracy.ros.worker import Job, Worker
+from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def wait_idle(worker, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not worker.idle():
+        assert time.monotonic() < deadline, worker.state()
+        time.sleep(0.005)
+
+
+@pytest.mark.parametrize("policy,size,expect_run,expect_replaced",
+                         [("latest", 1, [0, 5], 4), ("fifo", 2, [0, 4, 5], 3),
+                          ("fifo", 10, [0, 1, 2, 3, 4, 5], 0)])
+def test_worker_queue_policies(policy, size, expect_run, expect_replaced):
+    gate = threading.Event()
+    ran = []
+    w = Worker(policy, size)
+    try:
+        w.submit(Job(lambda: (gate.wait(5), ran.append(0)), label="first"))
+        deadline = time.monotonic() + 5
+        while w.state()["state"] != "computing":
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        for k in range(1, 6):
+            w.submit(Job(lambda k=k: ran.append(k)))
+        st = w.state()
+        assert st["running"] == "first" and st["waiting"] == min(size, 5)
+        gate.set()
+        wait_idle(w)
+        st = w.state()
+        assert ran == expect_run
+        assert st["replaced"] == expect_replaced
+        assert st["submitted"] == st["completed"] + st["failed"] + st["replaced"] == 6
+    finally:
+        w.stop()
+
+
+def test_worker_survives_an_exception_and_reports_it():
+    errors = []
+    w = Worker()
+    try:
+        def boom():
+            raise RuntimeError("injected")
+        w.submit(Job(boom, errors.append))
+        wait_idle(w)
+        done = []
+        w.submit(Job(lambda: done.append(1)))
+        wait_idle(w)
+        st = w.state()
+        assert done == [1] and st["failed"] == 1 and st["completed"] == 1
+        assert "RuntimeError: injected" in st["last_error"]
+        assert isinstance(errors[0], RuntimeError)
+        with pytest.raises(ValueError, match="queue policy"):
+            w.configure("lifo", 1)
+        with pytest.raises(ValueError, match="at least 1"):
+            w.configure("fifo", 0)
+    finally:
+        w.stop()
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(CONFIG / "merlet2019_planar.yaml")
+
+
+@pytest.mark.parametrize("names,pos,text", [
+    (["cable_1", "cable_2", "cable_3"], [1.0, 1.0, 1.0, 1.0], "3 names but 4 positions"),
+    (["cable_1", "cable_2", "cable_3", "x"], [1.0] * 4, "unknown cable name 'x'"),
+    (["cable_1", "cable_2", "cable_3"], [1.0] * 3, "missing cable length(s): cable_4"),
+    (["cable_1", "cable_1", "cable_3", "cable_4"], [1.0] * 4, "'cable_1' appears twice"),
+    (["cable_1", "cable_2", "cable_3", "cable_4"], [1.0, 0.0, 1.0, 1.0], "must be positive"),
+    (["cable_1", "cable_2", "cable_3", "cable_4"], [1.0, np.nan, 1.0, 1.0], "not finite"),
+])
+def test_joint_state_errors_name_the_problem(scenario, names, pos, text):
+    with pytest.raises(mf.InputError) as exc:
+        mf.lengths_from_joint_state(names, pos, scenario.robot)
+    assert text in str(exc.value)
+
+
+def test_joint_state_names_are_matched(scenario):
+    got = mf.lengths_from_joint_state(["cable_4", "cable_2", "cable_1", "cable_3"],
+                                      [4.0, 2.0, 1.0, 3.0], scenario.robot)
+    assert got.tolist() == [1.0, 2.0, 3.0, 4.0]
+
+
+def robot_parameters(**over):
+    d = dict(name="p", planar=True, gravity=9.81, platform_mass=1.0,
+             cable_names=["cable_1", "cable_2", "cable_3", "cable_4"],
+             anchors=[-1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0],
+             attachments=[-.25, -.25, .25, -.25, .25, .25, -.25, .25],
+             diameters=[0.006], linear_densities=[0.2219], young_moduli=[5e6],
+             young_modulus_lower=[4e6], young_modulus_upper=[5e6], length_tolerances=[],
+             alpha=0.0)
+    d.update(over)
+    return SimpleNamespace(**d)
+
+
+def test_robot_parameters_rebuild_the_published_scenario(scenario):
+    new = mf.scenario_from_robot_parameters(robot_parameters(), scenario)
+    assert np.array_equal(new.robot.anchors, scenario.robot.anchors)
+    assert np.array_equal(new.uncertainty.young_modulus_bounds,
+                          scenario.uncertainty.young_modulus_bounds)
+    assert new.nominal.redundancy == scenario.nominal.redundancy
+    a = analyze_scenario(new, certify=False)
+    b = analyze_scenario(scenario, certify=False)
+    assert a.lower == b.lower and a.upper == b.upper
+    assert mf.scenario_from_robot_parameters(robot_parameters(alpha=1e-3),
+                                             scenario).analysis.alpha == 1e-3
+
+
+@pytest.mark.parametrize("over,text", [
+    ({"platform_mass": -1.0}, "platform.mass"),
+    ({"anchors": [0.0] * 7}, "anchors: need 2 values per cable"),
+    ({"diameters": [0.006, 0.006]}, "need 0, 1 or 4 values"),
+    ({"diameters": []}, "diameters: empty"),
+    ({"young_modulus_lower": []}, "both be given"),
+    ({"young_modulus_lower": [6e6]}, "lower bound"),
+    ({"cable_names": ["a", "b", "c", "d"]}, "unknown cable name"),   # the IK resolution
+    ({"cable_names": []}, "no cables"),
+])
+def test_bad_robot_parameters_are_rejected_with_a_reason(scenario, over, text):
+    with pytest.raises(mf.InputError) as exc:
+        mf.scenario_from_robot_parameters(robot_parameters(**over), scenario)
+    assert text in str(exc.value)
+
+
+def test_uncertainty_override_and_target_pose(scenario):
+    robot, unc = mf.uncertainty_override(scenario.robot, [4.5e6], [5.5e6], [0.001])
+    assert np.all(robot.young_moduli == 5.5e6)
+    assert np.all(unc.young_modulus_bounds == [4.5e6, 5.5e6])
+    assert np.all(unc.length_tolerance == 0.001)
+    robot, unc = mf.uncertainty_override(scenario.robot, [], [], [])
+    assert unc.uncertain_moduli.size == 0 and unc.uncertain_lengths.size == 0
+    with pytest.raises(mf.InputError, match="length tolerance"):
+        mf.uncertainty_override(scenario.robot, [], [], [-1.0])
+    with pytest.raises(mf.InputError, match="need 3 values"):
+        mf.target_pose([0.0, 1.0], scenario.robot)
+    with pytest.raises(mf.InputError, match="finite"):
+        mf.target_pose([0.0, np.inf, 0.0], scenario.robot)
+
+
+def test_cable_curves_join_a_and_b_and_sag(scenario):
+    robot = scenario.robot
+    rep = analyze_scenario(scenario, certify=False)
+    lengths = np.array(rep.lengths)
+    dk = solve_direct_kinematics(robot, lengths)
+    curves = mf.cable_curves(robot, dk.y, lengths, 41)
+    from cdpr_accuracy.kinematics.residual import Residual
+
+    b_world, _ = Residual(robot).platform_points(dk.pose[None])
+    for i, pts in enumerate(curves):
+        assert pts.shape == (41, 3)
+        np.testing.assert_allclose(pts[0], robot.anchors[i], atol=1e-15)
+        np.testing.assert_allclose(pts[-1], b_world[0, i], atol=1e-15)
+        # the second-to-last point is the Irvine model's, continuous up to B
+        assert np.linalg.norm(pts[-2] - pts[-1]) < 2 * lengths[i] / 40
+        # below the chord in the middle (it sags)
+        t = (pts[20, 0] - pts[0, 0]) / (pts[-1, 0] - pts[0, 0])
+        assert pts[20, 2] < pts[0, 2] + t * (pts[-1, 2] - pts[0, 2])
+    box = mf.error_box(analyze(robot, scenario.uncertainty, lengths=lengths, certify=False))
+    centre, size = box
+    assert size[1] == 0 and size[0] > 0 and size[2] > 0

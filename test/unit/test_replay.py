@@ -1,0 +1,156 @@
+"""Offline replay (rosbags, no ROS graph): one output per input, FAILED ones included,
+the same numbers as the library, MCAP and sqlite3, CSV, the CLI."""
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdpr_accuracy.cli import main as cli_main
+from cdpr_accuracy.model.scenario import load_scenario
+from cdpr_accuracy.replay import (BOUNDS_TOPIC, BOUNDS_TYPE, TENSIONS_TOPIC, ReplayError,
+                                  replay, typestore)
+from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+SAMPLES = int(os.environ.get("CDPR_REPLAY_SAMPLES", "300"))
+CABLES = ["cable_1", "cable_2", "cable_3", "cable_4"]
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(CONFIG / "merlet2019_planar.yaml")
+
+
+@pytest.fixture(scope="module")
+def published_lengths(scenario):
+    return np.array(analyze_scenario(scenario, certify=False).lengths)
+
+
+def sample_plan(lengths, n):
+    """n inputs: 2 distinct valid length vectors (names in varying order) and, every
+    7th, a bad one of each kind; returns [(kind, names, positions, expected text)]."""
+    rng = np.random.default_rng(1)
+    variants = [lengths, lengths * 1.002]
+    bad = [("nan", CABLES, [1.39, float("nan"), 1.15, 1.15], "not finite"),
+           ("unknown", ["cable_1", "cable_2", "cable_3", "rope"], [1.39, 1.39, 1.15, 1.15],
+            "unknown cable name"),
+           ("missing", CABLES[:3], [1.39, 1.39, 1.15], "missing cable length"),
+           ("sizes", CABLES, [1.39, 1.39, 1.15], "4 names but 3 positions"),
+           ("negative", CABLES, [1.39, 1.39, -1.15, 1.15], "must be positive"),
+           ("corrupt", None, None, "does not deserialise")]
+    plan = []
+    for k in range(n):
+        if k % 7 == 3:
+            plan.append(bad[(k // 7) % len(bad)])
+        else:
+            order = rng.permutation(4)
+            v = variants[k % 2]
+            plan.append(("ok", [CABLES[i] for i in order], [v[i] for i in order], ""))
+    return plan
+
+
+def write_input_bag(path, plan, storage):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = typestore()
+    js = store.types["sensor_msgs/msg/JointState"]
+    hdr = store.types["std_msgs/msg/Header"]
+    tm = store.types["builtin_interfaces/msg/Time"]
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conn = w.add_connection("/cable_lengths", "sensor_msgs/msg/JointState", typestore=store)
+        for k, (kind, names, pos, _) in enumerate(plan):
+            t_ns = 1_000_000_000 * (100 + k) + 5
+            if kind == "corrupt":
+                data = b"\x00\x01\x00\x00\xff\xff\xff\x7f"           # a huge string length
+            else:
+                msg = js(header=hdr(stamp=tm(sec=100 + k, nanosec=5), frame_id=""),
+                         name=list(names), position=np.array(pos, dtype=np.float64),
+                         velocity=np.array([], dtype=np.float64),
+                         effort=np.array([], dtype=np.float64))
+                data = store.serialize_cdr(msg, "sensor_msgs/msg/JointState")
+            w.write(conn, t_ns, data)
+
+
+def read_outputs(path):
+    from rosbags.highlevel import AnyReader
+
+    out = {BOUNDS_TOPIC: [], TENSIONS_TOPIC: []}
+    with AnyReader([Path(path)], default_typestore=typestore()) as reader:
+        for conn, t, raw in reader.messages():
+            out[conn.topic].append((t, reader.deserialize(raw, conn.msgtype)))
+        types = {c.topic: c.msgtype for c in reader.connections}
+    return out, types
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_replay_writes_one_result_per_input(tmp_path, scenario, published_lengths, storage):
+    plan = sample_plan(published_lengths, SAMPLES if storage == "mcap" else SAMPLES // 3)
+    inp, out, csv_path = tmp_path / "in", tmp_path / "out", tmp_path / "out.csv"
+    write_input_bag(inp, plan, storage)
+    seen = []
+    summary = replay(inp, out, scenario=scenario, csv_path=csv_path, storage=storage,
+                     progress=lambda k, total: seen.append((k, total)))
+    assert summary.inputs == summary.outputs == len(plan)
+    assert seen[-1] == (len(plan), len(plan))
+    n_bad = sum(kind != "ok" for kind, *_ in plan)
+    assert summary.by_status.get("FAILED", 0) == n_bad
+    assert summary.by_status.get("OK", 0) == len(plan) - n_bad
+    outputs, types = read_outputs(out)
+    assert types == {BOUNDS_TOPIC: BOUNDS_TYPE,
+                     TENSIONS_TOPIC: "cdpr_accuracy_msgs/msg/TensionRanges"}
+    assert (out / "metadata.yaml").read_text().count(storage) >= 1
+    bounds, tensions = outputs[BOUNDS_TOPIC], outputs[TENSIONS_TOPIC]
+    assert len(bounds) == len(tensions) == len(plan)
+    expected = {}
+    for k, ((kind, names, pos, text), (t, b), (t2, tr)) in enumerate(zip(plan, bounds,
+                                                                         tensions)):
+        assert t == t2 == 1_000_000_000 * (100 + k) + 5             # at the input's log time
+        assert (b.header.stamp.sec, b.header.stamp.nanosec) == (100 + k, 5)
+        if kind != "ok":
+            assert b.status == 3 and not b.certified and text in b.message, (k, b.message)
+            assert tr.status == 3
+            continue
+        assert b.status == 0 and b.certified and tr.certified
+        lengths = np.array([pos[names.index(c)] for c in CABLES])
+        key = lengths.tobytes()
+        if key not in expected:
+            expected[key] = analyze(scenario.robot, scenario.uncertainty, lengths=lengths,
+                                    alpha=scenario.analysis.alpha)
+        want = expected[key]
+        assert b.lower.tolist() == want.lower and b.upper.tolist() == want.upper
+        assert tr.winch_max.tolist() == want.tensions.winch_max
+        assert list(b.cable_names) == CABLES
+    rows = list(csv.DictReader(csv_path.open()))
+    assert len(rows) == len(plan)
+    assert [r["status"] for r in rows].count("FAILED") == n_bad
+    assert all(r["index"] == str(k) for k, r in enumerate(rows))
+    ok_row = next(r for r, p in zip(rows, plan) if p[0] == "ok")
+    assert float(ok_row["upper_x"]) > 0 and ok_row["certified"] == "True"
+
+
+def test_replay_errors_and_the_cli(tmp_path, scenario, published_lengths, capsys):
+    plan = sample_plan(published_lengths, 12)
+    inp = tmp_path / "in"
+    write_input_bag(inp, plan, "mcap")
+    with pytest.raises(ReplayError, match="no topic '/other'"):
+        replay(inp, tmp_path / "o1", scenario=scenario, topic="/other", progress=False)
+    with pytest.raises(ReplayError, match="cannot read bag"):
+        replay(tmp_path / "missing", tmp_path / "o2", scenario=scenario, progress=False)
+    # without a description every sample is FAILED, still one output per input
+    s = replay(inp, tmp_path / "o3", scenario=None, progress=False)
+    assert s.outputs == len(plan) and s.by_status == {"FAILED": len(plan)}
+    # the CLI: exit 0 and a summary; an existing output is refused (exit 2)
+    code = cli_main(["replay", str(inp), "--output", str(tmp_path / "o4"), "--scenario",
+                     str(CONFIG / "merlet2019_planar.yaml"), "--csv", str(tmp_path / "o4.csv"),
+                     "--no-certify", "--quiet", "--storage", "sqlite3"])
+    assert code == 0
+    assert f"{len(plan)} samples in, {len(plan)} results out" in capsys.readouterr().out
+    code = cli_main(["replay", str(inp), "--output", str(tmp_path / "o4"), "--scenario",
+                     str(CONFIG / "merlet2019_planar.yaml"), "--quiet"])
+    assert code == 2 and "exists already" in capsys.readouterr().err
+    outputs, _ = read_outputs(tmp_path / "o4")
+    assert {b.status for _, b in outputs[BOUNDS_TOPIC]} == {1, 3}     # ESTIMATE, FAILED
