@@ -14,6 +14,7 @@ cdpr_accuracy:
     publish_estimate: true # publish the step-1 estimate (status ESTIMATE) first
     queue_policy: latest   # 'latest': a new sample replaces the waiting one; 'fifo'
     queue_size: 1          # waiting samples kept with 'fifo'
+    input_queue_depth: 100 # cable_lengths subscription depth (read at start)
     frame_id: world        # frame of headers and markers
     diagnostics_period: 1.0
     marker_points: 30

@@ -33,6 +33,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -111,6 +112,9 @@ _PARAMETERS = {
                                "dropped)", None),
     'queue_size': (1, "waiting samples kept with queue_policy 'fifo'",
                    IntegerRange(from_value=1, to_value=10000)),
+    'input_queue_depth': (100, 'depth of the cable_lengths subscription (DDS history; read '
+                               'at start): samples beyond it in a burst are lost before the '
+                               'node sees them', IntegerRange(from_value=1, to_value=100000)),
     'frame_id': ('world', 'frame of the published headers and markers', None),
     'diagnostics_period': (1.0, 'period of /diagnostics (s)',
                            FloatingPointRange(from_value=0.05, to_value=60.0)),
@@ -134,7 +138,10 @@ class CdprAccuracyNode(Node):
                 desc.floating_point_range = [rng]
             elif isinstance(rng, IntegerRange):
                 desc.integer_range = [rng]
-            self.declare_parameter(name, default, desc)
+            try:
+                self.declare_parameter(name, default, desc)
+            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                raise ConfigError(f'parameter {name}: {exc}') from None
         self._lock = threading.Lock()
         values = {name: self.get_parameter(name).value for name in _PARAMETERS}
         self._config = self._build_config(values, None)   # ConfigError: caller exits
@@ -154,7 +161,8 @@ class CdprAccuracyNode(Node):
         self.pub_tensions = self.create_publisher(TensionRanges, '~/tension_ranges', 10)
         self.pub_markers = self.create_publisher(MarkerArray, '~/markers', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'cable_lengths', self._on_cable_lengths, 10)
+        self.create_subscription(JointState, 'cable_lengths', self._on_cable_lengths,
+                                 values['input_queue_depth'])
         self.create_subscription(RobotParameters, 'robot_parameters',
                                  self._on_robot_parameters, 10)
         self.create_service(AnalyzePose, '~/analyze_pose', self._on_analyze_pose,
@@ -211,6 +219,10 @@ class CdprAccuracyNode(Node):
             return self._config
 
     def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'input_queue_depth' and p.value != self._values['input_queue_depth']:
+                return SetParametersResult(
+                    successful=False, reason='input_queue_depth is read at start only')
         with self._lock:
             values = dict(self._values)
             values.update({p.name: p.value for p in params if p.name in _PARAMETERS})
@@ -514,8 +526,13 @@ def main(args=None):
     """Create the node and spin until SIGINT / SIGTERM or an external shutdown.
 
     Returns 0 on a clean shutdown, 1 when the parameters are unusable (the reason is
-    logged)."""
-    rclpy.init(args=args)
+    logged), 2 when rcl cannot parse the ROS arguments."""
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:            # noqa: BLE001 - rcl's argument parser
+        print(f'cdpr_accuracy_node: cannot start: invalid ROS arguments: {exc}',
+              file=sys.stderr)
+        return 2
     node = None
     executor = MultiThreadedExecutor(num_threads=2)
     code = 0
@@ -524,7 +541,8 @@ def main(args=None):
             node = CdprAccuracyNode()
         except ConfigError as exc:
             rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
-            return 1
+            code = 1
+            return code
         executor.add_node(node)
         # spin_once with a timeout instead of spin(): a SIGINT/SIGTERM whose shutdown
         # lands between the executor's context check and its wait would otherwise

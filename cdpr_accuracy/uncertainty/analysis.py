@@ -54,8 +54,10 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
     (:mod:`cdpr_accuracy.certify.verify`). ``certified_continuation=False`` runs step 1
     without Krawczyk certificates (baseline for benchmarks only). ``on_estimate``, when
-    given and step 2 is to run, receives a copy of the step-1 report (status
-    ``estimate``, ``certified`` false) before step 2 starts.
+    given and step 2 is to run, receives a step-1 report (status ``estimate``,
+    ``certified`` false) as early as possible: right after the float walk, before its
+    continuation certificates (then ``continuation_certified`` is false), or after step
+    1 when that walk failed its float stage.
     """
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
@@ -86,7 +88,22 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 
         certifier = BranchCertifier(space)
     t1 = time.perf_counter()
-    walk = ExtremalWalk(space, nom, certifier).run()
+    estimated = False
+
+    def float_estimate(wf: WalkResult) -> None:
+        nonlocal estimated
+        if not wf.success:
+            return
+        est = _report_from_walk(copy.deepcopy(base), robot, nom, space, wf)
+        est.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
+        est.message = "step-1 estimate (the continuation certificates and step 2 follow)"
+        est.timings = dict(timings, step1=time.perf_counter() - t1,
+                           total=time.perf_counter() - t0)
+        estimated = True
+        on_estimate(est)
+
+    hook = float_estimate if (on_estimate is not None and certify) else None
+    walk = ExtremalWalk(space, nom, certifier).run(on_float=hook)
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
     rep.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
@@ -94,7 +111,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
-        if on_estimate is not None:
+        if on_estimate is not None and not estimated:
             est = copy.deepcopy(rep)
             if notes:
                 est.message = "; ".join(notes)

@@ -67,7 +67,7 @@ class NodeUnderTest:
         self.tensions = probe.collect(TensionRanges, f'{NODE}/tension_ranges')
         self.markers = probe.collect(MarkerArray, f'{NODE}/markers')
         self.diag = probe.collect(DiagnosticArray, '/diagnostics')
-        self.lengths_pub = n.create_publisher(JointState, '/cable_lengths', 10)
+        self.lengths_pub = n.create_publisher(JointState, '/cable_lengths', 100)
         self.params_pub = n.create_publisher(RobotParameters, '/robot_parameters', 10)
         self.analyze = n.create_client(AnalyzePose, f'{NODE}/analyze_pose')
         self.set_params = n.create_client(SetParameters, f'{NODE}/set_parameters')
@@ -324,7 +324,8 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
     assert nut.wait_result((10, 0)).alpha == 1e-4
     for kw, text in (({'alpha': -1.0}, ''), ({'queue_policy': 'bogus'}, 'queue_policy'),
                      ({'scenario_file': '/nonexistent/robot.yaml'}, 'cannot read'),
-                     ({'frame_id': ''}, 'frame_id')):
+                     ({'frame_id': ''}, 'frame_id'),
+                     ({'input_queue_depth': 5}, 'read at start')):
         res = nut.set_parameters(**kw)
         assert not res[0].successful and text in res[0].reason, (kw, res[0].reason)
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=11))
@@ -421,3 +422,45 @@ def test_simulated_time_stamps(start_node, probe, library):
     msg = probe.wait_for(lambda: [m for m in probe.messages(nut.bounds)
                                   if m.header.stamp.sec == 5000], RESULT, 'a /clock stamp')
     assert msg[-1].header.stamp.sec == 5000
+
+
+@pytest.mark.parametrize('param,text', [
+    ('scenario_file:=/nonexistent/robot.yaml', 'cannot read scenario file'),
+    ("scenario_file:=''", 'scenario_file is empty'),
+    ('queue_policy:=lifo', 'queue_policy must be one of'),
+    ('alpha:=-1.0', 'alpha'),
+    ('scenario_file:=', 'invalid ROS arguments'),
+])
+def test_bad_parameters_at_start_exit_non_zero_with_the_reason(start_node, param, text):
+    node = start_node(param)
+    node.proc.wait(30)
+    assert node.proc.returncode == (2 if text == 'invalid ROS arguments' else 1), \
+        node.output()
+    assert text in node.output() and 'Traceback' not in node.output()
+
+
+def test_a_running_computation_keeps_its_snapshot_and_latest_wins(start_node, probe, library):
+    """alpha changed while a sample computes: that result keeps the old alpha, the next
+    sample has the new one. A burst while the worker is busy: every sample is analysed
+    or counted as replaced."""
+    sc, lengths, rep, _ = library
+    node, nut = started(start_node, probe)
+    nut.send(joint_state(sc.robot.cable_names, lengths, sec=40))
+    probe.wait_for(lambda: nut.results((40, 0)), RESULT, 'the estimate of the first sample')
+    assert nut.set_parameters(alpha=1e-4)[0].successful
+    first = nut.wait_result((40, 0))
+    assert first.alpha == 1e-5 and first.certified
+    nut.send(joint_state(sc.robot.cable_names, lengths, sec=41))
+    assert nut.wait_result((41, 0)).alpha == 1e-4
+    for k in range(20):
+        nut.send(joint_state(sc.robot.cable_names, lengths, sec=50, nanosec=k))
+    last = nut.wait_result((50, 19))
+    assert last.certified
+    probe.wait_for(lambda: nut.diagnostics_values().get('worker_state') == 'idle'
+                   and nut.diagnostics_values().get('queue_depth') == '0', RESULT, 'idle')
+    vals = nut.diagnostics_values()
+    analysed, replaced = int(vals['samples_analysed']), int(vals['samples_replaced'])
+    assert int(vals['samples_received']) == 22
+    assert analysed + replaced == 22 and replaced >= 10
+    finals = {stamp_of(m) for m in probe.messages(nut.bounds) if m.status == m.OK}
+    assert len(finals) == analysed

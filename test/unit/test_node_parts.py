@@ -176,3 +176,25 @@ def test_cable_curves_join_a_and_b_and_sag(scenario):
     box = mf.error_box(analyze(robot, scenario.uncertainty, lengths=lengths, certify=False))
     centre, size = box
     assert size[1] == 0 and size[0] > 0 and size[2] > 0
+
+
+def test_analyze_hands_out_the_float_estimate_before_certifying(scenario):
+    lengths = analyze_scenario(scenario, certify=False).lengths
+    seen = []
+    final = analyze(scenario.robot, scenario.uncertainty, lengths=lengths,
+                    on_estimate=lambda e: seen.append((time.perf_counter(), e)))
+    t_end = time.perf_counter()
+    assert len(seen) == 1
+    t_est, est = seen[0]
+    assert est.status == "estimate" and not est.certified and not est.continuation_certified
+    assert est.timings["total"] < final.timings["total"] and t_est < t_end
+    assert final.certified and final.continuation_certified
+    # the same float solutions: the candidates equal the certified walk's extrema
+    step1 = analyze(scenario.robot, scenario.uncertainty, lengths=lengths, certify=False)
+    assert est.lower == step1.lower and est.upper == step1.upper
+    assert est.lower_codes == final.lower_codes
+    # without step 2 there is no separate estimate: the report is the estimate
+    seen.clear()
+    analyze(scenario.robot, scenario.uncertainty, lengths=lengths, certify=False,
+            on_estimate=lambda e: seen.append(e))
+    assert seen == []
