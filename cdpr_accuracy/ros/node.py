@@ -7,9 +7,15 @@ validate input, take a snapshot of the configuration and publish. Every job uses
 one immutable :class:`NodeConfig`, so a parameter change or a new
 ``robot_parameters`` message never mixes into a running computation.
 
-Executor: a ``MultiThreadedExecutor`` with two threads; the service has its own
-callback group, so while a request waits for its computation (in the service
-worker) the subscriptions, timers and parameter services keep being served.
+Executors: the node spins in a ``SingleThreadedExecutor`` (a loopback round trip of a
+rejected sample takes about 2 ms; a ``MultiThreadedExecutor`` measured about 18 ms).
+``~/analyze_pose`` must not hold up that executor while its request computes, and
+rclpy sends a service response only when the callback returns (an ``async``
+callback would make the executor poll busily). So the service lives on a hidden
+helper node (``_cdpr_accuracy_service``) with its own executor thread, under the
+name the main node resolves for ``~/analyze_pose`` (namespaces and remappings
+apply); its callback waits for the service worker while samples, timers and
+parameter services keep being served.
 """
 
 from __future__ import annotations
@@ -32,9 +38,8 @@ from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -48,6 +53,7 @@ from ..uncertainty.analysis import analyze
 from .worker import QUEUE_POLICIES, Job, Worker
 
 NODE_NAME = 'cdpr_accuracy'
+SERVICE_NODE_NAME = '_cdpr_accuracy_service'
 PACKAGE_NAME = 'cdpr_accuracy'
 
 
@@ -165,8 +171,12 @@ class CdprAccuracyNode(Node):
                                  values['input_queue_depth'])
         self.create_subscription(RobotParameters, 'robot_parameters',
                                  self._on_robot_parameters, 10)
-        self.create_service(AnalyzePose, '~/analyze_pose', self._on_analyze_pose,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        # the service on the helper node (see the module doc), under this node's name
+        self.service_node = rclpy.create_node(
+            SERVICE_NODE_NAME, context=self.context, start_parameter_services=False,
+            use_global_arguments=True)
+        self.service_node.create_service(AnalyzePose, self.resolve_service_name('~/analyze_pose'),
+                                         self._on_analyze_pose)
         self._diag_timer = self.create_timer(values['diagnostics_period'],
                                              self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -534,20 +544,43 @@ def main(args=None):
               file=sys.stderr)
         return 2
     node = None
-    executor = MultiThreadedExecutor(num_threads=2)
-    code = 0
+    executor = SingleThreadedExecutor()
+    service_executor = SingleThreadedExecutor()
+    service_thread = None
     try:
         try:
             node = CdprAccuracyNode()
         except ConfigError as exc:
             rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
-            code = 1
-            return code
+            return 1
         executor.add_node(node)
-        # spin_once with a timeout instead of spin(): a SIGINT/SIGTERM whose shutdown
-        # lands between the executor's context check and its wait would otherwise
-        # leave spin() waiting forever (seen with rclpy 7.1.6); polling the context
-        # every 0.1 s bounds the exit time.
+        service_executor.add_node(node.service_node)
+        service_thread = threading.Thread(target=_spin, args=(service_executor,),
+                                          name='cdpr_accuracy_service_executor', daemon=True)
+        service_thread.start()
+        _spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+        executor.shutdown(timeout_sec=0.5)
+        service_executor.shutdown(timeout_sec=0.5)
+        if service_thread is not None:
+            service_thread.join(0.5)
+        if node is not None:
+            node.service_node.destroy_node()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _spin(executor) -> None:
+    """Spin until shutdown. spin_once with a timeout instead of spin(): a SIGINT/SIGTERM
+    whose shutdown lands between the executor's context check and its wait would
+    otherwise leave spin() waiting forever (seen with rclpy 7.1.6); polling the context
+    every 0.1 s bounds the exit time."""
+    try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -558,14 +591,6 @@ def main(args=None):
         # that is a clean shutdown too. Anything else while ROS is up is a real error.
         if rclpy.ok():
             raise
-    finally:
-        if node is not None:
-            node.close()
-        executor.shutdown(timeout_sec=0.5)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
 
 
 if __name__ == '__main__':
