@@ -116,7 +116,8 @@ class AnalysisReport:
             lines.append(f"uncertain parameters ({len(self.parameter_names)}, "
                          f"{self.codes_total} extremal combinations): "
                          + ", ".join(self.parameter_names))
-            cont = "certified (Krawczyk)" if self.continuation_certified else "NOT certified"
+            cont = ("certified (parametric Krawczyk branch enclosures)"
+                    if self.continuation_certified else "NOT certified")
             lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved, "
                          f"continuation {cont}")
         n_cert = sum(int(c.get("certified", False)) for sides in self.certificates.values()
