@@ -17,6 +17,17 @@ PLANAR_LENGTHS_YAML = CONFIG_DIR / "merlet2019_planar_lengths.yaml"
 _PLANAR_DICT = parse_yaml(PLANAR_YAML.read_text())
 
 
+@pytest.fixture(scope="module")
+def published():
+    """The published planar scenario and its IK at the nominal pose: ``(scenario, ik)``
+    (one per test module)."""
+    from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
+    from cdpr_accuracy.model.scenario import load_scenario
+
+    sc = load_scenario(PLANAR_YAML)
+    return sc, solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

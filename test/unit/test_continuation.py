@@ -3,15 +3,13 @@
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.certify.krawczyk import krawczyk_test
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
-from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.uncertainty.continuation import (_newton_batch, certify_segments,
                                                     continue_batch)
 from cdpr_accuracy.uncertainty.parameters import ParameterSpace
@@ -19,20 +17,14 @@ from cdpr_accuracy.uncertainty.parameters import ParameterSpace
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
-@pytest.fixture(scope="module")
-def setup():
-    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
-    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
-    return sc, ik
-
 
 def wide_space(sc, ik, lo):
     unc = UncertaintyModel(np.array([[lo, 5e6]] * 4), np.zeros(4))
     return ParameterSpace(sc.robot, unc, ik.lengths, sc.nominal_moduli)
 
 
-def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(setup):
-    sc, ik = setup
+def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(published):
+    sc, ik = published
     space = wide_space(sc, ik, 4e6)
     cert = BranchCertifier(space)
     assert cert.certify_point(ik.y[None], space.upper[None])[0]
@@ -46,8 +38,8 @@ def test_krawczyk_proves_the_nominal_solution_and_rejects_a_wrong_box(setup):
     assert not kr.ok[0]
 
 
-def test_krawczyk_image_encloses_the_solution(setup):
-    sc, ik = setup
+def test_krawczyk_image_encloses_the_solution(published):
+    sc, ik = published
     space = wide_space(sc, ik, 4e6)
     cert = BranchCertifier(space)
     res = Residual(sc.robot)
@@ -64,10 +56,10 @@ def test_krawczyk_image_encloses_the_solution(setup):
     assert np.all(kr.image.hi - kr.image.lo < 1e-9 * (1 + np.abs(ik.y)))
 
 
-def test_direct_newton_fails_where_certified_continuation_succeeds(setup):
+def test_direct_newton_fails_where_certified_continuation_succeeds(published):
     """Soften cables 1 and 3 from 5e6 to 1.2e6 Pa: Newton from the nominal state fails,
     the continuation reaches the solution and every step is certified after halving."""
-    sc, ik = setup
+    sc, ik = published
     lo = 1.2e6
     space = wide_space(sc, ik, lo)
     res = Residual(sc.robot)
@@ -98,11 +90,11 @@ def first_modulus_step(sc, ik):
     return space, Residual(sc.robot), pa, pb
 
 
-def test_in_loop_certifier_halves_steps(setup):
+def test_in_loop_certifier_halves_steps(published):
     """With the certifier inside the loop, a step longer than one branch enclosure can
     prove (E of cables 1 and 3 from 5e6 to 2e6 Pa, which plain continuation takes in
     one step) is refused and halved; the published edge (5e6 to 4e6) is one step."""
-    sc, ik = setup
+    sc, ik = published
     space, res, pa, pb = first_modulus_step(sc, ik)
     one = continue_batch(res, space, ik.y[None], pa, pb, BranchCertifier(space))
     assert one.success[0] and one.steps == one.certified_steps == 1 and one.halvings == 0
@@ -118,9 +110,9 @@ def test_in_loop_certifier_halves_steps(setup):
     np.testing.assert_allclose(cr.y, plain.y, atol=1e-11)
 
 
-def test_certifier_rejects_a_step_that_jumps_branches(setup):
+def test_certifier_rejects_a_step_that_jumps_branches(published):
     """Two far-apart states presented as one step cannot be certified."""
-    sc, ik = setup
+    sc, ik = published
     space, res, pa, pb = first_modulus_step(sc, ik)
     good = continue_batch(res, space, ik.y[None], pa, pb, None).y
     cert = BranchCertifier(space)
@@ -129,12 +121,12 @@ def test_certifier_rejects_a_step_that_jumps_branches(setup):
     assert not cert(ik.y[None], bogus, pa, pb)[0]
 
 
-def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(setup):
+def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(published):
     """A-posteriori certification with a budget of 1 certificate fails; the walk then
     re-runs the codes with the certifier inside the loop and still certifies them."""
     from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
-    sc, ik = setup
+    sc, ik = published
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
     plain = ExtremalWalk(space, ik).run()
     walk = ExtremalWalk(space, ik, BranchCertifier(space), certificate_budget=1).run()
@@ -143,10 +135,10 @@ def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(setup)
     np.testing.assert_allclose(walk.error, plain.error, atol=1e-11)
 
 
-def test_exhausted_budget_is_never_reported_as_certified(setup):
+def test_exhausted_budget_is_never_reported_as_certified(published):
     from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
-    sc, ik = setup
+    sc, ik = published
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
     walk = ExtremalWalk(space, ik, BranchCertifier(space), certificate_budget=1,
                         redo_rounds=0).run()

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from certified_checks import assert_inside
 
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
 from cdpr_accuracy.model.scenario import ScenarioError, load_scenario, scenario_from_dict
 from cdpr_accuracy.uncertainty.analysis import analyze, analyze_length_box, analyze_scenario
@@ -19,12 +19,6 @@ from cdpr_accuracy.uncertainty.parameters import ParameterSpace
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
-
-@pytest.fixture(scope="module")
-def published():
-    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
-    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
-    return sc, ik
 
 
 def check_box_sound(robot, unc, lo, hi, rep, rng, samples):
