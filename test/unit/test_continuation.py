@@ -1,7 +1,5 @@
 """Certified continuation: Krawczyk certificates, halving, branch following."""
 
-from pathlib import Path
-
 import numpy as np
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
@@ -13,9 +11,6 @@ from cdpr_accuracy.model.robot import UncertaintyModel
 from cdpr_accuracy.uncertainty.continuation import (_newton_batch, certify_segments,
                                                     continue_batch)
 from cdpr_accuracy.uncertainty.parameters import ParameterSpace
-
-CONFIG = Path(__file__).resolve().parents[2] / "config"
-
 
 
 def wide_space(sc, ik, lo):
