@@ -22,7 +22,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -165,15 +165,12 @@ def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | N
         pconns = [c for c in reader.connections
                   if c.topic == PARAMS_TOPIC and c.msgtype == PARAMS_TYPE]
         total = sum(c.msgcount for c in conns)
+        # the analysis settings given here win over the description's
+        overrides = {k: v for k, v in (("alpha", alpha), ("certify", certify),
+                                       ("max_time", max_time)) if v is not None}
         base = scenario
-        if base is not None and (alpha is not None or certify is not None
-                                 or max_time is not None):
-            from dataclasses import replace as dc_replace
-            an = base.analysis
-            base = dc_replace(base, analysis=dc_replace(
-                an, alpha=an.alpha if alpha is None else alpha,
-                certify=an.certify if certify is None else certify,
-                max_time=an.max_time if max_time is None else max_time))
+        if base is not None:
+            base = replace(base, analysis=replace(base.analysis, **overrides))
         writer = Writer(out, version=9, storage_plugin=plugin)
         writer.open()
         try:
@@ -185,8 +182,7 @@ def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | N
             cache: dict = {}
             for conn, log_time, raw in reader.messages(connections=conns + pconns):
                 if conn.topic == PARAMS_TOPIC:
-                    current, ok = _update_description(reader, conn, raw, current, alpha,
-                                                      certify, max_time)
+                    current, ok = _update_description(reader, conn, raw, current, overrides)
                     summary.description_updates += int(ok)
                     continue
                 summary.inputs += 1
@@ -230,29 +226,26 @@ def _progress(total: int, progress) -> Callable[[int], None]:
     return step
 
 
-def _update_description(reader, conn, raw, current, alpha, certify, max_time):
-    """A RobotParameters message: the new scenario, or the old one (bad message)."""
+def _update_description(reader, conn, raw, current: Scenario | None, overrides: dict):
+    """A RobotParameters message: the new scenario (its analysis settings those of
+    ``current``, ``alpha > 0`` of the message replacing alpha), or ``current`` when the
+    message is bad. Without a ``current`` description the defaults with ``overrides``."""
     try:
         msg = reader.deserialize(raw, conn.msgtype)
-        base = current if current is not None else _minimal_base(msg)
-        new = mf.scenario_from_robot_parameters(msg, base)
+        base = current if current is not None else _minimal_base(msg, overrides)
+        return mf.scenario_from_robot_parameters(msg, base), True
     except Exception as exc:            # noqa: BLE001 - the old description stays
         print(f"replay: robot_parameters rejected, the previous description stays: {exc}",
               file=sys.stderr)
         return current, False
-    if current is not None:
-        from dataclasses import replace as dc_replace
-        new = dc_replace(new, analysis=current.analysis if float(msg.alpha) <= 0 else
-                         dc_replace(current.analysis, alpha=float(msg.alpha)))
-    return new, True
 
 
-def _minimal_base(msg) -> Scenario:
+def _minimal_base(msg, overrides: dict) -> Scenario:
     """A base scenario for a bag without --scenario: lengths only (no IK)."""
     from .model.scenario import AnalysisSpec, NominalSpec
 
     return Scenario(None, None, NominalSpec(None, tuple([1.0] * len(msg.cable_names)), None),
-                    AnalysisSpec())
+                    replace(AnalysisSpec(), **overrides))
 
 
 def _analyse_raw(reader, conn, raw, log_time: int, scenario: Scenario | None,

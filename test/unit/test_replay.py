@@ -154,3 +154,50 @@ def test_replay_errors_and_the_cli(tmp_path, scenario, published_lengths, capsys
     assert code == 2 and "exists already" in capsys.readouterr().err
     outputs, _ = read_outputs(tmp_path / "o4")
     assert {b.status for _, b in outputs[BOUNDS_TOPIC]} == {1, 3}     # ESTIMATE, FAILED
+
+
+def test_robot_parameters_in_the_bag_give_the_description(tmp_path, scenario, published_lengths):
+    """No --scenario: a RobotParameters message recorded before the samples is the
+    description (the replay's own settings apply to it); a bad one later is rejected
+    and the previous description stays."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from cdpr_accuracy.replay import PARAMS_TYPE
+
+    store = typestore()
+    rp, hdr, tm = (store.types[PARAMS_TYPE], store.types["std_msgs/msg/Header"],
+                   store.types["builtin_interfaces/msg/Time"])
+    js = store.types["sensor_msgs/msg/JointState"]
+    r = scenario.robot
+
+    def params(mass):
+        f = np.float64
+        return rp(header=hdr(stamp=tm(sec=1, nanosec=0), frame_id=""), name="from_bag",
+                  planar=True, gravity=9.81, platform_mass=mass, cable_names=CABLES,
+                  anchors=np.array([v for a in r.anchors for v in (a[0], a[2])], f),
+                  attachments=np.array([v for a in r.attachments for v in (a[0], a[2])], f),
+                  diameters=np.array([0.006]), linear_densities=np.array([0.2219]),
+                  young_moduli=np.array([5e6]), young_modulus_lower=np.array([4e6]),
+                  young_modulus_upper=np.array([5e6]), length_tolerances=np.array([], f),
+                  alpha=0.0)
+
+    def sample(sec):
+        return js(header=hdr(stamp=tm(sec=sec, nanosec=0), frame_id=""), name=CABLES,
+                  position=np.array(published_lengths), velocity=np.array([], np.float64),
+                  effort=np.array([], np.float64))
+
+    inp = tmp_path / "in"
+    with Writer(inp, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cp = w.add_connection("/robot_parameters", PARAMS_TYPE, typestore=store)
+        cl = w.add_connection("/cable_lengths", "sensor_msgs/msg/JointState", typestore=store)
+        w.write(cp, 1_000_000_000, store.serialize_cdr(params(1.0), PARAMS_TYPE))
+        w.write(cl, 2_000_000_000, store.serialize_cdr(sample(2), js.__msgtype__))
+        w.write(cp, 3_000_000_000, store.serialize_cdr(params(-1.0), PARAMS_TYPE))
+        w.write(cl, 4_000_000_000, store.serialize_cdr(sample(4), js.__msgtype__))
+    s = replay(inp, tmp_path / "out", scenario=None, certify=False, progress=False)
+    assert s.inputs == s.outputs == 2 and s.description_updates == 1
+    assert s.by_status == {"ESTIMATE": 2}                # certify=False applied
+    outputs, _ = read_outputs(tmp_path / "out")
+    want = analyze(r, scenario.uncertainty, lengths=published_lengths, certify=False)
+    for _, b in outputs[BOUNDS_TOPIC]:                   # both with the first description
+        assert b.upper.tolist() == want.upper and list(b.cable_names) == CABLES
