@@ -66,6 +66,8 @@ class AnalysisReport:
     dof_names: list[str] = field(default_factory=list)
     cable_names: list[str] = field(default_factory=list)
     nominal_pose: list[float] = field(default_factory=list)
+    nominal_fx: list[float] = field(default_factory=list)
+    nominal_fz: list[float] = field(default_factory=list)
     lengths: list[float] = field(default_factory=list)
     redundancy_resolution: str = ""
     parameter_names: list[str] = field(default_factory=list)

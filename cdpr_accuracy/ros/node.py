@@ -46,7 +46,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import messages as mf
 from ..certify.verify import Budget
-from ..kinematics.solvers import solve_direct_kinematics
 from ..model.scenario import Scenario, ScenarioError, load_scenario
 from ..report import AnalysisReport
 from ..uncertainty.analysis import analyze
@@ -455,11 +454,10 @@ class CdprAccuracyNode(Node):
     def _publish_markers(self, rep: AnalysisReport, stamp: Time, cfg: NodeConfig) -> None:
         robot = cfg.scenario.robot
         lengths = np.array(rep.lengths)
-        dk = solve_direct_kinematics(robot, lengths, initial_pose=np.array(rep.nominal_pose))
-        if not dk.success:
-            return
+        # the nominal state of the analysis itself (pose and cable forces at B)
+        y = np.concatenate([rep.nominal_pose, rep.nominal_fx, rep.nominal_fz])
         arr = MarkerArray()
-        for i, pts in enumerate(mf.cable_curves(robot, dk.y, lengths, cfg.marker_points)):
+        for i, pts in enumerate(mf.cable_curves(robot, y, lengths, cfg.marker_points)):
             m = Marker(ns='cables', id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
             m.header.stamp, m.header.frame_id = stamp, cfg.frame_id
             m.pose.orientation.w = 1.0
@@ -512,7 +510,7 @@ class CdprAccuracyNode(Node):
             'description_version': cfg.version, 'alpha': f'{cfg.alpha:g}',
             'certify': cfg.certify,
         }
-        alive = self.worker._thread.is_alive()
+        alive = self.worker.alive()
         status = DiagnosticStatus(name=f'{self.get_name()}: analysis worker',
                                   hardware_id=cfg.scenario.robot.name)
         if not alive:

@@ -92,6 +92,10 @@ class Worker:
             out["queue_size"] = self._queue_size
             return out
 
+    def alive(self) -> bool:
+        """The worker thread runs (false only after :meth:`stop` or a fatal error)."""
+        return self._thread.is_alive()
+
     def idle(self) -> bool:
         with self._cond:
             return self._running is None and not self._queue

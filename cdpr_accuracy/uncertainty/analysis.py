@@ -163,6 +163,7 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
                       space: ParameterSpace, walk: WalkResult) -> AnalysisReport:
     rep = base
     rep.nominal_pose = nom.pose.tolist()
+    rep.nominal_fx, rep.nominal_fz = nom.fx.tolist(), nom.fz.tolist()
     rep.lengths = nom.lengths.tolist()
     rep.parameter_names = space.names
     rep.codes_total = len(walk.codes)
@@ -223,6 +224,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
         base.message = f"nominal state at the centre of the length box: {nom.message}"
         return base
     base.nominal_pose, base.lengths = nom.pose.tolist(), centre.tolist()
+    base.nominal_fx, base.nominal_fz = nom.fx.tolist(), nom.fz.tolist()
     base.redundancy_resolution = "none (box of rest lengths given)"
     try:
         vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha, budget)
