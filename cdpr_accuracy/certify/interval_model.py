@@ -248,9 +248,10 @@ def _horizontal_direction(dx: IA, dy: IA) -> tuple[IA, IA]:
     return u0, u1
 
 
-def _second_derivative_means(a: IA, b: IA):
+def _second_derivative_means(a: IA, b: IA, with_ranges: bool = False):
     """Enclosures of the means over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2t^2)/s^5,
-    t/s^5 (``s = sqrt(1 + t^2)``).
+    t/s^5 (``s = sqrt(1 + t^2)``); with ``with_ranges`` also the four ranges of these
+    functions over the hull of [b, a] (the natural extension), as a second tuple.
 
     Each is the intersection of the range of the integrand over the hull of [b, a]
     (natural extension) with the midpoint rule and its remainder,
@@ -287,7 +288,7 @@ def _second_derivative_means(a: IA, b: IA):
         both = rg.intersect(mid_rule)
         bad = np.isnan(both.lo) | np.isnan(both.hi)
         out.append(IA(np.where(bad, rg.lo, both.lo), np.where(bad, rg.hi, both.hi)))
-    return tuple(out)
+    return (tuple(out), tuple(ranges)) if with_ranges else tuple(out)
 
 
 def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
@@ -676,13 +677,9 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     sb2 = b.sqr() + 1.0
     inv_sb3 = 1.0 / (sb2 * sb2.sqrt())
     _, _, m2, m3, _ = interval_means(t, b, d)
-    _, _, q12, q1 = _second_derivative_means(t, b)
-    # range of phi'' over the hull of [b, t] (for int_0^1 r phi'' = range / 2)
-    tl = np.clip(b.lo, -1e300, 1e300)
-    th = np.clip(t.hi, -1e300, 1e300)
-    tt = IA(np.minimum(tl, th), np.maximum(tl, th))
-    tt2 = tt.sqr()
-    inv_s5 = 1.0 / ((tt2 + 1.0).sqr() * (tt2 + 1.0).sqrt())
+    # means of phi'' over [b, t], and its ranges over the hull of [b, t] (for
+    # int_0^1 r phi'' = range / 2): phi_x'' = -(1 - 2t^2)/s^5, phi_z'' = -3 t/s^5
+    (_, _, q12, q1), (_, _, r12, r1) = _second_derivative_means(t, b, with_ranges=True)
     col_fx = 3 + cab
     col_t = 3 + n + cab
     rows_x, rows_z = cab, n + cab
@@ -695,8 +692,8 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     wl2_fx2 = w * l0.sqr() / fx.sqr()
     # sag parts: phi = 1/s (x rows), t/s (z rows); phi'(b), means of phi' and phi''
     for rows, dphi_b, mean_dphi, mean_ddphi, range_ddphi in (
-            (rows_x, -(b * inv_sb3), -m3, -q12, (2.0 * tt2 - 1.0) * inv_s5),
-            (rows_z, inv_sb3, m2, -3.0 * q1, -3.0 * tt * inv_s5)):
+            (rows_x, -(b * inv_sb3), -m3, -q12, -r12),
+            (rows_z, inv_sb3, m2, -3.0 * q1, -3.0 * r1)):
         put(rows, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_b)
         natural = (l0 / fx) * (mean_dphi - dphi_b)
         weighted = wl2_fx2 * range_ddphi * 0.5
