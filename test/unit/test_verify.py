@@ -156,7 +156,7 @@ def _check_sound(robot, unc, pose, red, rng, samples=12, rep=None):
     return rep
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_soundness_random_robots_and_boxes(data):
     robot, unc, pose, red = _soundness_case(data)
