@@ -55,9 +55,8 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     (:mod:`cdpr_accuracy.certify.verify`). ``certified_continuation=False`` runs step 1
     without Krawczyk certificates (baseline for benchmarks only). ``on_estimate``, when
     given and step 2 is to run, receives a step-1 report (status ``estimate``,
-    ``certified`` false) as early as possible: right after the float walk, before its
-    continuation certificates (then ``continuation_certified`` is false), or after step
-    1 when that walk failed its float stage.
+    ``certified`` false, ``continuation_certified`` false) right after the float walk,
+    before its continuation certificates.
     """
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
@@ -88,10 +87,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 
         certifier = BranchCertifier(space)
     t1 = time.perf_counter()
-    estimated = False
-
     def float_estimate(wf: WalkResult) -> None:
-        nonlocal estimated
         if not wf.success:
             return
         est = _report_from_walk(copy.deepcopy(base), robot, nom, space, wf)
@@ -99,7 +95,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         est.message = "step-1 estimate (the continuation certificates and step 2 follow)"
         est.timings = dict(timings, step1=time.perf_counter() - t1,
                            total=time.perf_counter() - t0)
-        estimated = True
         on_estimate(est)
 
     hook = float_estimate if (on_estimate is not None and certify) else None
@@ -111,12 +106,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
-        if on_estimate is not None and not estimated:
-            est = copy.deepcopy(rep)
-            if notes:
-                est.message = "; ".join(notes)
-            est.timings = dict(timings, total=time.perf_counter() - t0)
-            on_estimate(est)
         t2 = time.perf_counter()
         notes += _verify(rep, space, nom, walk, alpha, budget)
         timings["step2"] = time.perf_counter() - t2

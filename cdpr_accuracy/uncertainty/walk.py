@@ -99,9 +99,9 @@ class ExtremalWalk:
         self.redo_rounds = REDO_ROUNDS if redo_rounds is None else redo_rounds
 
     def run(self, on_float: Callable[[WalkResult], None] | None = None) -> WalkResult:
-        """Walk all codes. With a certifier, ``on_float`` (if given) first receives the
-        result of the float walk, before the continuation certificates are computed
-        (every code then ``certified_codes = False``): the earliest estimate."""
+        """Walk all codes. ``on_float`` (if given) first receives the result of the float
+        walk, before any continuation certificate is computed (every code then
+        ``certified_codes = False``): the earliest estimate."""
         t0 = time.perf_counter()
         space, res = self.space, self.res
         m = space.m
@@ -154,7 +154,7 @@ class ExtremalWalk:
             y[layer[cr.success]] = cr.y[cr.success]
             solved[layer[cr.success]] = True
         certified = np.zeros(n_codes, dtype=bool)
-        if self.certifier is not None and on_float is not None:
+        if on_float is not None:
             on_float(self._summarise(y.copy(), solved.copy(), certified.copy(), dict(stats),
                                      list(messages), time.perf_counter() - t0))
         if self.certifier is not None:
