@@ -120,6 +120,8 @@ class AnalysisReport:
                          + ", ".join(self.parameter_names))
             cont = ("certified (parametric Krawczyk branch enclosures)"
                     if self.continuation_certified else "NOT certified")
+            if self.continuation_stats.get("certificates") == "skipped":
+                cont = "not certified separately (step 2 proves the branch over the box)"
             visited = ("" if self.codes_total == 1 << m else
                        f" (predicted walk: {self.codes_total} of {1 << m} codes visited)")
             lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved"

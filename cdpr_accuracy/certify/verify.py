@@ -57,6 +57,8 @@ from .krawczyk import END_RADIUS
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
 CHUNK = 512
+# dimensions bisected at once when the enclosure of the full parameter box fails
+ROOT_SPLIT = 8
 
 __all__ = ["Objective", "SideCertificate", "VerificationResult", "verify_extrema",
            "objectives_for", "Budget"]
@@ -187,8 +189,10 @@ def _objective_gradient(obj: Objective, space: ParameterSpace, y: IA, dy: IA, l0
 class _Verifier:
     def __init__(self, space: ParameterSpace, nominal_pose: np.ndarray,
                  vertex_y: np.ndarray, vertex_ok: np.ndarray, alpha: float,
-                 budget: Budget, objectives: list[Objective]):
+                 budget: Budget, objectives: list[Objective],
+                 nominal_y: np.ndarray | None = None):
         self.space = space
+        self.nominal_y = None if nominal_y is None else np.asarray(nominal_y, float)
         self.robot = space.robot
         self.res = Residual(space.robot)
         self.ires = IntervalResidual(space.robot)
@@ -203,6 +207,7 @@ class _Verifier:
         self.boxes = 0
         self.stuck: list[tuple[int, int]] = []
         self._proofs: dict[bytes, tuple] = {}    # point proofs by (p, p_hi, guess)
+        self.cover_boxes = 0
         self.t0 = time.perf_counter()
 
     # -- helpers -----------------------------------------------------------------
@@ -272,12 +277,18 @@ class _Verifier:
         return ""
 
     # -- enclosures --------------------------------------------------------------
-    def enclose(self, lo: np.ndarray, hi: np.ndarray, parent: np.ndarray) -> np.ndarray:
-        """Enclosure ids for boxes (K, m) (cached); -1 where the proof failed."""
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, parent: np.ndarray,
+                reuse: np.ndarray | None = None) -> np.ndarray:
+        """Enclosure ids for boxes (K, m) (cached); -1 where the proof failed. Where
+        ``reuse`` is set, the box lies in its parent's box and the parent's enclosure
+        (valid on every sub-box) is returned instead of a new one."""
         store = self.store
         ids = np.full(len(lo), -2)
         new_rows, new_keys = [], []
         for k in range(len(lo)):
+            if reuse is not None and reuse[k] and parent[k] >= 0:
+                ids[k] = parent[k]
+                continue
             key = store.key(lo[k], hi[k])
             if key in store.keys:
                 ids[k] = store.keys[key]
@@ -338,39 +349,24 @@ class _Verifier:
         sp, m = self.space, self.space.m
         n_obj = len(self.objs)
         sides = (-1.0, 1.0)
-        # best proven values L (on the branch): the step-1 vertices
-        codes = np.arange(1 << m)
-        pv = sp.values_at_codes(codes)
-        good_v = self.vertex_ok & np.all(np.isfinite(self.vertex_y), axis=1)
-        best = np.full((n_obj, 2), -np.inf)
-        best_pt: list[list] = [[None, None] for _ in range(n_obj)]
-        if good_v.any():
-            gi = np.flatnonzero(good_v)
-            _, okp, t = self.prove(self.vertex_y[gi], pv[gi])
-            okp &= _in_end_box(t, self.vertex_y[gi])
-            for oi, obj in enumerate(self.objs):
-                val = self.value(obj, t, pv[gi])
-                for si, s in enumerate(sides):
-                    lb = np.where(okp, (val * s).lo, -np.inf)
-                    k = int(np.argmax(lb))
-                    if lb[k] > best[oi, si]:
-                        best[oi, si], best_pt[oi][si] = lb[k], pv[gi][k].tolist()
-        # work items
-        it_obj = np.repeat(np.arange(n_obj), 2)
-        it_side = np.tile(np.arange(2), n_obj)
-        it_lo = np.tile(sp.lower, (2 * n_obj, 1))
-        it_hi = np.tile(sp.upper, (2 * n_obj, 1))
-        it_par = np.full(2 * n_obj, -1)
         ub_max = np.full((n_obj, 2), -np.inf)           # max ub over closed items
         open_count = np.zeros((n_obj, 2), dtype=int)
         boxes_side = np.zeros((n_obj, 2), dtype=int)
-        reason = ""
         rot_nominal = (not self.robot.planar) and bool(np.any(self.nominal[3:6] != 0.0))
         unsupported = np.array([o.kind == "pose" and rot_nominal and o.index >= 3
                                 for o in self.objs])
-        keep = ~unsupported[it_obj]
-        it_obj, it_side, it_lo, it_hi, it_par = (a[keep] for a in
-                                                 (it_obj, it_side, it_lo, it_hi, it_par))
+        # phase 1: the cover (root enclosures partitioning the parameter box, shared by
+        # every side); phase 2: per side, the faces of global monotonicity
+        roots, reason = self._cover()
+        best, best_pt = self._vertex_candidates(roots)
+        items = [] if reason else self._face_items(roots, ~unsupported)
+        it_obj, it_side, it_lo, it_hi, it_par, it_reuse = items or (
+            np.zeros(0, int), np.zeros(0, int), np.zeros((0, m)), np.zeros((0, m)),
+            np.zeros(0, int), np.zeros(0, bool))
+        if reason:
+            # the cover is incomplete: every supported side stays open with the reason
+            sup = np.flatnonzero(~unsupported)
+            open_count[sup, :] += 1
         rounds = 0
         carry = None
         while len(it_obj):
@@ -379,11 +375,12 @@ class _Verifier:
                 break
             rounds += 1
             # at most CHUNK items per round (the budget is checked between rounds)
+            arrays = (it_obj, it_side, it_lo, it_hi, it_par, it_reuse)
             if len(it_obj) > CHUNK:
-                carry = [a[CHUNK:] for a in (it_obj, it_side, it_lo, it_hi, it_par)]
-                it_obj, it_side, it_lo, it_hi, it_par = (a[:CHUNK] for a in
-                                                         (it_obj, it_side, it_lo, it_hi, it_par))
-            eids = self.enclose(it_lo, it_hi, it_par)
+                carry = [a[CHUNK:] for a in arrays]
+                arrays = tuple(a[:CHUNK] for a in arrays)
+            it_obj, it_side, it_lo, it_hi, it_par, it_reuse = arrays
+            eids = self.enclose(it_lo, it_hi, it_par, it_reuse)
             np.add.at(boxes_side, (it_obj, it_side), 1)
             failed = eids < 0
             nxt = []                                   # (obj, side, lo, hi, parent)
@@ -409,10 +406,11 @@ class _Verifier:
                 it_obj = it_side = np.zeros(0, int)
                 it_lo = it_hi = np.zeros((0, m))
                 it_par = np.zeros(0, int)
+            it_reuse = np.zeros(len(it_obj), dtype=bool)
             if carry is not None:
-                it_obj, it_side, it_lo, it_hi, it_par = (
+                it_obj, it_side, it_lo, it_hi, it_par, it_reuse = (
                     np.concatenate([c, a]) for c, a in zip(carry, (it_obj, it_side, it_lo,
-                                                                   it_hi, it_par)))
+                                                                   it_hi, it_par, it_reuse)))
                 carry = None
         np.add.at(open_count, (it_obj, it_side), 1)
         unsup_why = ("the orientation error of a spatial robot with a nominal orientation "
@@ -420,6 +418,114 @@ class _Verifier:
         return self._result(best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
                             {oi: unsup_why for oi in np.flatnonzero(unsupported)},
                             "step-1 vertices uncertified")
+
+    def _vertex_candidates(self, roots: list[int]):
+        """Best proven values L of every side (on the branch) from the step-1 vertex
+        solutions: each is proven at its vertex, and it is on the branch if it lies in
+        the tube of a root containing the vertex (the roots are linked into one branch
+        at the end) or in the step-1 end box of a certified walk."""
+        sp, n_obj = self.space, len(self.objs)
+        best = np.full((n_obj, 2), -np.inf)
+        best_pt: list[list] = [[None, None] for _ in range(n_obj)]
+        good_v = np.all(np.isfinite(self.vertex_y), axis=1)
+        if not good_v.any():
+            return best, best_pt
+        gi = np.flatnonzero(good_v)
+        pv = sp.values_at_codes(gi)
+        _, okp, t = self.prove(self.vertex_y[gi], pv)
+        on_branch = self.vertex_ok[gi] & _in_end_box(t, self.vertex_y[gi])
+        if roots:
+            st = self.store
+            r_lo = np.array([st.box[e][0] for e in roots])
+            r_hi = np.array([st.box[e][1] for e in roots])
+            home = np.array([int(np.argmax(np.all((r_lo <= x) & (x <= r_hi), axis=1)))
+                             for x in pv])
+            has = np.all((r_lo[home] <= pv) & (pv <= r_hi[home]), axis=1)
+            rid = np.where(has, np.array(roots)[home], -1)
+            on_branch |= has & self.in_tube(rid, t, pv)
+        okp &= on_branch
+        for oi, obj in enumerate(self.objs):
+            val = self.value(obj, t, pv)
+            for si, s in enumerate((-1.0, 1.0)):
+                lb = np.where(okp, (val * s).lo, -np.inf)
+                k = int(np.argmax(lb))
+                if lb[k] > best[oi, si]:
+                    best[oi, si], best_pt[oi][si] = lb[k], pv[k].tolist()
+        return best, best_pt
+
+    def _cover(self) -> tuple[list[int], str]:
+        """Partition the parameter box into boxes whose enclosures succeed (the roots,
+        shared by every side; no enclosed ancestor, so :meth:`_link_roots` links
+        them). A failed box is bisected in its widest dimensions: the full box in up to
+        ``ROOT_SPLIT`` of them at once (a failure there usually means that every width
+        must shrink, and one split per level would spend an enclosure on every
+        intermediate box), later boxes in two. Returns the root ids and '' or the
+        reason why the cover is incomplete (budget; a point that cannot be enclosed)."""
+        sp = self.space
+        lo, hi = sp.lower[None].copy(), sp.upper[None].copy()
+        roots: list[int] = []
+        first = True
+        while len(lo):
+            reason = self.over_budget()
+            if reason:
+                return roots, reason
+            blo, bhi, lo, hi = lo[:CHUNK], hi[:CHUNK], lo[CHUNK:], hi[CHUNK:]
+            eids = self.enclose(blo, bhi, np.full(len(blo), -1))
+            roots += [int(e) for e in eids if e >= 0]
+            split = []
+            for k in np.flatnonzero(eids < 0):
+                halves = self._split_widest(blo[k], bhi[k], ROOT_SPLIT if first else 2)
+                if len(halves) < 2:
+                    return roots, "a parameter point could not be enclosed on the branch"
+                split += halves
+            first = False
+            if split:
+                lo = np.concatenate([np.array([a for a, _ in split]), lo])
+                hi = np.concatenate([np.array([b for _, b in split]), hi])
+        self.cover_boxes = self.boxes
+        return roots, ""
+
+    def _face_items(self, roots: list[int], supported: np.ndarray):
+        """First work items of every side from the cover: where the side's gradient
+        (in q) has the same strict sign in a dimension over **every** root, the side is
+        monotone in that dimension over the whole box (the roots cover it and carry one
+        continuous branch, checked by :meth:`_link_roots`; on each root the branch is
+        differentiable with that sign), so its maximum lies on the face at the
+        maximising end. The items are the roots cut by that face, each bounded first
+        with its root's enclosure (``reuse``). Returns the item arrays (obj, side, lo,
+        hi, parent, reuse)."""
+        sp, m = self.space, self.space.m
+        st = self.store
+        rid = np.array(roots)
+        rows = [st.encs[e] for e in rid]
+        yh = IA(np.stack([e.y.lo[r] for e, r in rows]), np.stack([e.y.hi[r] for e, r in rows]))
+        dq = IA(np.stack([e.dy_dq.lo[r] for e, r in rows]),
+                np.stack([e.dy_dq.hi[r] for e, r in rows]))
+        r_lo = np.array([st.box[e][0] for e in rid])
+        r_hi = np.array([st.box[e][1] for e in rid])
+        l0 = IA(*_l0_boxes(sp, r_lo, r_hi))
+        is_e = np.array([p.kind == "E" for p in sp.parameters])
+        out = [[] for _ in range(6)]
+        for oi, obj in enumerate(self.objs):
+            if not supported[oi]:
+                continue
+            g = _objective_gradient(obj, sp, yh, dq, l0, self.ires.weight, self.dof, self.n)
+            for si, sgn in enumerate((-1.0, 1.0)):
+                gs = g * sgn
+                pos, neg = np.all(gs.lo > 0, axis=0), np.all(gs.hi < 0, axis=0)
+                fix = pos | neg
+                # the maximising end in parameter space (q = 1/E flips the direction)
+                end = np.where(np.where(is_e, ~pos, pos), sp.upper, sp.lower)
+                f_lo = np.where(fix, end, r_lo)
+                f_hi = np.where(fix, end, r_hi)
+                keep = np.all((r_lo <= f_lo) & (f_hi <= r_hi), axis=1)
+                k = int(keep.sum())
+                for arr, val in zip(out, (np.full(k, oi), np.full(k, si), f_lo[keep],
+                                          f_hi[keep], rid[keep], np.ones(k, bool))):
+                    arr.append(val)
+        if not out[0]:
+            return None
+        return tuple(np.concatenate(a) for a in out)
 
     def _result(self, best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
                 unsupported: dict, no_point: str, extra_stats: dict | None = None
@@ -466,7 +572,8 @@ class _Verifier:
         stats = {"boxes": self.boxes, "enclosures": len(self.store.encs),
                  "rounds": rounds, "roots": int(sum(1 for i, p in enumerate(self.store.parent)
                                                     if p < 0 and self.store.ok[i])),
-                 "link_pairs": getattr(self, "link_pairs", 0)}
+                 "link_pairs": getattr(self, "link_pairs", 0),
+                 "cover_boxes": self.cover_boxes}
         stats.update(extra_stats or {})
         return VerificationResult(bool(all_ok), msg, out, stats, el)
 
@@ -668,9 +775,17 @@ class _Verifier:
 
     def _start_point(self):
         """The parameter point (m,) where the branch starts, a proven enclosure (1, N)
-        of its solution there, whether that proof holds, and a description: here the
-        step-1 solution at the vertex "all +1" (inside the walk's proven end box)."""
-        top = self.space.upper
+        of its solution there, whether that proof holds, and a description: the
+        nominal solution at the nominal parameters when given (and inside the box),
+        else the step-1 solution at the vertex "all +1" (inside the walk's proven end
+        box)."""
+        sp = self.space
+        if self.nominal_y is not None:
+            p0 = sp.nominal_vector()
+            if np.all((sp.lower <= p0) & (p0 <= sp.upper)):
+                _, okp, t = self.prove(self.nominal_y[None], p0[None])
+                return p0, t, bool(okp[0]), "the nominal solution at the nominal parameters"
+        top = sp.upper
         _, okp, t = self.prove(self.vertex_y[-1][None], top[None])
         okp &= _in_end_box(t, self.vertex_y[-1][None])
         ok = bool(okp[0] and self.vertex_ok[-1])
@@ -710,13 +825,23 @@ class _Verifier:
         # bisection share their corners, so most pairs share a point, and each
         # distinct point is solved and proven once (``prove``)
         hub = 0.5 * (self.space.lower + self.space.upper)
-        for c0 in range(0, len(ea), 4096):
-            a, b = ea[c0:c0 + 4096], eb[c0:c0 + 4096]
-            pt = np.clip(hub, inter_lo[a, b], inter_hi[a, b])
-            guess = self.predict(rid[a], pt)
-            _, okp, t = self.prove(guess, pt)
-            ok = okp & self.in_tube(rid[a], t, pt) & self.in_tube(rid[b], t, pt)
-            bad_pairs += int((~ok).sum())
+        pts = np.clip(hub, inter_lo[ea, eb], inter_hi[ea, eb])
+        # each distinct point is proven once, and each (root, point) containment is
+        # checked once (the roots of one bisection all share the hub)
+        upts, p_of = np.unique(pts, axis=0, return_inverse=True)
+        p_of = p_of.reshape(-1)
+        first = np.zeros(len(upts), dtype=int)
+        first[p_of[::-1]] = np.arange(len(ea))[::-1]
+        _, okp, t = self.prove(self.predict(rid[ea[first]], upts), upts)
+        checks = np.unique(np.concatenate([np.stack([ea, p_of], 1), np.stack([eb, p_of], 1)]),
+                           axis=0)
+        inside = {}
+        for c0 in range(0, len(checks), 4096):
+            ch = checks[c0:c0 + 4096]
+            got = okp[ch[:, 1]] & self.in_tube(rid[ch[:, 0]], t[ch[:, 1]], upts[ch[:, 1]])
+            inside.update(zip(map(tuple, ch.tolist()), got.tolist()))
+        for a, b, q in zip(ea.tolist(), eb.tolist(), p_of.tolist()):
+            bad_pairs += not (inside[(a, q)] and inside[(b, q)])
         self.link_pairs = len(ea)
         if bad_pairs:
             return (f"{bad_pairs} of {len(ea)} pairs of neighbouring enclosures could not be "
@@ -752,18 +877,23 @@ def _l0_boxes(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray):
 
 def verify_extrema(space: ParameterSpace, nominal_pose: np.ndarray, vertex_y: np.ndarray,
                    vertex_ok: np.ndarray, alpha: float, budget: Budget | None = None,
-                   objectives: list[Objective] | None = None) -> VerificationResult:
+                   objectives: list[Objective] | None = None,
+                   nominal_y: np.ndarray | None = None) -> VerificationResult:
     """Verify every objective's min and max over the parameter box of ``space``.
 
-    ``vertex_y`` (2^m, N): step-1 solutions at the vertices (integer code order),
-    ``vertex_ok`` (2^m,): reached by a certified continuation. ``alpha`` (units of
-    each objective: m, rad, N) the accuracy. ``nominal_pose`` the reference of the
-    pose errors.
+    ``vertex_y`` (2^m, N): step-1 solutions at the vertices (integer code order; NaN
+    rows where a code was not solved), ``vertex_ok`` (2^m,): reached by a certified
+    continuation. ``alpha`` (units of each objective: m, rad, N) the accuracy.
+    ``nominal_pose`` the reference of the pose errors. ``nominal_y`` (N,), the nominal
+    solution at the nominal parameters ``space.nominal_vector()``: when given, the
+    branch is the one through it and the step-1 continuation need not be certified
+    (a vertex solution counts as a proven value when it lies in a root's tube);
+    otherwise the branch starts at the certified step-1 solution of the vertex
+    "all +1".
     """
     if not (np.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha must be a positive number, got {alpha!r}")
     ver = _Verifier(space, nominal_pose, np.asarray(vertex_y, float),
                     np.asarray(vertex_ok, bool), alpha, budget or Budget(),
-                    objectives or objectives_for(space.robot))
+                    objectives or objectives_for(space.robot), nominal_y)
     return ver.run()
-

@@ -29,6 +29,11 @@ if TYPE_CHECKING:
 __all__ = ["analyze_scenario", "analyze", "analyze_length_box", "nominal_state"]
 
 
+# up to this many uncertain parameters the step-1 continuation is certified even when
+# step 2 runs (see ``analyze``)
+CERTIFY_WALK_MAX_PARAMETERS = 4
+
+
 def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
                   lengths: ArrayLike | None = None,
                   redundancy: Redundancy | None = None) -> KinematicsResult:
@@ -75,7 +80,7 @@ def identity_nominal(robot: RobotModel, nom: KinematicsResult
 def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | None = None,
             lengths: ArrayLike | None = None,
             redundancy: Redundancy | None = None, alpha: float = 1e-5,
-            certify: bool = True, certified_continuation: bool = True,
+            certify: bool = True, certified_continuation: bool | None = None,
             budget: "Budget | None" = None,
             on_estimate: Callable[[AnalysisReport], None] | None = None,
             walk: str = "auto") -> AnalysisReport:
@@ -86,8 +91,14 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
     (:mod:`cdpr_accuracy.certify.verify`); ``budget.max_time`` also bounds step 1
     (its own budget: a walk not done in time is incomplete, a report with status
-    ``failed``). ``certified_continuation=False`` runs step 1
-    without Krawczyk certificates (baseline for benchmarks only). ``on_estimate``, when
+    ``failed``). ``certified_continuation``: certify the step-1 continuation paths
+    (Krawczyk branch enclosures along the walk). ``None`` (default): certify them when
+    step 2 does not run or the robot has at most ``CERTIFY_WALK_MAX_PARAMETERS``
+    uncertain parameters (the published method, cheap there); beyond, step 2 proves
+    the branch through the nominal solution over the whole parameter box itself, and
+    the step-1 certificates would repeat that work (``continuation_stats
+    ["certificates"]`` says ``"skipped"``). ``False`` runs step 1 without certificates
+    (the baseline of the benchmarks). ``on_estimate``, when
     given and step 2 is to run, receives a step-1 report (status ``estimate``,
     ``certified`` false, ``continuation_certified`` false) right after the float walk,
     before its continuation certificates. ``walk``: the step-1 strategy, ``"all"``
@@ -128,6 +139,11 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
                         "walk")
         base.timings = timings
         return base
+    if certified_continuation is None:
+        certified_continuation = not certify or space.m <= CERTIFY_WALK_MAX_PARAMETERS
+        skipped = not certified_continuation
+    else:
+        skipped = False
     certifier = None
     if certified_continuation:
         from ..certify.enclosure import BranchCertifier
@@ -151,6 +167,8 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
                         ).run(on_float=hook)
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
+    if skipped:
+        rep.continuation_stats["certificates"] = "skipped"
     rep.nominal_pose = nominal_pose.tolist()
     rep.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
     notes = []
@@ -173,7 +191,7 @@ def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
     from ..certify.verify import verify_extrema
 
     vertex_y, vertex_ok = walk.vertex_arrays()
-    vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget)
+    vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
     rep.certificates = {name: {"min": lo.to_dict(), "max": hi.to_dict()}
                         for name, (lo, hi) in vr.sides.items()}
     rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
@@ -303,7 +321,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
 
 def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      certify: bool | None = None,
-                     certified_continuation: bool = True,
+                     certified_continuation: bool | None = None,
                      max_time: float | None = None,
                      walk: str | None = None) -> AnalysisReport:
     """:func:`analyze` with everything taken from a scenario (overrides optional)."""
