@@ -73,6 +73,9 @@ from .interval_model import (IntervalResidual, force_coordinates, force_derivati
                              slope_coordinates, slope_hessian, slope_jacobian)
 from .krawczyk import END_RADIUS, krawczyk_test, preconditioners
 
+# the first remainder box holds this multiple of the float second-order estimate
+ROUND0_FACTOR = 6.0
+
 __all__ = ["AffineEnclosure", "BranchCertifier", "enclose_branch", "PointProof",
            "prove_points", "q_box", "cable_boxes", "float_sensitivities"]
 
@@ -270,7 +273,8 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars).mid()
         hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
         dj = (hs_c @ wmat[:, None])[:, :, :size, :]               # (B, N, N, m)
-        emat = -np.einsum("bij,bjkl,bkn->blin", precond, dj, precond)   # (B, m, N, N)
+        emat = -(precond[:, None] @ dj.transpose(0, 3, 1, 2)
+                 @ precond[:, None])                               # (B, m, N, N)
         emat = np.where(np.isfinite(emat), emat, 0.0)
         ej_c = (emat @ jac_c[:, None]).transpose(0, 2, 3, 1)       # E_l J_c (B, N, N, m)
 
@@ -319,6 +323,15 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
     # first remainder box: the centre residual plus a fraction of the first-order motion
     rad0 = (0.01 * (np.abs(sens) @ dq.rad()[..., None])[..., 0] + 2.0 * ch.mag()
             + 1e-13 * (1.0 + np.abs(v_c)))
+    if second:
+        # plus a multiple of the second-order term estimated with the float Hessian at
+        # the centre (|C W' H_c W| on the box radii): the remainder is mostly that term,
+        # and a first box that holds it saves a round (a guess only; the proof decides)
+        h_q = dq.rad()
+        r_c = (wmat.swapaxes(-1, -2)[:, None] @ hs_c @ wmat[:, None])       # (B, N, m, m)
+        cr_c = np.abs(precond @ r_c.reshape(batch, size, -1)).reshape(r_c.shape)
+        quad = 0.5 * (((cr_c @ h_q[:, None, :, None])[..., 0]) * h_q[:, None, :]).sum(-1)
+        rad0 = rad0 + ROUND0_FACTOR * np.where(np.isfinite(quad), quad, 0.0)
     z_lo, z_hi = -rad0, rad0.copy()
     ok = np.zeros(batch, dtype=bool)
     todo = np.flatnonzero(good)

@@ -57,7 +57,8 @@ from .krawczyk import END_RADIUS
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
 CHUNK = 512
-# dimensions bisected at once when the enclosure of the full parameter box fails
+# at most this many dimensions are bisected at once when the enclosure of the full
+# parameter box fails (2^ROOT_SPLIT children)
 ROOT_SPLIT = 8
 
 __all__ = ["Objective", "SideCertificate", "VerificationResult", "verify_extrema",
@@ -341,7 +342,7 @@ class _Verifier:
         code = int(sum(1 << j for j in range(sp.m) if p[j] >= 0.5 * (sp.lower[j] + sp.upper[j])))
         y = self.vertex_y[code]
         if not np.all(np.isfinite(y)):
-            y = self.vertex_y[-1]
+            y = self.vertex_y[-1] if self.nominal_y is None else self.nominal_y
         return y.copy()
 
     # -- main loop ---------------------------------------------------------------
@@ -485,6 +486,13 @@ class _Verifier:
         self.cover_boxes = self.boxes
         return roots, ""
 
+    def _bisect_dims(self, lo, hi, dims: list[int]):
+        """The 2^len(dims) boxes of bisecting ``[lo, hi]`` in each of ``dims``."""
+        boxes = [(lo.copy(), hi.copy())]
+        for d in dims:
+            boxes = [half for b in boxes for half in self._bisect(b[0], b[1], d)]
+        return boxes
+
     def _face_items(self, roots: list[int], supported: np.ndarray):
         """First work items of every side from the cover: where the side's gradient
         (in q) has the same strict sign in a dimension over **every** root, the side is
@@ -586,10 +594,7 @@ class _Verifier:
         scale = (sp.upper - sp.lower) if scale is None else scale
         rel = (hi - lo) / np.maximum(scale, 1e-300)
         order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
-        boxes = [(lo.copy(), hi.copy())]
-        for d in order:
-            boxes = [half for b in boxes for half in self._bisect(b[0], b[1], d)]
-        return boxes
+        return self._bisect_dims(lo, hi, order)
 
     def _bisect(self, lo, hi, dim):
         sp = self.space
