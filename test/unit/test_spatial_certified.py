@@ -63,15 +63,43 @@ def test_cogiro_with_three_uncertain_moduli_is_certified_and_sound(config_dir):
     assert _check_samples(sc, rep, 60, seed=1) == 61
 
 
-@pytest.mark.slow
 def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(config_dir):
-    """The shipped CoGiRo scenario: 8 uncertain moduli, 256 codes, 44 sides."""
+    """The shipped CoGiRo scenario: 8 uncertain moduli, 256 codes, 44 sides. With 8
+    parameters step 1 runs without continuation certificates (step 2 proves the branch
+    through the nominal solution over the whole box: a cover of root enclosures, then
+    the faces of global monotonicity)."""
     sc = _cogiro(config_dir)
     rep = analyze_scenario(sc, certify=True, max_time=300)
-    assert rep.success and rep.continuation_certified and rep.certified, rep.message
+    assert rep.success and rep.certified, rep.message
+    assert not rep.continuation_certified
+    assert rep.continuation_stats["certificates"] == "skipped"
+    assert "not certified separately" in rep.format_table()
     n_sides = sum(len(s) for s in rep.certificates.values())
     assert n_sides == 44
+    assert rep.verification_stats["roots"] > 1          # the cover path was taken
+    # every proven value of a side is attained on the branch at a parameter point, and
+    # the certified bound is within alpha of it
+    for sides in rep.certificates.values():
+        for c in sides.values():
+            assert c["certified"] and c["best_point"] is not None
+            assert abs(c["bound"] - c["best"]) <= rep.alpha
     assert _check_samples(sc, rep, 300, seed=2) == 301
+
+
+@pytest.mark.slow
+def test_cogiro_step1_certificates_give_the_same_certified_bounds(config_dir):
+    """The two ways of fixing the branch (certified step-1 continuation and its vertex
+    end boxes, or step 2's own link to the nominal solution) certify the same bounds."""
+    sc = _cogiro(config_dir)
+    auto = analyze_scenario(sc, certify=True, max_time=300)
+    both = analyze_scenario(sc, certify=True, certified_continuation=True, max_time=300)
+    assert both.continuation_certified and both.certified and auto.certified
+    alpha = auto.alpha
+    assert np.allclose(auto.lower, both.lower, atol=alpha, rtol=0)
+    assert np.allclose(auto.upper, both.upper, atol=alpha, rtol=0)
+    for a, b in ((auto.tensions.winch_min, both.tensions.winch_min),
+                 (auto.tensions.platform_max, both.tensions.platform_max)):
+        assert np.allclose(a, b, atol=alpha, rtol=0)
 
 
 def test_dk_sample_certifies_the_orientation_too(config_dir):
