@@ -3,15 +3,19 @@ plain walk over every code, in the same run.
 
 Cases:
 - CoGiRo, the 8 moduli uncertain (256 codes): plain walk (every code, float), the
-  predicted walk (float), and the plain walk with continuation certificates (what
-  ``cdpr-accuracy analyze`` runs for 2^8 codes), with whether it certified;
+  predicted walk (float), the plain walk with continuation certificates, and the
+  whole certified analysis as ``cdpr-accuracy analyze`` runs it with certification
+  (nominal state, float walk, step 2: cover, faces, links), with whether every side
+  was certified;
 - CoGiRo, the 8 moduli and the 8 rest lengths (+- ``--tolerance`` m) uncertain
-  (65 536 codes): the predicted walk, and the plain walk over all 65 536 codes as its
-  baseline (minutes; ``--skip-plain-16`` leaves it out).
+  (65 536 codes): the predicted walk, the plain walk over all 65 536 codes as its
+  baseline (minutes; ``--skip-plain-16`` leaves it out), and the certified analysis
+  within ``--max-time`` seconds (it says what it proved).
 
 Both walks of a case must give the same extrema and extremal codes; the script says
 whether they do. Ratios are to the plain float walk of the same case.
 Usage: python bench/bench_walk.py [--tolerance M] [--skip-plain-16] [--repeat N]
+                                [--max-time S]
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import numpy as np
 import cdpr_accuracy.uncertainty.walk as walk_mod
 from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
-from cdpr_accuracy.uncertainty.analysis import nominal_state
+from cdpr_accuracy.uncertainty.analysis import analyze_scenario, nominal_state
 from cdpr_accuracy.uncertainty.parameters import ParameterSpace
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
@@ -45,7 +49,21 @@ def case(tolerance: float):
     sc = scenario_from_dict(d, "cogiro")
     nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
     assert nom.success, nom.message
-    return ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli), nom
+    return (ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli),
+            nom, sc)
+
+
+def certified_row(sc, base: float, max_time: float) -> None:
+    """The whole certified analysis of ``sc`` (step 1 + step 2), as one row."""
+    t, rep = timed(lambda: analyze_scenario(sc, certify=True, max_time=max_time), 1)
+    n_cert = sum(int(c["certified"]) for s in rep.certificates.values() for c in s.values())
+    n_sides = sum(len(s) for s in rep.certificates.values())
+    st = rep.verification_stats
+    tm = rep.timings
+    row("certified analysis (step 1 + step 2)", t, base, rep.codes_total,
+        f"certified: {rep.certified} ({n_cert}/{n_sides} sides; step 1 {tm.get('step1', 0):.1f} s,"
+        f" step 2 {tm.get('step2', 0):.1f} s, {st.get('roots', 0)} roots, "
+        f"{st.get('enclosures', 0)} enclosures){'' if rep.certified else ': ' + rep.message}")
 
 
 def row(label: str, t: float, base: float, codes: int, note: str = "") -> None:
@@ -59,10 +77,12 @@ def main() -> None:
     ap.add_argument("--skip-plain-16", action="store_true",
                     help="leave out the plain walk over the 65 536 codes (minutes)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--max-time", type=float, default=60.0,
+                    help="time budget of each certified analysis (s)")
     args = ap.parse_args()
     header = f"  {'':<44} {'time':>11} {'/ plain':>9} {'codes':>8}"
 
-    space, nom = case(0.0)
+    space, nom, sc = case(0.0)
     print(f"\nCoGiRo, 8 moduli uncertain ({1 << space.m} codes)")
     print(header)
     t_plain, plain = timed(lambda: ExtremalWalk(space, nom).run(), args.repeat)
@@ -75,8 +95,9 @@ def main() -> None:
     row("plain walk, continuation certificates", t_cert, t_plain, len(cert.codes),
         f"certified: {cert.certified_path} "
         f"({int(cert.certified_codes.sum())}/{len(cert.codes)} codes)")
+    certified_row(sc, t_plain, args.max_time)
 
-    space, nom = case(args.tolerance)
+    space, nom, sc = case(args.tolerance)
     print(f"\nCoGiRo, 8 moduli and 8 rest lengths (+- {args.tolerance:g} m) uncertain "
           f"({1 << space.m} codes)")
     print(header)
@@ -84,13 +105,17 @@ def main() -> None:
     if args.skip_plain_16:
         row("predicted walk, float", t_pred, t_pred, len(pred.codes),
             f"(plain walk skipped) solved: {pred.success}")
+        certified_row(sc, t_pred, args.max_time)
         return
+    limit = walk_mod.MAX_WALK_PARAMETERS
     walk_mod.MAX_WALK_PARAMETERS = space.m          # the plain walk as the baseline
     t_plain, plain = timed(lambda: ExtremalWalk(space, nom).run(), 1)
+    walk_mod.MAX_WALK_PARAMETERS = limit
     row("plain walk, float (baseline)", t_plain, t_plain, len(plain.codes),
         f"solved: {plain.success}")
     row("predicted walk, float", t_pred, t_plain, len(pred.codes),
         f"same extrema and codes: {same(plain, pred)}")
+    certified_row(sc, t_plain, args.max_time)
 
 
 if __name__ == "__main__":

@@ -21,22 +21,35 @@ at those ends and at the centre elsewhere, ``f(q) <= f(e) + sum_{j free} |G_j| |
 where ``f(e)`` is enclosed by a Krawczyk proof at the point ``e``. If every dimension
 is fixed, the box maximum is ``f(e)`` itself.
 
+**Cover and faces.** The run starts with a cover: the parameter box is partitioned
+into boxes whose enclosures succeed (the roots, shared by every side); a failed full
+box is bisected in up to ``ROOT_SPLIT`` dimensions at once, later boxes in two.
+Where a side's gradient has the same strict sign in a dimension over every root, the
+side is monotone in that dimension over the whole box (the roots carry one continuous
+branch, piecewise differentiable with that sign), so its maximum lies on the face at
+the maximising end; the first items of the side are the roots cut by those faces,
+bounded with their roots' enclosures. When every dimension is fixed, a side costs
+one point proof.
+
 **Candidates.** ``L``, the best value proven at a point of the branch, starts at the
-step-1 extremum (the Krawczyk-proven vertex solutions of the certified walk). A box
-is closed when its upper bound is ``<= L + alpha``; otherwise it is split (fixed
-dimensions collapsed to their face, the free dimension contributing most to the bound
-bisected). When a box shows a point above ``L`` (step 1 missed the extremum: it is
-not at a vertex), ``L`` is raised and refined by projected gradient ascent along the
-branch inside the box, and the new point proven. All sides are certified when every
-box is closed; ``U`` is the largest upper bound of the closed boxes.
+step-1 extremum: the vertex solutions, each proven at its vertex and on the branch
+(in the tube of a root containing the vertex, or in the end box of a certified
+step-1 walk). A box is closed when its upper bound is ``<= L + alpha``; otherwise it
+is split (fixed dimensions collapsed to their face, the free dimension contributing
+most to the bound bisected). When a box shows a point above ``L`` (step 1 missed the
+extremum: it is not at a vertex), ``L`` is raised and refined by projected gradient
+ascent along the branch inside the box, and the new point proven. All sides are
+certified when every box is closed; ``U`` is the largest upper bound of the closed
+boxes.
 
 **One branch.** Every enclosure is linked to the branch of the nominal solution: a
 box with an enclosed ancestor by a point proof inside both tubes at its centre; the
-first enclosed boxes (the roots, a partition of the parameter box) by a point proof
-inside both tubes for *every* pair of roots that intersect (faces, edges, corners),
-and one root to the start of the branch (the step-1 solution at the vertex "all +1").
-By uniqueness in each tube and continuity, the sections agree on every intersection
-and form one branch. A link that cannot be proven makes every side uncertified.
+roots by a point proof inside both tubes for *every* pair of roots that intersect
+(faces, edges, corners), and one root to the start of the branch: the nominal
+solution at the nominal parameters (when given: then the step-1 continuation need
+not be certified), else the step-1 solution at the vertex "all +1". By uniqueness in
+each tube and continuity, the sections agree on every intersection and form one
+branch. A link that cannot be proven makes every side uncertified.
 """
 
 from __future__ import annotations
