@@ -360,9 +360,8 @@ class _Verifier:
 
     # -- main loop ---------------------------------------------------------------
     def run(self) -> VerificationResult:
-        sp, m = self.space, self.space.m
+        m = self.space.m
         n_obj = len(self.objs)
-        sides = (-1.0, 1.0)
         ub_max = np.full((n_obj, 2), -np.inf)           # max ub over closed items
         open_count = np.zeros((n_obj, 2), dtype=int)
         boxes_side = np.zeros((n_obj, 2), dtype=int)
@@ -515,7 +514,7 @@ class _Verifier:
         maximising end. The items are the roots cut by that face, each bounded first
         with its root's enclosure (``reuse``). Returns the item arrays (obj, side, lo,
         hi, parent, reuse)."""
-        sp, m = self.space, self.space.m
+        sp = self.space
         st = self.store
         rid = np.array(roots)
         rows = [st.encs[e] for e in rid]
