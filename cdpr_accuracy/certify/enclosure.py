@@ -321,13 +321,13 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
         return -cg + (m @ z[..., None])[..., 0], m, cd
 
     # first remainder box: the centre residual plus a fraction of the first-order motion
-    rad0 = (0.01 * (np.abs(sens) @ dq.rad()[..., None])[..., 0] + 2.0 * ch.mag()
+    h_q = dq.rad()
+    rad0 = (0.01 * (np.abs(sens) @ h_q[..., None])[..., 0] + 2.0 * ch.mag()
             + 1e-13 * (1.0 + np.abs(v_c)))
     if second:
         # plus a multiple of the second-order term estimated with the float Hessian at
         # the centre (|C W' H_c W| on the box radii): the remainder is mostly that term,
         # and a first box that holds it saves a round (a guess only; the proof decides)
-        h_q = dq.rad()
         r_c = (wmat.swapaxes(-1, -2)[:, None] @ hs_c @ wmat[:, None])       # (B, N, m, m)
         cr_c = np.abs(precond @ r_c.reshape(batch, size, -1)).reshape(r_c.shape)
         quad = 0.5 * (((cr_c @ h_q[:, None, :, None])[..., 0]) * h_q[:, None, :]).sum(-1)

@@ -200,14 +200,8 @@ class _LengthBoxVerifier(_Verifier):
         side_k = np.array([batch[k][1] for k in okk])
         sign_k = sides[side_k]
         ids1, ids2 = e1[okk], e2[okk]
-        r1 = [self.store.encs[i] for i in ids1]
-        r2 = [self.store.encs[i] for i in ids2]
-        y1 = IA(np.stack([e.y.lo[r] for e, r in r1]), np.stack([e.y.hi[r] for e, r in r1]))
-        d1 = IA(np.stack([e.dy_dq.lo[r] for e, r in r1]),
-                np.stack([e.dy_dq.hi[r] for e, r in r1]))
-        y2 = IA(np.stack([e.y.lo[r] for e, r in r2]), np.stack([e.y.hi[r] for e, r in r2]))
-        d2 = IA(np.stack([e.dy_dq.lo[r] for e, r in r2]),
-                np.stack([e.dy_dq.hi[r] for e, r in r2]))
+        y1, d1 = self.hulls(ids1)
+        y2, d2 = self.hulls(ids2)
         r_lo, r_hi, n_lo, n_hi = self.full_boxes(lo, hi)
         l0_lo, _ = self.space.cable_parameters(r_lo)
         l0_hi, _ = self.space.cable_parameters(r_hi)

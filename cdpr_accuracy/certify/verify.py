@@ -266,6 +266,19 @@ class _Verifier:
             out[k] = enc.predict(q[k:k + 1], np.array([row]))[0]
         return out
 
+    def hulls(self, enc_ids) -> tuple[IA, IA]:
+        """The hulls ``y`` (K, N) and ``dy/dq`` (K, N, m) of the enclosures ``enc_ids``."""
+        rows = [self.store.encs[e] for e in enc_ids]
+        y = IA(np.stack([e.y.lo[r] for e, r in rows]), np.stack([e.y.hi[r] for e, r in rows]))
+        d = IA(np.stack([e.dy_dq.lo[r] for e, r in rows]),
+               np.stack([e.dy_dq.hi[r] for e, r in rows]))
+        return y, d
+
+    def boxes_of(self, enc_ids) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter boxes ``(lo, hi)`` (K, m) of the enclosures ``enc_ids``."""
+        return (np.array([self.store.box[e][0] for e in enc_ids]),
+                np.array([self.store.box[e][1] for e in enc_ids]))
+
     def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray,
                 p_hi: np.ndarray | None = None) -> np.ndarray:
         """The proven point boxes ``t`` lie in the tubes of ``enc_ids`` at p (one batched
@@ -448,9 +461,7 @@ class _Verifier:
         _, okp, t = self.prove(self.vertex_y[gi], pv)
         on_branch = self.vertex_ok[gi] & _in_end_box(t, self.vertex_y[gi])
         if roots:
-            st = self.store
-            r_lo = np.array([st.box[e][0] for e in roots])
-            r_hi = np.array([st.box[e][1] for e in roots])
+            r_lo, r_hi = self.boxes_of(roots)
             home = np.array([int(np.argmax(np.all((r_lo <= x) & (x <= r_hi), axis=1)))
                              for x in pv])
             has = np.all((r_lo[home] <= pv) & (pv <= r_hi[home]), axis=1)
@@ -515,14 +526,9 @@ class _Verifier:
         with its root's enclosure (``reuse``). Returns the item arrays (obj, side, lo,
         hi, parent, reuse)."""
         sp = self.space
-        st = self.store
         rid = np.array(roots)
-        rows = [st.encs[e] for e in rid]
-        yh = IA(np.stack([e.y.lo[r] for e, r in rows]), np.stack([e.y.hi[r] for e, r in rows]))
-        dq = IA(np.stack([e.dy_dq.lo[r] for e, r in rows]),
-                np.stack([e.dy_dq.hi[r] for e, r in rows]))
-        r_lo = np.array([st.box[e][0] for e in rid])
-        r_hi = np.array([st.box[e][1] for e in rid])
+        yh, dq = self.hulls(rid)
+        r_lo, r_hi = self.boxes_of(rid)
         l0 = IA(*_l0_boxes(sp, r_lo, r_hi))
         is_e = np.array([p.kind == "E" for p in sp.parameters])
         out = [[] for _ in range(6)]
@@ -627,11 +633,7 @@ class _Verifier:
         is_e = np.array([p.kind == "E" for p in sp.parameters])
         k_n = len(okk)
         # gradients over the enclosures, one batched evaluation per objective
-        rows = [self.store.encs[eids[k]] for k in okk]
-        yh_lo = np.stack([e.y.lo[r] for e, r in rows])
-        yh_hi = np.stack([e.y.hi[r] for e, r in rows])
-        d_lo = np.stack([e.dy_dq.lo[r] for e, r in rows])
-        d_hi = np.stack([e.dy_dq.hi[r] for e, r in rows])
+        yh, dyh = self.hulls(eids[okk])
         l0_lo, l0_hi = _l0_boxes(sp, it_lo[okk], it_hi[okk])
         g_lo = np.empty((k_n, m))
         g_hi = np.empty((k_n, m))
@@ -639,8 +641,8 @@ class _Verifier:
         sign_k = sides[it_side[okk]]
         for oi in np.unique(objs_k):
             sel = np.flatnonzero(objs_k == oi)
-            g = _objective_gradient(self.objs[oi], sp, IA(yh_lo[sel], yh_hi[sel]),
-                                    IA(d_lo[sel], d_hi[sel]), IA(l0_lo[sel], l0_hi[sel]),
+            g = _objective_gradient(self.objs[oi], sp, yh[sel], dyh[sel],
+                                    IA(l0_lo[sel], l0_hi[sel]),
                                     self.ires.weight, dof, n) * sign_k[sel][:, None]
             g_lo[sel], g_hi[sel] = g.lo, g.hi                 # (K, m) in q, side-signed
         pos, neg = g_lo > 0, g_hi < 0
@@ -667,7 +669,7 @@ class _Verifier:
                                 and self.objs[o].index >= 3 for o in objs_k])
         if spatial_rot.any():
             # the mean-value bound needs error = r on the whole box
-            big = ~(_rotation_magnitude(IA(yh_lo, yh_hi)) < 3.0)
+            big = ~(_rotation_magnitude(yh) < 3.0)
             linked &= ~(spatial_rot & big)
         pv_lo, pv_hi = np.empty(k_n), np.empty(k_n)
         hv_hi = np.empty(k_n)
@@ -676,7 +678,7 @@ class _Verifier:
             obj = self.objs[oi]
             v = self.value(obj, t[sel], pe[sel]) * sign_k[sel]
             pv_lo[sel], pv_hi[sel] = v.lo, v.hi
-            vh = _objective_value(obj, IA(yh_lo[sel], yh_hi[sel]),
+            vh = _objective_value(obj, yh[sel],
                                   IA(l0_lo[sel], l0_hi[sel]), self.ires.weight,
                                   self.nominal, dof, n) * sign_k[sel]
             hv_hi[sel] = vh.hi
@@ -815,8 +817,7 @@ class _Verifier:
         roots = [i for i, p in enumerate(st.parent) if p < 0 and st.ok[i]]
         if not roots:
             return ""
-        lo = np.array([st.box[i][0] for i in roots])
-        hi = np.array([st.box[i][1] for i in roots])
+        lo, hi = self.boxes_of(roots)
         r = len(roots)
         # start: the root containing the start point of the branch
         top, t, okp, what = self._start_point()
@@ -829,14 +830,13 @@ class _Verifier:
         # every pair of root boxes that intersect (closed boxes: faces, edges, corners)
         # must carry the same solution at a common point; then the sections agree on
         # the whole (convex) intersection, and together they form one continuous
-        # branch over the parameter box through the step-1 start (a spanning tree
+        # branch over the parameter box through the start (a spanning tree
         # alone would leave non-tree neighbours free to follow different branches)
         inter_lo = np.maximum(lo[:, None, :], lo[None, :, :])
         inter_hi = np.minimum(hi[:, None, :], hi[None, :, :])
         adj = np.triu(np.all(inter_lo <= inter_hi, axis=-1), k=1)
         ea, eb = np.nonzero(adj)
         rid = np.array(roots)
-        bad_pairs = 0
         # the common point of a pair: the point of its intersection nearest to the
         # centre of the parameter box (any common point serves); boxes of one
         # bisection share their corners, so most pairs share a point, and each
@@ -845,20 +845,18 @@ class _Verifier:
         pts = np.clip(hub, inter_lo[ea, eb], inter_hi[ea, eb])
         # each distinct point is proven once, and each (root, point) containment is
         # checked once (the roots of one bisection all share the hub)
-        upts, p_of = np.unique(pts, axis=0, return_inverse=True)
+        upts, first, p_of = np.unique(pts, axis=0, return_index=True, return_inverse=True)
         p_of = p_of.reshape(-1)
-        first = np.zeros(len(upts), dtype=int)
-        first[p_of[::-1]] = np.arange(len(ea))[::-1]
         _, okp, t = self.prove(self.predict(rid[ea[first]], upts), upts)
-        checks = np.unique(np.concatenate([np.stack([ea, p_of], 1), np.stack([eb, p_of], 1)]),
-                           axis=0)
-        inside = {}
+        # (root, point) of both ends of every pair: rows [0, P) side a, [P, 2P) side b
+        pairs = np.concatenate([np.stack([ea, p_of], 1), np.stack([eb, p_of], 1)])
+        checks, which = np.unique(pairs, axis=0, return_inverse=True)
+        inside = np.empty(len(checks), dtype=bool)
         for c0 in range(0, len(checks), 4096):
-            ch = checks[c0:c0 + 4096]
-            got = okp[ch[:, 1]] & self.in_tube(rid[ch[:, 0]], t[ch[:, 1]], upts[ch[:, 1]])
-            inside.update(zip(map(tuple, ch.tolist()), got.tolist()))
-        for a, b, q in zip(ea.tolist(), eb.tolist(), p_of.tolist()):
-            bad_pairs += not (inside[(a, q)] and inside[(b, q)])
+            root, pt = checks[c0:c0 + 4096, 0], checks[c0:c0 + 4096, 1]
+            inside[c0:c0 + 4096] = okp[pt] & self.in_tube(rid[root], t[pt], upts[pt])
+        which = which.reshape(-1)
+        bad_pairs = int((~(inside[which[:len(ea)]] & inside[which[len(ea):]])).sum())
         self.link_pairs = len(ea)
         if bad_pairs:
             return (f"{bad_pairs} of {len(ea)} pairs of neighbouring enclosures could not be "

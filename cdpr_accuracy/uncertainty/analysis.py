@@ -139,11 +139,10 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
                         "walk")
         base.timings = timings
         return base
+    skipped = (certified_continuation is None and certify
+               and space.m > CERTIFY_WALK_MAX_PARAMETERS)
     if certified_continuation is None:
-        certified_continuation = not certify or space.m <= CERTIFY_WALK_MAX_PARAMETERS
-        skipped = not certified_continuation
-    else:
-        skipped = False
+        certified_continuation = not skipped
     certifier = None
     if certified_continuation:
         from ..certify.enclosure import BranchCertifier
