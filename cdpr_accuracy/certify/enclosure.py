@@ -60,7 +60,9 @@ These are the building blocks of step 2 (MODEL.md section 5,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -75,6 +77,13 @@ from .krawczyk import END_RADIUS, krawczyk_test, preconditioners
 
 # the first remainder box holds this multiple of the float second-order estimate
 ROUND0_FACTOR = 6.0
+
+# enclose_branch proves batches in chunks of this many boxes (fixed, so that the result
+# does not depend on the thread count), in up to ENCLOSURE_THREADS threads at once
+# (numpy releases the GIL in the array operations that make up the proof)
+ENCLOSURE_CHUNK = 64
+ENCLOSURE_THREADS = max(1, min(4, len(os.sched_getaffinity(0))
+                               if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
 
 __all__ = ["AffineEnclosure", "BranchCertifier", "enclose_branch", "PointProof",
            "prove_points", "q_box", "cable_boxes", "float_sensitivities"]
@@ -184,6 +193,26 @@ class AffineEnclosure:
                       np.stack([z.hi[r] for z, (_, r) in zip(z_u, pairs)])),
                    first.slope, first.dof)
 
+    @classmethod
+    def concatenate(cls, parts: list["AffineEnclosure"]) -> "AffineEnclosure":
+        """The enclosures of consecutive batches ``parts`` (of one robot) as one."""
+        if len(parts) == 1:
+            return parts[0]
+        out = {}
+        for f in fields(cls):
+            vals = [getattr(e, f.name) for e in parts]
+            if f.name == "tests":
+                out[f.name] = sum(vals)
+            elif isinstance(vals[0], IA):
+                out[f.name] = concatenate(vals)
+            elif isinstance(vals[0], np.ndarray):
+                out[f.name] = np.concatenate(vals)
+            elif vals[0] is None or f.name in ("slope", "dof"):
+                out[f.name] = vals[0]
+            else:
+                raise TypeError(f"cannot concatenate field {f.name}")
+        return cls(**out)
+
     def tube_coordinates(self, y):
         """Unknowns y (floats or boxes, (..., N)) in the coordinates of the tube."""
         return slope_coordinates(y, self.dof) if self.slope else y
@@ -224,14 +253,42 @@ class AffineEnclosure:
 def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray,
                    p_hi: np.ndarray, sensitivities: bool = True, rounds: int = 6,
                    res: Residual | None = None,
-                   ires: IntervalResidual | None = None) -> AffineEnclosure:
+                   ires: IntervalResidual | None = None,
+                   threads: int | None = None) -> AffineEnclosure:
     """Affine enclosures of the branch through float solutions ``y_center`` (B, N),
-    solved at the centres ``q_c`` of the boxes ``q_box(space, p_lo, p_hi)`` (the
-    centre is the midpoint in q, so solve at :func:`box_centres`). Planar robots are
-    proven in the slope coordinates (``slope``), spatial ones in y."""
+    solved at the centres ``q_c`` of the boxes ``q_box(space, p_lo, p_hi)`` (B, m)
+    (Pa, m; the centre is the midpoint in q, so solve at :func:`box_centres`). Every
+    robot is proven in the slope coordinates with the second-order forms (module doc).
+
+    Each box's proof is independent of the others: batches larger than
+    ``ENCLOSURE_CHUNK`` boxes are proven in chunks of that size, in ``threads``
+    threads (default ``ENCLOSURE_THREADS``, the usable cores up to 4). The chunks do
+    not depend on the thread count, so neither does the result."""
     res = res or Residual(space.robot)
     ires = ires or IntervalResidual(space.robot)
     y_c = np.atleast_2d(np.asarray(y_center, float))
+    p_lo, p_hi = np.atleast_2d(p_lo), np.atleast_2d(p_hi)
+    batch = len(y_c)
+    if batch <= ENCLOSURE_CHUNK:
+        return _enclose_chunk(space, y_c, p_lo, p_hi, sensitivities, rounds, res, ires)
+    starts = range(0, batch, ENCLOSURE_CHUNK)
+    threads = ENCLOSURE_THREADS if threads is None else max(1, int(threads))
+
+    def chunk(k: int) -> AffineEnclosure:
+        sl = slice(k, k + ENCLOSURE_CHUNK)
+        return _enclose_chunk(space, y_c[sl], p_lo[sl], p_hi[sl], sensitivities, rounds,
+                              res, ires)
+
+    if threads == 1:
+        return AffineEnclosure.concatenate([chunk(k) for k in starts])
+    with ThreadPoolExecutor(min(threads, len(starts))) as pool:
+        return AffineEnclosure.concatenate(list(pool.map(chunk, starts)))
+
+
+def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
+                   p_hi: np.ndarray, sensitivities: bool, rounds: int, res: Residual,
+                   ires: IntervalResidual) -> AffineEnclosure:
+    """:func:`enclose_branch` of one chunk of boxes."""
     batch, size = y_c.shape
     n = space.robot.n_cables
     # every robot is proven in the slope coordinates with the second-order forms

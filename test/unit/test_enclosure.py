@@ -220,3 +220,43 @@ def test_spatial_slope_hessian_matches_finite_differences_and_encloses_a_box():
         # moment arms and the cross products, twice (interval width)
         assert np.all(width[2 * n:][:, rot] <= 4.0 * tau * np.sum(fx * (2 + np.abs(t))))
         assert np.all(hbox.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= hbox.hi[0])
+
+
+def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
+    """A batch wider than a chunk is proven in chunks, in threads: the result is, row
+    by row and bit for bit, that of each chunk proven alone, for any thread count; a
+    box proven alone is proven in the batch and a failed box (a centre far off the
+    branch) stays failed. (Bit equality with a box proven alone is not expected: the
+    outward rounding of an array depends on its size, by an ulp.)"""
+    import dataclasses
+
+    import cdpr_accuracy.certify.enclosure as enc_mod
+    sc, ik, space, res = case
+    monkeypatch.setattr(enc_mod, "ENCLOSURE_CHUNK", 4)
+    rng = np.random.default_rng(11)
+    k = 11                                                  # 3 chunks, the last partial
+    frac = rng.uniform(0.02, 0.3, (k, 1))
+    hi = np.repeat(space.upper[None], k, axis=0)
+    lo = hi - frac * (space.upper - space.lower)
+    pc = box_centres(space, lo, hi)
+    yc = continue_batch(res, space, np.repeat(ik.y[None], k, axis=0),
+                        np.repeat(space.nominal_vector()[None], k, axis=0), pc, None).y
+    yc[5, 0] += 0.5                                          # not a solution: no proof
+    one = [enclose_branch(space, yc[i:i + 1], lo[i:i + 1], hi[i:i + 1]) for i in range(k)]
+    assert sum(e.ok[0] for e in one) >= k - 1 and not one[5].ok[0]
+    chunks = [enclose_branch(space, yc[s:s + 4], lo[s:s + 4], hi[s:s + 4])
+              for s in range(0, k, 4)]
+    for threads in (1, 2, 3):
+        enc = enclose_branch(space, yc, lo, hi, threads=threads)
+        np.testing.assert_array_equal(enc.ok, [e.ok[0] for e in one])
+        np.testing.assert_array_equal(enc.sens_ok, [e.sens_ok[0] for e in one])
+        assert enc.tests == sum(e.tests for e in chunks)
+        for f in dataclasses.fields(enc):
+            got = getattr(enc, f.name)
+            if isinstance(got, IA):
+                for name in ("lo", "hi"):
+                    want = np.concatenate([getattr(getattr(e, f.name), name) for e in chunks])
+                    np.testing.assert_array_equal(getattr(got, name), want)
+            elif isinstance(got, np.ndarray):
+                np.testing.assert_array_equal(
+                    got, np.concatenate([getattr(e, f.name) for e in chunks]))
