@@ -11,7 +11,10 @@ bag written offline and a topic published live carry the same numbers:
   ``name``/``position`` arrays of a ``sensor_msgs/JointState``, with a precise error;
 - :func:`scenario_from_robot_parameters`: a validated scenario from a
   ``cdpr_accuracy_msgs/RobotParameters`` (any object with its attributes);
-- :func:`cable_curves`: points of the sagging cables (Irvine model) for markers.
+- :func:`cable_curves`: points of the sagging cables (Irvine model) for markers;
+- :func:`workspace_grid` / :func:`workspace_result_fields` /
+  :func:`workspace_feedback_fields`: the goal, result and feedback of the
+  ``cdpr_accuracy_msgs/action/AnalyzeWorkspace`` action.
 
 Units: SI (m, rad, N, Pa, s); world frame REP-103 (z up).
 """
@@ -28,15 +31,20 @@ from .model.cable import evaluate_cable
 from .model.robot import RobotModel, UncertaintyModel
 from .model.scenario import Scenario, ScenarioError, scenario_from_dict
 from .report import AnalysisReport
+from .workspace import GridError, WorkspaceGrid, WorkspaceResult
 
 __all__ = ["OK", "ESTIMATE", "NOT_CERTIFIED", "FAILED", "InputError", "status_code",
            "failed_report", "bounds_fields", "tension_fields", "lengths_from_joint_state",
            "scenario_from_robot_parameters", "uncertainty_override", "target_pose",
-           "cable_curves", "error_box"]
+           "cable_curves", "error_box", "WS_OK", "WS_PARTIAL", "WS_FAILED", "WS_CANCELED",
+           "workspace_grid", "workspace_status", "workspace_result_fields",
+           "workspace_feedback_fields"]
 
 # the `status` constants of PoseErrorBounds.msg and TensionRanges.msg
 OK, ESTIMATE, NOT_CERTIFIED, FAILED = 0, 1, 2, 3
 _STATUS = {"ok": OK, "estimate": ESTIMATE, "not_certified": NOT_CERTIFIED, "failed": FAILED}
+# the `status` constants of the result of AnalyzeWorkspace.action
+WS_OK, WS_PARTIAL, WS_FAILED, WS_CANCELED = 0, 1, 2, 3
 
 
 class InputError(ValueError):
@@ -299,3 +307,88 @@ def error_box(report: AnalysisReport) -> tuple[np.ndarray, np.ndarray] | None:
             j = names.index(axis)
             lo[k], hi[k], nominal[k] = report.lower[j], report.upper[j], report.nominal_pose[j]
     return nominal + 0.5 * (lo + hi), hi - lo
+
+
+def workspace_grid(names: Sequence[str], lower: Sequence[float], upper: Sequence[float],
+                   counts: Sequence[int], robot: RobotModel, max_cells: int) -> WorkspaceGrid:
+    """The grid of an ``AnalyzeWorkspace`` goal (``axis_*`` arrays: pose component
+    names, first and last values in m or rad, value counts); raises :class:`InputError`
+    naming the problem (sizes, unknown or repeated components, NaN, empty ranges, more
+    than ``max_cells`` cells)."""
+    names = list(names)
+    sizes = {"axis_lower": len(lower), "axis_upper": len(upper), "axis_count": len(counts)}
+    if not names:
+        raise InputError("axis_names is empty: give the pose components to grid "
+                         f"({', '.join(robot.dof_names)})")
+    for key, size in sizes.items():
+        if size != len(names):
+            raise InputError(f"{key} has {size} values for {len(names)} axis_names")
+    try:
+        grid = WorkspaceGrid.from_items(
+            [(n, float(lo), float(hi), int(c)) for n, lo, hi, c in zip(names, lower, upper,
+                                                                      counts)],
+            tuple(robot.dof_names))
+    except GridError as exc:
+        raise InputError(str(exc)) from None
+    if grid.size > max_cells:
+        raise InputError(f"the grid has {grid.size} cells, more than workspace_max_cells "
+                         f"({max_cells})")
+    return grid
+
+
+def workspace_status(result: WorkspaceResult) -> int:
+    """``WS_OK`` when every cell was analysed, ``WS_CANCELED`` when canceled, else
+    ``WS_PARTIAL`` (some cells failed)."""
+    if result.canceled:
+        return WS_CANCELED
+    return WS_OK if result.success else WS_PARTIAL
+
+
+def workspace_result_fields(result: WorkspaceResult | None, dof_names: Sequence[str],
+                            status: int | None = None, message: str = "",
+                            compute_time: float = 0.0) -> dict[str, Any]:
+    """Fields of the ``AnalyzeWorkspace`` result. ``result`` None (nothing was run):
+    empty arrays with ``status`` (default ``WS_FAILED``) and ``message``. Per-cell
+    arrays are in grid order; ``poses``/``lower``/``upper`` are cells x dof, row-major;
+    a failed cell has NaN bounds and errors."""
+    dof = len(dof_names)
+    out: dict[str, Any] = {"dof_names": list(dof_names), "compute_time": float(compute_time)}
+    if result is None:
+        out.update(status=WS_FAILED if status is None else status, message=message,
+                   cells_total=0, cells_certified=0, cells_failed=0,
+                   max_position_error=math.nan, max_orientation_error=math.nan)
+        return out
+    cells = result.cells
+    nan = [math.nan] * dof
+
+    def row(c, key):
+        values = getattr(c, key)
+        return [float(v) for v in values] if c.success and len(values) == dof else nan
+
+    pmax, rmax = result.max_errors()
+    n_cancel = sum(c.status == "canceled" for c in cells)
+    text = message or (f"{len(cells)} cells: {result.n_certified} certified, "
+                       f"{result.n_failed - n_cancel} failed"
+                       + (f", {n_cancel} canceled" if n_cancel else "")
+                       + f" ({result.executor}, {result.elapsed:.2f} s)")
+    out.update(
+        status=workspace_status(result) if status is None else status, message=text,
+        cells_total=len(cells), cells_certified=result.n_certified,
+        cells_failed=result.n_failed,
+        poses=[float(v) for c in cells for v in c.pose],
+        lower=[v for c in cells for v in row(c, "lower")],
+        upper=[v for c in cells for v in row(c, "upper")],
+        certified=[bool(c.certified and c.success) for c in cells],
+        cell_status=[c.status for c in cells], cell_messages=[c.message for c in cells],
+        position_error=[float(c.position_error) for c in cells],
+        orientation_error=[float(c.orientation_error) for c in cells],
+        max_position_error=float(pmax), max_orientation_error=float(rmax),
+        compute_time=float(compute_time or result.elapsed))
+    return out
+
+
+def workspace_feedback_fields(done: int, total: int, certified: int, failed: int
+                              ) -> dict[str, int]:
+    """Fields of the ``AnalyzeWorkspace`` feedback (cell counts)."""
+    return {"cells_done": int(done), "cells_total": int(total),
+            "cells_certified": int(certified), "cells_failed": int(failed)}

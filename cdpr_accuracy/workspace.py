@@ -226,6 +226,7 @@ class WorkspaceResult:
     cells: list[CellResult]
     executor: str
     elapsed: float
+    canceled: bool = False
 
     @property
     def n_failed(self) -> int:
@@ -252,7 +253,8 @@ class WorkspaceResult:
         return {"robot": self.robot, "dof_names": self.dof_names,
                 "cable_names": self.cable_names, "alpha": self.alpha,
                 "certify": self.certify, "executor": self.executor,
-                "elapsed": self.elapsed, "axes": [asdict(a) for a in self.axes],
+                "elapsed": self.elapsed, "canceled": self.canceled,
+                "axes": [asdict(a) for a in self.axes],
                 "cells": [asdict(c) for c in self.cells]}
 
     def write_json(self, path: str | Path) -> None:
@@ -362,8 +364,11 @@ class WorkspaceResult:
                  f"{rmax:.6g} rad",
                  f"max over all analysed cells (certified or not): {pall:.6g} m, "
                  f"{rall:.6g} rad"]
+        n_canceled = sum(c.status == "canceled" for c in self.cells)
+        if n_canceled:
+            lines.append(f"canceled: {n_canceled} cells not run")
         for c in self.cells:
-            if not c.success:
+            if not c.success and c.status != "canceled":
                 lines.append(f"cell {c.index} at {np.round(c.pose, 6).tolist()}: FAILED: "
                              f"{c.message}")
         return "\n".join(lines)
@@ -380,12 +385,17 @@ def _edges(v: np.ndarray) -> np.ndarray:
 def analyze_workspace(scenario: Scenario, grid: WorkspaceGrid, alpha: float | None = None,
                       certify: bool | None = None, max_time: float | None = None,
                       workers: int | None = None, scheduler: Any = None,
-                      progress: Callable[[int, int], None] | None = None) -> WorkspaceResult:
+                      progress: Callable[[int, int], None] | None = None,
+                      on_cell: Callable[[CellResult, int, int], None] | None = None,
+                      cancel: Callable[[], bool] | None = None) -> WorkspaceResult:
     """Analyse every cell of ``grid`` (see the module doc). ``alpha``/``certify``/
     ``max_time`` (per cell, s) default to the scenario's; ``workers``: size of the local
     process pool (default: the CPU count; 1: in this process); ``scheduler``: a Dask
     scheduler address or ``distributed.Client`` (then ``workers`` is ignored);
-    ``progress(done, total)`` is called after each cell."""
+    ``progress(done, total)`` and ``on_cell(cell, done, total)`` are called after each
+    cell (in the calling thread). ``cancel()`` is polled between cells: once it returns
+    true no new cell starts (running cells finish), and every cell not run is in the
+    result with status ``canceled`` (:attr:`WorkspaceResult.canceled`)."""
     an = scenario.analysis
     alpha = an.alpha if alpha is None else float(alpha)
     certify = an.certify if certify is None else bool(certify)
@@ -409,49 +419,67 @@ def analyze_workspace(scenario: Scenario, grid: WorkspaceGrid, alpha: float | No
         cells[cell.index] = cell
         if progress is not None:
             progress(count, total)
+        if on_cell is not None:
+            on_cell(cell, count, total)
 
+    stop = cancel if cancel is not None else (lambda: False)
     if scheduler is not None:
-        executor = _run_dask(scheduler, jobs, done)
+        executor = _run_dask(scheduler, jobs, done, stop)
     else:
         n = (os.cpu_count() or 1) if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"workers must be at least 1, got {workers!r}")
         if n == 1 or total == 1:
             for k, job in enumerate(jobs):
+                if stop():
+                    break
                 done(analyze_cell(*job), k + 1)
             executor = "serial (this process)"
         else:
-            executor = _run_pool(min(n, total), jobs, done)
-    missing = [k for k, c in enumerate(cells) if c is None]
-    for k in missing:                               # never lose a cell
-        cells[k] = CellResult(k, [float(v) for v in poses[k]], False, "failed", False,
-                              "the executor returned no result for this cell")
+            executor = _run_pool(min(n, total), jobs, done, stop)
+    canceled = bool(stop()) and any(c is None for c in cells)
+    for k, c in enumerate(cells):                   # never lose a cell
+        if c is None:
+            cells[k] = CellResult(k, [float(v) for v in poses[k]], False,
+                                  "canceled" if canceled else "failed", False,
+                                  "canceled before this cell ran" if canceled else
+                                  "the executor returned no result for this cell")
     return WorkspaceResult(robot.name, list(robot.dof_names), list(robot.cable_names),
                            list(grid.axes), alpha, certify, cells, executor,
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, canceled)
 
 
-def _run_pool(n: int, jobs, done) -> str:
+def _run_pool(n: int, jobs, done, stop: Callable[[], bool]) -> str:
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # forkserver: workers start from a clean process (no threads of the caller, e.g.
     # a ROS executor, are forked)
     ctx = multiprocessing.get_context("forkserver" if sys.platform != "win32" else "spawn")
     with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
         futures = {pool.submit(_analyze_cell_args, job): job for job in jobs}
-        for count, fut in enumerate(as_completed(futures), 1):
-            job = futures[fut]
-            try:
-                cell = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
-                cell = CellResult(job[1], [float(v) for v in job[2]], False, "failed", False,
-                                  f"worker error: {type(exc).__name__}: {exc}")
-            done(cell, count)
+        pending, count = set(futures), 0
+        while pending:
+            # wake up at least every 0.2 s to poll `stop`
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                job = futures[fut]
+                if fut.cancelled():
+                    continue
+                try:
+                    cell = fut.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
+                    cell = CellResult(job[1], [float(v) for v in job[2]], False, "failed",
+                                      False, f"worker error: {type(exc).__name__}: {exc}")
+                count += 1
+                done(cell, count)
+            if pending and stop():
+                for fut in pending:                 # the running ones finish
+                    fut.cancel()
     return f"process pool ({n} workers)"
 
 
-def _run_dask(scheduler: Any, jobs, done) -> str:
+def _run_dask(scheduler: Any, jobs, done, stop: Callable[[], bool]) -> str:
     from distributed import Client, as_completed
 
     own = not isinstance(scheduler, Client)
@@ -460,14 +488,19 @@ def _run_dask(scheduler: Any, jobs, done) -> str:
         scenario = client.scatter(jobs[0][0], broadcast=True) if jobs else None
         futures = [client.submit(analyze_cell, scenario, *job[1:], pure=False) for job in jobs]
         index = {f.key: job for f, job in zip(futures, jobs)}
-        for count, fut in enumerate(as_completed(futures), 1):
+        count = 0
+        for fut in as_completed(futures):
             job = index[fut.key]
             try:
                 cell = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error
                 cell = CellResult(job[1], [float(v) for v in job[2]], False, "failed", False,
                                   f"dask error: {type(exc).__name__}: {exc}")
+            count += 1
             done(cell, count)
+            if stop():
+                client.cancel([f for f in futures if not f.done()])
+                break
         workers = len(client.scheduler_info().get("workers", {}))
         address = client.scheduler.address
     finally:

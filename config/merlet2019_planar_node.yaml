@@ -18,3 +18,5 @@ cdpr_accuracy:
     frame_id: world        # frame of headers and markers
     diagnostics_period: 1.0
     marker_points: 30
+    workspace_workers: 1   # processes for the cells of ~/analyze_workspace (1: in the node)
+    workspace_max_cells: 10000  # largest grid ~/analyze_workspace accepts

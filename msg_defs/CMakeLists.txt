@@ -5,13 +5,15 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PoseErrorBounds.msg"
   "msg/TensionRanges.msg"
   "msg/RobotParameters.msg"
   "srv/AnalyzePose.srv"
-  DEPENDENCIES builtin_interfaces std_msgs
+  "action/AnalyzeWorkspace.action"
+  DEPENDENCIES builtin_interfaces std_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -5,8 +5,8 @@
   <version>0.1.0</version>
   <description>
     Messages and services of cdpr_accuracy: certified pose error bounds and cable
-    tension ranges of sagging-cable parallel robots, and the robot description
-    that replaces the node's model at run time.
+    tension ranges of sagging-cable parallel robots, the robot description
+    that replaces the node's model at run time, and the workspace action.
   </description>
   <maintainer email="maintainer@example.com">cdpr_accuracy maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -16,6 +16,7 @@
 
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -16,6 +16,13 @@ helper node (``_cdpr_accuracy_service``) with its own executor thread, under the
 name the main node resolves for ``~/analyze_pose`` (namespaces and remappings
 apply); its callback waits for the service worker while samples, timers and
 parameter services keep being served.
+
+The action ``~/analyze_workspace`` (a grid of nominal poses, :mod:`cdpr_accuracy.workspace`)
+lives on a second helper node (``_cdpr_accuracy_workspace``) in a
+``MultiThreadedExecutor``: its execute callback runs the cells (in its own thread,
+or in a process pool with ``workspace_workers`` > 1) while another thread takes
+cancel requests. One goal runs at a time; a goal arriving meanwhile is rejected
+(logged and counted).
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from builtin_interfaces.msg import Time
+from cdpr_accuracy_msgs.action import AnalyzeWorkspace
 from cdpr_accuracy_msgs.msg import PoseErrorBounds, RobotParameters, TensionRanges
 from cdpr_accuracy_msgs.srv import AnalyzePose
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -38,8 +46,11 @@ from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -49,11 +60,13 @@ from ..certify.verify import Budget
 from ..model.scenario import Scenario, ScenarioError, load_scenario
 from ..report import AnalysisReport
 from ..uncertainty.analysis import analyze
+from ..workspace import analyze_workspace
 from .faults import from_environment as faults_from_environment
 from .worker import QUEUE_POLICIES, Job, Worker
 
 NODE_NAME = 'cdpr_accuracy'
 SERVICE_NODE_NAME = '_cdpr_accuracy_service'
+WORKSPACE_NODE_NAME = '_cdpr_accuracy_workspace'
 PACKAGE_NAME = 'cdpr_accuracy'
 
 
@@ -91,6 +104,8 @@ class NodeConfig:
     publish_estimate: bool
     frame_id: str
     marker_points: int
+    workspace_workers: int = 1
+    workspace_max_cells: int = 10000
     version: int = 1
 
     @property
@@ -127,6 +142,12 @@ _PARAMETERS = {
                            FloatingPointRange(from_value=0.05, to_value=60.0)),
     'marker_points': (30, 'points per cable LINE_STRIP in ~/markers',
                       IntegerRange(from_value=2, to_value=1000)),
+    'workspace_workers': (1, 'processes that run the cells of ~/analyze_workspace (1: in '
+                             "the node's process, one cell after the other, leaving the "
+                             'other cores to the samples)',
+                          IntegerRange(from_value=1, to_value=256)),
+    'workspace_max_cells': (10000, 'largest grid ~/analyze_workspace accepts (cells)',
+                            IntegerRange(from_value=1, to_value=10_000_000)),
 }
 
 
@@ -161,9 +182,12 @@ class CdprAccuracyNode(Node):
         self.counts = {'samples_received': 0, 'samples_invalid': 0, 'samples_analysed': 0,
                        'samples_failed': 0, 'robot_parameters_accepted': 0,
                        'robot_parameters_rejected': 0, 'service_calls': 0,
-                       'service_failed': 0}
+                       'service_failed': 0, 'workspace_goals': 0,
+                       'workspace_rejected': 0, 'workspace_failed': 0}
         self.last_error = ''
-        self.last_times = {'estimate': math.nan, 'result': math.nan, 'service': math.nan}
+        self.last_times = {'estimate': math.nan, 'result': math.nan, 'service': math.nan,
+                           'workspace': math.nan}
+        self._workspace_progress = ''                 # 'k/n cells' while a goal runs
         self._closing = False
         self.worker = Worker(values['queue_policy'], values['queue_size'],
                              name='cdpr_accuracy_samples')
@@ -183,6 +207,15 @@ class CdprAccuracyNode(Node):
             use_global_arguments=True)
         self.service_node.create_service(AnalyzePose, self.resolve_service_name('~/analyze_pose'),
                                          self._on_analyze_pose)
+        # the workspace action on its own helper node (see the module doc)
+        self.workspace_node = rclpy.create_node(
+            WORKSPACE_NODE_NAME, context=self.context, start_parameter_services=False,
+            use_global_arguments=True)
+        self.workspace_server = ActionServer(
+            self.workspace_node, AnalyzeWorkspace,
+            self.resolve_topic_name('~/analyze_workspace'), self._on_workspace_execute,
+            goal_callback=self._on_workspace_goal, cancel_callback=self._on_workspace_cancel,
+            callback_group=ReentrantCallbackGroup())
         self._diag_timer = self.create_timer(values['diagnostics_period'],
                                              self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -230,6 +263,8 @@ class CdprAccuracyNode(Node):
             max_boxes=int(values['max_boxes']) or an.max_boxes,
             publish_estimate=bool(values['publish_estimate']), frame_id=values['frame_id'],
             marker_points=int(values['marker_points']),
+            workspace_workers=int(values['workspace_workers']),
+            workspace_max_cells=int(values['workspace_max_cells']),
             version=1 if old is None else old.version + 1)
 
     def config(self) -> NodeConfig:
@@ -457,6 +492,115 @@ class CdprAccuracyNode(Node):
         response.message = text
         return response
 
+    # -- workspace action --------------------------------------------------------------
+    def _on_workspace_goal(self, goal) -> GoalResponse:
+        """One goal at a time: a goal arriving while one runs is rejected (logged)."""
+        with self._lock:
+            busy = bool(self._workspace_progress) or self._closing
+            if busy:
+                self.counts['workspace_rejected'] += 1
+                text = ('analyze_workspace: goal rejected: '
+                        + ('the node is shutting down' if self._closing else
+                           f'a workspace analysis is running ({self._workspace_progress})'))
+                self.last_error = text
+            else:
+                self._workspace_progress = 'starting'
+        if busy:
+            self.get_logger().warning(text)
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_workspace_cancel(self, goal_handle) -> CancelResponse:
+        self.get_logger().info('analyze_workspace: cancel requested (the running cell '
+                               'finishes, the others are not run)')
+        return CancelResponse.ACCEPT
+
+    def _on_workspace_execute(self, goal_handle):
+        """Run the cells of the goal's grid, publishing feedback after each one."""
+        cfg = self.config()
+        goal = goal_handle.request
+        dof_names = list(cfg.scenario.robot.dof_names)
+        t0 = time.perf_counter()
+        with self._lock:
+            self.counts['workspace_goals'] += 1
+        try:
+            result = self._workspace_run(goal_handle, goal, cfg)
+            fields = mf.workspace_result_fields(result, dof_names,
+                                                compute_time=time.perf_counter() - t0)
+        except mf.InputError as exc:
+            fields = mf.workspace_result_fields(None, dof_names, message=str(exc))
+        except Exception as exc:        # noqa: BLE001 - reported in the result
+            fields = mf.workspace_result_fields(
+                None, dof_names, message=f'internal error: {type(exc).__name__}: {exc}')
+        finally:
+            with self._lock:
+                self._workspace_progress = ''
+                self.last_times['workspace'] = time.perf_counter() - t0
+        out = AnalyzeWorkspace.Result()
+        for key, value in fields.items():
+            setattr(out, key, value)
+        status = fields['status']
+        if status == mf.WS_FAILED:
+            with self._lock:
+                self.counts['workspace_failed'] += 1
+                self.last_error = f'analyze_workspace: {out.message}'
+            self.get_logger().warning(f'analyze_workspace: {out.message}')
+        else:
+            self.get_logger().info(f'analyze_workspace: {out.message}')
+        try:
+            if status == mf.WS_CANCELED and goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            elif status == mf.WS_FAILED or self._closing:
+                goal_handle.abort()
+            else:
+                goal_handle.succeed()
+        except Exception:               # noqa: BLE001 - the context went down at shutdown
+            if not self._closing:
+                raise
+        return out
+
+    def _workspace_run(self, goal_handle, goal, cfg: NodeConfig):
+        """The WorkspaceResult of a goal (raises InputError for a bad goal)."""
+        sc = cfg.scenario
+        if sc.nominal.redundancy is None:
+            raise mf.InputError('the scenario has no IK redundancy resolution '
+                                '(nominal.inverse_kinematics): the workspace needs poses')
+        grid = mf.workspace_grid(goal.axis_names, goal.axis_lower, goal.axis_upper,
+                                 goal.axis_count, sc.robot, cfg.workspace_max_cells)
+        alpha, max_time = float(goal.alpha), float(goal.max_time_per_cell)
+        for name, value in (('alpha', alpha), ('max_time_per_cell', max_time)):
+            if not math.isfinite(value):
+                raise mf.InputError(f'{name} must be a finite number, got {value!r}')
+        certify = {AnalyzeWorkspace.Goal.CERTIFY_DEFAULT: cfg.certify,
+                   AnalyzeWorkspace.Goal.CERTIFY_YES: True,
+                   AnalyzeWorkspace.Goal.CERTIFY_NO: False}.get(goal.certify)
+        if certify is None:
+            raise mf.InputError(f'certify must be CERTIFY_DEFAULT (0), CERTIFY_YES (1) or '
+                                f'CERTIFY_NO (2), got {goal.certify}')
+        scenario = replace(sc, analysis=replace(sc.analysis, max_boxes=cfg.max_boxes))
+        counts = {'certified': 0, 'failed': 0}
+
+        def on_cell(cell, done: int, total: int) -> None:
+            counts['certified'] += int(cell.certified)
+            counts['failed'] += int(not cell.success)
+            with self._lock:
+                self._workspace_progress = f'{done}/{total} cells'
+            fb = AnalyzeWorkspace.Feedback(**mf.workspace_feedback_fields(
+                done, total, counts['certified'], counts['failed']))
+            try:
+                goal_handle.publish_feedback(fb)
+            except Exception:           # noqa: BLE001 - the context went down at shutdown
+                if not self._closing:
+                    raise
+
+        self.get_logger().info(f'analyze_workspace: {grid.size} cells '
+                               f'({cfg.workspace_workers} worker(s))')
+        return analyze_workspace(
+            scenario, grid, alpha=alpha if alpha > 0 else cfg.alpha, certify=certify,
+            max_time=max_time if max_time > 0 else cfg.max_time,
+            workers=cfg.workspace_workers, on_cell=on_cell,
+            cancel=lambda: goal_handle.is_cancel_requested or self._closing)
+
     # -- outputs -----------------------------------------------------------------------
     def _fill(self, bounds: PoseErrorBounds, tensions: TensionRanges, rep: AnalysisReport,
               stamp: Time, cfg: NodeConfig) -> None:
@@ -528,9 +672,14 @@ class CdprAccuracyNode(Node):
             'robot_parameters_accepted': counts['robot_parameters_accepted'],
             'robot_parameters_rejected': counts['robot_parameters_rejected'],
             'service_calls': counts['service_calls'], 'service_failed': counts['service_failed'],
+            'workspace_goals': counts['workspace_goals'],
+            'workspace_rejected': counts['workspace_rejected'],
+            'workspace_failed': counts['workspace_failed'],
+            'workspace_state': self._workspace_progress or 'idle',
             'last_estimate_time': f"{times['estimate']:.4f}",
             'last_result_time': f"{times['result']:.4f}",
             'last_service_time': f"{times['service']:.4f}",
+            'last_workspace_time': f"{times['workspace']:.4f}",
             'last_error': last_error, 'robot': cfg.scenario.robot.name,
             'description_version': cfg.version, 'alpha': f'{cfg.alpha:g}',
             'certify': cfg.certify,
@@ -576,7 +725,9 @@ def main(args=None, exit_process: bool = True):
     node = None
     executor = SingleThreadedExecutor()
     service_executor = SingleThreadedExecutor()
-    service_thread = None
+    # the action's execute callback holds one thread; cancel requests need another
+    workspace_executor = MultiThreadedExecutor(num_threads=2)
+    service_thread = workspace_thread = None
     try:
         try:
             node = CdprAccuracyNode()
@@ -588,6 +739,11 @@ def main(args=None, exit_process: bool = True):
         service_thread = threading.Thread(target=_spin, args=(service_executor,),
                                           name='cdpr_accuracy_service_executor', daemon=True)
         service_thread.start()
+        workspace_executor.add_node(node.workspace_node)
+        workspace_thread = threading.Thread(target=_spin, args=(workspace_executor,),
+                                            name='cdpr_accuracy_workspace_executor',
+                                            daemon=True)
+        workspace_thread.start()
         _spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -596,9 +752,13 @@ def main(args=None, exit_process: bool = True):
             node.close()
         executor.shutdown(timeout_sec=0.5)
         service_executor.shutdown(timeout_sec=0.5)
-        if service_thread is not None:
-            service_thread.join(0.5)
+        workspace_executor.shutdown(timeout_sec=0.5)
+        for thread in (service_thread, workspace_thread):
+            if thread is not None:
+                thread.join(0.5)
         if node is not None:
+            node.workspace_server.destroy()
+            node.workspace_node.destroy_node()
             node.service_node.destroy_node()
             node.destroy_node()
         rclpy.try_shutdown()

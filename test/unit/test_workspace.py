@@ -1,18 +1,20 @@
 """Workspace certification over a grid of nominal poses: grid parsing, cells against
 the single-pose analysis, outputs (CSV, JSON, PNG), the process pool, and a Dask
-LocalCluster giving the same numbers."""
+LocalCluster giving the same numbers, cancel, and the fields of the ROS action."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdpr_accuracy.cli import main
-from cdpr_accuracy.model.scenario import scenario_from_dict
+from cdpr_accuracy.model.scenario import load_scenario, scenario_from_dict
 from cdpr_accuracy.uncertainty.analysis import analyze
 from cdpr_accuracy.workspace import GridError, WorkspaceGrid, analyze_workspace
 
@@ -160,3 +162,66 @@ def test_cli_rejects_bad_grid_and_arguments(tmp_path, config_dir, capsys):
                    "--quiet", *args])
         assert rc == 2
         assert why in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_cancel_keeps_finished_cells_and_marks_the_others(scenario, serial, workers):
+    """``cancel()`` true after the first finished cell: no new cell starts, the
+    finished ones are kept with their numbers, every other cell is 'canceled'."""
+    grid = WorkspaceGrid.parse("x=-0.1:0.1:4,z=-0.25:-0.15:3", scenario.robot.dof_names)
+    seen = []
+    res = analyze_workspace(scenario, grid, workers=workers, certify=False,
+                            on_cell=lambda c, k, n: seen.append((c.index, k, n)),
+                            cancel=lambda: len(seen) >= 1)
+    assert res.canceled and len(res.cells) == 12
+    done = [c for c in res.cells if c.status != "canceled"]
+    assert [k for _, k, _ in seen] == list(range(1, len(done) + 1))
+    assert all(n == 12 for _, _, n in seen)
+    assert sorted(i for i, _, _ in seen) == sorted(c.index for c in done)
+    # serial: exactly one cell; the pool: the cells already handed to its processes
+    assert len(done) == 1 if workers == 1 else 1 <= len(done) <= 12 - 4
+    assert all(c.success for c in done)
+    canceled = [c for c in res.cells if c.status == "canceled"]
+    assert all(not c.success and c.message == "canceled before this cell ran"
+               and math.isnan(c.position_error) for c in canceled)
+    assert res.n_failed == len(canceled) and not res.success
+    assert f"canceled: {len(canceled)} cells not run" in res.summary()
+    assert res.to_dict()["canceled"] is True
+    assert [c.index for c in res.cells] == list(range(12))
+
+
+def test_workspace_action_fields(scenario):
+    """The goal, result and feedback of AnalyzeWorkspace.action (ROS-free)."""
+    from cdpr_accuracy import messages as mf
+
+    robot = scenario.robot
+    grid = mf.workspace_grid(["x", "z"], [-0.1, -0.25], [0.1, -0.15], [3, 2], robot, 6)
+    assert grid.size == 6 and [a.name for a in grid.axes] == ["x", "z"]
+    for args, text in [((["x"], [0, 1], [1], [2]), "axis_lower has 2 values for 1"),
+                       ((["x"], [0], [1], []), "axis_count has 0 values"),
+                       (([], [], [], []), "axis_names is empty"),
+                       ((["y"], [0], [1], [2]), "'y' is not a pose component"),
+                       ((["x"], [math.nan], [1], [2]), "finite lower <= upper"),
+                       ((["x"], [0], [1], [0]), "count must be a positive integer"),
+                       ((["x", "z"], [0, 0], [1, 1], [3, 3]), "9 cells, more than")]:
+        with pytest.raises(mf.InputError, match=re.escape(text)):
+            mf.workspace_grid(*args, robot, 6)
+    # a run with an unreachable cell (the published IK holds only at x = 0)
+    pub = load_scenario(Path(__file__).resolve().parents[2] / "config"
+                        / "merlet2019_planar.yaml")
+    res = analyze_workspace(pub, WorkspaceGrid.parse("x=-0.1:0.1:3", robot.dof_names),
+                            workers=1, certify=False)
+    f = mf.workspace_result_fields(res, robot.dof_names)
+    assert f["status"] == mf.WS_PARTIAL and f["cells_total"] == 3 and f["cells_failed"] == 2
+    assert "3 cells: 0 certified, 2 failed" in f["message"]
+    lower = np.reshape(f["lower"], (3, 3))
+    assert np.all(np.isnan(lower[[0, 2]])) and lower[1].tolist() == res.cells[1].lower
+    assert f["poses"] == [v for c in res.cells for v in c.pose]
+    assert f["cell_status"] == ["failed", "estimate", "failed"]
+    assert f["certified"] == [False] * 3
+    assert math.isnan(f["max_position_error"])              # no certified cell
+    empty = mf.workspace_result_fields(None, robot.dof_names, message="bad goal")
+    assert empty["status"] == mf.WS_FAILED and empty["message"] == "bad goal"
+    assert empty["cells_total"] == 0 and "lower" not in empty
+    assert mf.workspace_feedback_fields(2, 6, 1, 0) == {
+        "cells_done": 2, "cells_total": 6, "cells_certified": 1, "cells_failed": 0}
