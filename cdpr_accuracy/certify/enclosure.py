@@ -203,12 +203,19 @@ class AffineEnclosure:
             vals = [getattr(e, f.name) for e in parts]
             if f.name == "tests":
                 out[f.name] = sum(vals)
-            elif isinstance(vals[0], IA):
-                out[f.name] = concatenate(vals)
-            elif isinstance(vals[0], np.ndarray):
-                out[f.name] = np.concatenate(vals)
-            elif vals[0] is None or f.name in ("slope", "dof"):
+            elif f.name in ("slope", "dof"):
                 out[f.name] = vals[0]
+            elif all(v is None for v in vals):
+                out[f.name] = None
+            elif any(isinstance(v, IA) for v in vals):
+                # a chunk without any proven box has no sensitivities (None): unbounded
+                like = next(v for v in vals if isinstance(v, IA))
+                out[f.name] = concatenate([
+                    v if v is not None else IA(np.full((len(e.ok),) + like.shape[1:], -np.inf),
+                                               np.full((len(e.ok),) + like.shape[1:], np.inf))
+                    for v, e in zip(vals, parts)])
+            elif all(isinstance(v, np.ndarray) for v in vals):
+                out[f.name] = np.concatenate(vals)
             else:
                 raise TypeError(f"cannot concatenate field {f.name}")
         return cls(**out)

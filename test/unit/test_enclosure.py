@@ -225,8 +225,8 @@ def test_spatial_slope_hessian_matches_finite_differences_and_encloses_a_box():
 def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
     """A batch wider than a chunk is proven in chunks, in threads: the result is, row
     by row and bit for bit, that of each chunk proven alone, for any thread count; a
-    box proven alone is proven in the batch and a failed box (a centre far off the
-    branch) stays failed. (Bit equality with a box proven alone is not expected: the
+    box proven alone is proven in the batch and failed boxes (centres far off the
+    branch, a whole chunk of them: no sensitivities there) stay failed. (Bit equality with a box proven alone is not expected: the
     outward rounding of an array depends on its size, by an ulp.)"""
     import dataclasses
 
@@ -241,11 +241,12 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
     pc = box_centres(space, lo, hi)
     yc = continue_batch(res, space, np.repeat(ik.y[None], k, axis=0),
                         np.repeat(space.nominal_vector()[None], k, axis=0), pc, None).y
-    yc[5, 0] += 0.5                                          # not a solution: no proof
+    yc[4:8, 0] += 0.5                            # not solutions: a chunk without a proof
     one = [enclose_branch(space, yc[i:i + 1], lo[i:i + 1], hi[i:i + 1]) for i in range(k)]
-    assert sum(e.ok[0] for e in one) >= k - 1 and not one[5].ok[0]
+    assert [bool(e.ok[0]) for e in one] == [True] * 4 + [False] * 4 + [True] * 3
     chunks = [enclose_branch(space, yc[s:s + 4], lo[s:s + 4], hi[s:s + 4])
               for s in range(0, k, 4)]
+    assert chunks[1].dy_dq is None                   # no sensitivities in that chunk
     for threads in (1, 2, 3):
         enc = enclose_branch(space, yc, lo, hi, threads=threads)
         np.testing.assert_array_equal(enc.ok, [e.ok[0] for e in one])
@@ -254,8 +255,11 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
         for f in dataclasses.fields(enc):
             got = getattr(enc, f.name)
             if isinstance(got, IA):
-                for name in ("lo", "hi"):
-                    want = np.concatenate([getattr(getattr(e, f.name), name) for e in chunks])
+                for name, inf in (("lo", -np.inf), ("hi", np.inf)):
+                    # a chunk without sensitivities counts as unbounded rows
+                    want = np.concatenate([
+                        getattr(getattr(e, f.name), name) if getattr(e, f.name) is not None
+                        else np.full((len(e.ok),) + got.shape[1:], inf) for e in chunks])
                     np.testing.assert_array_equal(getattr(got, name), want)
             elif isinstance(got, np.ndarray):
                 np.testing.assert_array_equal(
