@@ -10,12 +10,14 @@ Cases:
 - CoGiRo, the 8 moduli and the 8 rest lengths (+- ``--tolerance`` m) uncertain
   (65 536 codes): the predicted walk, the plain walk over all 65 536 codes as its
   baseline (minutes; ``--skip-plain-16`` leaves it out), and the certified analysis
-  within ``--max-time`` seconds (it says what it proved).
+  within ``--max-time`` seconds (it says what it proved); once with ``--tolerance``
+  (+- 0.5 mm: the certified cover does not hold) and once with
+  ``--certified-tolerance`` (+- 0.05 mm: it does).
 
 Both walks of a case must give the same extrema and extremal codes; the script says
 whether they do. Ratios are to the plain float walk of the same case.
-Usage: python bench/bench_walk.py [--tolerance M] [--skip-plain-16] [--repeat N]
-                                [--max-time S]
+Usage: python bench/bench_walk.py [--tolerance M] [--certified-tolerance M]
+                                [--skip-plain-16] [--repeat N] [--max-time S]
 """
 
 from __future__ import annotations
@@ -77,6 +79,9 @@ def main() -> None:
     ap.add_argument("--skip-plain-16", action="store_true",
                     help="leave out the plain walk over the 65 536 codes (minutes)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--certified-tolerance", type=float, default=5e-5,
+                    help="rest-length tolerance of the second 16-parameter case, one where "
+                         "the certified cover holds (m)")
     ap.add_argument("--max-time", type=float, default=60.0,
                     help="time budget of each certified analysis (s)")
     args = ap.parse_args()
@@ -97,8 +102,15 @@ def main() -> None:
         f"({int(cert.certified_codes.sum())}/{len(cert.codes)} codes)")
     certified_row(sc, t_plain, args.max_time)
 
-    space, nom, sc = case(args.tolerance)
-    print(f"\nCoGiRo, 8 moduli and 8 rest lengths (+- {args.tolerance:g} m) uncertain "
+    for tol in dict.fromkeys([args.tolerance, args.certified_tolerance]):
+        sixteen(tol, args)
+
+
+def sixteen(tolerance: float, args) -> None:
+    """The 65 536-code case at rest-length tolerance ``tolerance`` (m)."""
+    header = f"  {'':<44} {'time':>11} {'/ plain':>9} {'codes':>8}"
+    space, nom, sc = case(tolerance)
+    print(f"\nCoGiRo, 8 moduli and 8 rest lengths (+- {tolerance:g} m) uncertain "
           f"({1 << space.m} codes)")
     print(header)
     t_pred, pred = timed(lambda: ExtremalWalk(space, nom, strategy="predicted").run(), 1)
@@ -116,7 +128,6 @@ def main() -> None:
     row("predicted walk, float", t_pred, t_plain, len(pred.codes),
         f"same extrema and codes: {same(plain, pred)}")
     certified_row(sc, t_plain, args.max_time)
-
 
 if __name__ == "__main__":
     main()

@@ -62,7 +62,8 @@ import numpy as np
 from ..kinematics.residual import Residual
 from ..uncertainty.continuation import _newton_batch
 from ..uncertainty.parameters import ParameterSpace
-from .enclosure import AffineEnclosure, box_centres, enclose_branch, prove_points, q_box
+from .enclosure import (ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, box_centres,
+                        enclose_branch, prove_points, q_box)
 from .interval import IntervalArray as IA
 from .interval import round_down, round_up
 from .interval_model import IntervalResidual
@@ -454,6 +455,8 @@ class _Verifier:
         best = np.full((n_obj, 2), -np.inf)
         best_pt: list[list] = [[None, None] for _ in range(n_obj)]
         good_v = np.all(np.isfinite(self.vertex_y), axis=1)
+        if not roots:
+            good_v &= self.vertex_ok          # no tube: only a certified end box counts
         if not good_v.any():
             return best, best_pt
         gi = np.flatnonzero(good_v)
@@ -493,7 +496,10 @@ class _Verifier:
             reason = self.over_budget()
             if reason:
                 return roots, reason
-            blo, bhi, lo, hi = lo[:CHUNK], hi[:CHUNK], lo[CHUNK:], hi[CHUNK:]
+            # a few enclosure chunks per call: the budget is checked between calls (an
+            # enclosure of a 16-dimensional box takes ~15 ms)
+            step = ENCLOSURE_CHUNK * ENCLOSURE_THREADS
+            blo, bhi, lo, hi = lo[:step], hi[:step], lo[step:], hi[step:]
             eids = self.enclose(blo, bhi, np.full(len(blo), -1))
             roots += [int(e) for e in eids if e >= 0]
             split = []

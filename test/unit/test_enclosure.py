@@ -226,8 +226,9 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
     """A batch wider than a chunk is proven in chunks, in threads: the result is, row
     by row and bit for bit, that of each chunk proven alone, for any thread count; a
     box proven alone is proven in the batch and failed boxes (centres far off the
-    branch, a whole chunk of them: no sensitivities there) stay failed. (Bit equality with a box proven alone is not expected: the
-    outward rounding of an array depends on its size, by an ulp.)"""
+    branch, a whole chunk of them: no sensitivities there) stay failed. (Bit equality
+    with a box proven alone is not expected: the outward rounding of an array depends
+    on its size, by an ulp.)"""
     import dataclasses
 
     import cdpr_accuracy.certify.enclosure as enc_mod

@@ -86,6 +86,28 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     assert _check_samples(sc, rep, 300, seed=2) == 301
 
 
+def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
+    """8 moduli and 8 rest lengths (+- 0.05 mm) uncertain: 65 536 codes. Step 1 takes
+    the predicted walk (auto beyond 2^12 codes), step 2 certifies every side over the
+    16-dimensional box (the cover holds at this tolerance; at +- 0.1 mm it does not
+    complete within minutes, measured), and 200 interior samples lie inside."""
+    d = parse_yaml((config_dir / "cogiro.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = 5e-5
+    sc = scenario_from_dict(d, "cogiro 16 parameters")
+    rep = analyze_scenario(sc, certify=True, max_time=300)
+    assert rep.success and rep.certified, rep.message
+    assert len(rep.parameter_names) == 16 and rep.codes_solved == rep.codes_total
+    assert f"of {2 ** 16} codes visited" in rep.format_table()     # the predicted walk
+    assert rep.continuation_stats["certificates"] == "skipped"
+    assert sum(len(s) for s in rep.certificates.values()) == 44
+    for sides in rep.certificates.values():
+        for c in sides.values():
+            assert c["certified"] and abs(c["bound"] - c["best"]) <= rep.alpha
+    # the length tolerance widens the bounds beyond the modulus-only case
+    assert np.all(np.array(rep.upper) - np.array(rep.lower) > 0)
+    assert _check_samples(sc, rep, 200, seed=6) == 201
+
+
 @pytest.mark.slow
 def test_cogiro_step1_certificates_give_the_same_certified_bounds(config_dir):
     """The two ways of fixing the branch (certified step-1 continuation and its vertex
