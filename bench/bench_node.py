@@ -12,7 +12,11 @@ Measured in one run:
   and accounted for as analysed, replaced or still waiting/running, and estimates
   keep coming during the burst.
 
-Usage: python bench/bench_node.py [--samples N] [--seconds S] [--rates 10,50,...]
+With ``--robot cogiro`` the node runs config/cogiro_node.yaml (CoGiRo, 8 uncertain
+moduli, certified per sample in seconds) and the sustained-rate part is left out.
+
+Usage: python bench/bench_node.py [--robot published|cogiro] [--samples N] [--seconds S]
+                                  [--rates 10,50,...]
 """
 
 from __future__ import annotations
@@ -31,22 +35,24 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-PARAMS = REPO / "config" / "merlet2019_planar_node.yaml"
+# robot: (node parameters, scenario, the node's max_time)
+ROBOTS = {"published": ("merlet2019_planar_node.yaml", "merlet2019_planar.yaml", 30.0),
+          "cogiro": ("cogiro_node.yaml", "cogiro.yaml", 120.0)}
 
 
-def library_baseline(samples: int):
+def library_baseline(samples: int, scenario: str, max_time: float):
     from cdpr_accuracy.certify.verify import Budget
     from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
 
-    sc = load_scenario(REPO / "config" / "merlet2019_planar.yaml")
+    sc = load_scenario(REPO / "config" / scenario)
     lengths = np.array(analyze_scenario(sc, certify=False).lengths)
     est, res = [], []
     for _ in range(samples):
         t0 = time.perf_counter()
         seen = []
         analyze(sc.robot, sc.uncertainty, lengths=lengths, alpha=1e-5,
-                budget=Budget(max_time=30.0), on_estimate=lambda e: seen.append(
+                budget=Budget(max_time=max_time), on_estimate=lambda e: seen.append(
                     time.perf_counter() - t0))
         res.append(time.perf_counter() - t0)
         est.append(seen[0])
@@ -121,16 +127,22 @@ class Probe:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=10)
+    ap.add_argument("--robot", choices=sorted(ROBOTS), default="published")
+    ap.add_argument("--samples", type=int, default=None,
+                    help="samples of the latency part (default 10; cogiro 3)")
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--rates", default="10,50,100,200,500,1000")
     args = ap.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(102, 200) % 101 + 1))
-    sc, lengths, b_est, b_res = library_baseline(args.samples)
+    params, scenario, max_time = ROBOTS[args.robot]
+    if args.samples is None:
+        args.samples = 3 if args.robot == "cogiro" else 10
+    sc, lengths, b_est, b_res = library_baseline(args.samples, scenario, max_time)
     exe = Path(sys.prefix) / "lib" / "cdpr_accuracy" / "cdpr_accuracy_node"
     log = tempfile.NamedTemporaryFile(prefix="cdpr_node_bench_", suffix=".log", delete=False)
-    proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(PARAMS)],
+    proc = subprocess.Popen([str(exe), "--ros-args", "--params-file",
+                             str(REPO / "config" / params)],
                             stdout=log, stderr=subprocess.STDOUT)
     probe = Probe()
     try:
@@ -145,7 +157,8 @@ def main() -> None:
             key = (1000 + k, 0)
             t0 = time.perf_counter()
             probe.send(names, lengths, *key)
-            done = probe.wait(lambda: any(s == 0 for _, s in probe.bounds.get(key, [])), 120)
+            done = probe.wait(lambda: any(s == 0 for _, s in probe.bounds.get(key, [])),
+                              4 * max_time)
             assert done, f"no result for {key}; log: {log.name}"
             with probe.lock:
                 got = probe.bounds[key]
@@ -157,7 +170,8 @@ def main() -> None:
                 with probe.lock:
                     inner.append(float(probe.diag.get("last_result_time", "nan")))
         med = statistics.median
-        print(f"\nnode latency, published lengths, {args.samples} samples (one at a time)")
+        print(f"\nnode latency ({args.robot}: {params}), the IK lengths, {args.samples} "
+              "samples (one at a time)")
         print(f"  {'':<36} {'median':>9} {'max':>9} {'/ library':>10}")
         print(f"  {'library in-process: estimate':<36} {med(b_est) * 1e3:>7.1f}ms "
               f"{max(b_est) * 1e3:>7.1f}ms {1.0:>9.2f}x")
@@ -169,6 +183,8 @@ def main() -> None:
               f"{max(res) * 1e3:>7.1f}ms {med(res) / med(b_res):>9.2f}x")
         print(f"  {'node worker: certified compute':<36} {med(inner) * 1e3:>7.1f}ms "
               f"{max(inner) * 1e3:>7.1f}ms {med(inner) / med(b_res):>9.2f}x")
+        if args.robot != "published":
+            return
         # sustained rates
         print(f"\nsustained input rate ({args.seconds:g} s per rate)")
         print(f"  {'rate':>8} {'sent':>7} {'received':>9} {'analysed':>9} {'replaced':>9} "
