@@ -9,13 +9,15 @@
 Exit status: 0 analysis done (replay: every input has its output, FAILED ones
 included; workspace: every cell analysed), 1 analysis failed (the report says why;
 workspace: some cells failed, the outputs hold them with the reason), 2 bad scenario
-file, bad bag, bad grid or bad arguments.
+file, bad bag, bad grid or bad arguments, 130 workspace interrupted by Ctrl-C (SIGINT:
+the running cells finish, the outputs hold every cell, those not run as canceled).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 
 __all__ = ["main"]
@@ -127,12 +129,26 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.update(done - bar.n)
 
+    # the first Ctrl-C (SIGINT) stops after the running cells and writes what is done;
+    # a second one aborts at once
+    interrupted: list[int] = []
+
+    def on_sigint(signum, frame) -> None:
+        if interrupted:
+            raise KeyboardInterrupt
+        interrupted.append(signum)
+        print("\ncdpr-accuracy: interrupted: finishing the running cells, then writing "
+              "the results so far (Ctrl-C again to abort)", file=sys.stderr)
+
+    old_handler = signal.signal(signal.SIGINT, on_sigint)
     try:
         result = analyze_workspace(scenario, grid, alpha=args.alpha,
                                    certify=False if args.no_certify else None,
                                    max_time=args.max_time, workers=args.workers,
-                                   scheduler=args.scheduler, progress=progress)
+                                   scheduler=args.scheduler, progress=progress,
+                                   cancel=lambda: bool(interrupted))
     finally:
+        signal.signal(signal.SIGINT, old_handler)
         if bar is not None:
             bar.close()
     paths = [out / "workspace.csv", out / "workspace.json", out / "workspace.png"]
@@ -141,6 +157,10 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     result.plot(paths[2])
     print(result.summary())
     print("wrote " + ", ".join(str(p) for p in paths))
+    if result.canceled:
+        print("cdpr-accuracy: interrupted: the cells not run are marked canceled",
+              file=sys.stderr)
+        return 130
     if not result.success:
         print(f"cdpr-accuracy: {result.n_failed} of {len(result.cells)} cells failed "
               "(see the outputs for the reasons)", file=sys.stderr)

@@ -209,6 +209,15 @@ def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
     return cell_from_report(index, pose, rep, time.perf_counter() - t0)
 
 
+def _failed_cell(job, message: str, status: str = "failed") -> CellResult:
+    """The cell of ``job`` (the arguments of :func:`analyze_cell`) when it has no
+    analysis (NaN tensions, one per cable, as a failed analysis has)."""
+    nan = [math.nan] * job[0].robot.n_cables
+    return CellResult(job[1], [float(v) for v in job[2]], False, status, False, message,
+                      winch_min=list(nan), winch_max=list(nan), platform_min=list(nan),
+                      platform_max=list(nan))
+
+
 def _analyze_cell_args(args) -> CellResult:
     return analyze_cell(*args)
 
@@ -440,10 +449,9 @@ def analyze_workspace(scenario: Scenario, grid: WorkspaceGrid, alpha: float | No
     canceled = bool(stop()) and any(c is None for c in cells)
     for k, c in enumerate(cells):                   # never lose a cell
         if c is None:
-            cells[k] = CellResult(k, [float(v) for v in poses[k]], False,
-                                  "canceled" if canceled else "failed", False,
-                                  "canceled before this cell ran" if canceled else
-                                  "the executor returned no result for this cell")
+            cells[k] = _failed_cell(jobs[k], "canceled before this cell ran" if canceled
+                                    else "the executor returned no result for this cell",
+                                    "canceled" if canceled else "failed")
     return WorkspaceResult(robot.name, list(robot.dof_names), list(robot.cable_names),
                            list(grid.axes), alpha, certify, cells, executor,
                            time.perf_counter() - t0, canceled)
@@ -469,8 +477,7 @@ def _run_pool(n: int, jobs, done, stop: Callable[[], bool]) -> str:
                 try:
                     cell = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
-                    cell = CellResult(job[1], [float(v) for v in job[2]], False, "failed",
-                                      False, f"worker error: {type(exc).__name__}: {exc}")
+                    cell = _failed_cell(job, f"worker error: {type(exc).__name__}: {exc}")
                 count += 1
                 done(cell, count)
             if pending and stop():
@@ -494,8 +501,7 @@ def _run_dask(scheduler: Any, jobs, done, stop: Callable[[], bool]) -> str:
             try:
                 cell = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error
-                cell = CellResult(job[1], [float(v) for v in job[2]], False, "failed", False,
-                                  f"dask error: {type(exc).__name__}: {exc}")
+                cell = _failed_cell(job, f"dask error: {type(exc).__name__}: {exc}")
             count += 1
             done(cell, count)
             if stop():

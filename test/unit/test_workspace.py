@@ -225,3 +225,38 @@ def test_workspace_action_fields(scenario):
     assert empty["cells_total"] == 0 and "lower" not in empty
     assert mf.workspace_feedback_fields(2, 6, 1, 0) == {
         "cells_done": 2, "cells_total": 6, "cells_certified": 1, "cells_failed": 0}
+
+
+def test_cli_ctrl_c_writes_the_cells_done_and_exits_130(tmp_path, config_dir):
+    """SIGINT during `cdpr-accuracy workspace`: the running cell finishes, the outputs
+    hold every cell (those not run as canceled), exit status 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = Path(sys.executable).with_name("cdpr-accuracy")
+    out = tmp_path / "out"
+    err = tmp_path / "stderr.txt"
+    with open(err, "w") as f:
+        proc = subprocess.Popen([str(exe), "workspace",
+                                 str(config_dir / "merlet2019_planar_workspace.yaml"),
+                                 "--grid", "x=-0.1:0.1:8,z=-0.25:-0.15:5", "--workers", "1",
+                                 "--output", str(out)], stdout=subprocess.PIPE, stderr=f,
+                                text=True)
+        deadline = time.monotonic() + 120
+        while not re.search(r"\b[1-9]\d*/40\b", err.read_text()):  # a cell is done
+            assert proc.poll() is None and time.monotonic() < deadline, err.read_text()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err.read_text()
+    assert "interrupted: finishing the running cells" in err.read_text()
+    assert "canceled:" in stdout and "cells not run" in stdout
+    data = json.loads((out / "workspace.json").read_text())
+    assert data["canceled"] is True and len(data["cells"]) == 40
+    status = [c["status"] for c in data["cells"]]
+    done = [s for s in status if s != "canceled"]
+    assert 1 <= len(done) < 40 and all(s == "ok" for s in done)
+    with open(out / "workspace.csv") as f:
+        assert len(list(csv.DictReader(f))) == 40
