@@ -63,6 +63,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
+from typing import Callable, TypeVar
 
 import numpy as np
 
@@ -84,6 +85,8 @@ ROUND0_FACTOR = 6.0
 ENCLOSURE_CHUNK = 64
 ENCLOSURE_THREADS = max(1, min(4, len(os.sched_getaffinity(0))
                                if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+
+T = TypeVar("T")
 
 __all__ = ["AffineEnclosure", "BranchCertifier", "enclose_branch", "PointProof",
            "prove_points", "q_box", "cable_boxes", "float_sensitivities"]
@@ -275,21 +278,23 @@ def enclose_branch(space: ParameterSpace, y_center: np.ndarray, p_lo: np.ndarray
     ires = ires or IntervalResidual(space.robot)
     y_c = np.atleast_2d(np.asarray(y_center, float))
     p_lo, p_hi = np.atleast_2d(p_lo), np.atleast_2d(p_hi)
-    batch = len(y_c)
-    if batch <= ENCLOSURE_CHUNK:
-        return _enclose_chunk(space, y_c, p_lo, p_hi, sensitivities, rounds, res, ires)
-    starts = range(0, batch, ENCLOSURE_CHUNK)
+    return AffineEnclosure.concatenate(run_chunks(
+        lambda sl: _enclose_chunk(space, y_c[sl], p_lo[sl], p_hi[sl], sensitivities, rounds,
+                                  res, ires), len(y_c), threads))
+
+
+def run_chunks(fn: Callable[[slice], T], batch: int, threads: int | None = None) -> list[T]:
+    """``fn(rows)`` on the consecutive slices of ``ENCLOSURE_CHUNK`` rows of a batch of
+    ``batch`` rows (one slice when it is not larger), in up to ``threads`` threads
+    (default ``ENCLOSURE_THREADS``); the results in order. The slices do not depend on
+    the thread count, so a row-wise ``fn`` gives the same result for any count."""
+    slices = [slice(k, k + ENCLOSURE_CHUNK) for k in range(0, batch, ENCLOSURE_CHUNK)]
+    slices = slices or [slice(0, 0)]
     threads = ENCLOSURE_THREADS if threads is None else max(1, int(threads))
-
-    def chunk(k: int) -> AffineEnclosure:
-        sl = slice(k, k + ENCLOSURE_CHUNK)
-        return _enclose_chunk(space, y_c[sl], p_lo[sl], p_hi[sl], sensitivities, rounds,
-                              res, ires)
-
-    if threads == 1:
-        return AffineEnclosure.concatenate([chunk(k) for k in starts])
-    with ThreadPoolExecutor(min(threads, len(starts))) as pool:
-        return AffineEnclosure.concatenate(list(pool.map(chunk, starts)))
+    if threads == 1 or len(slices) == 1:
+        return [fn(sl) for sl in slices]
+    with ThreadPoolExecutor(min(threads, len(slices))) as pool:
+        return list(pool.map(fn, slices))
 
 
 def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
