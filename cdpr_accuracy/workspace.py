@@ -464,7 +464,8 @@ def _run_pool(n: int, jobs, done, stop: Callable[[], bool]) -> str:
     # forkserver: workers start from a clean process (no threads of the caller, e.g.
     # a ROS executor, are forked)
     ctx = multiprocessing.get_context("forkserver" if sys.platform != "win32" else "spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_watch_parent,
+                             initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(_analyze_cell_args, job): job for job in jobs}
         pending, count = set(futures), 0
         while pending:
@@ -484,6 +485,26 @@ def _run_pool(n: int, jobs, done, stop: Callable[[], bool]) -> str:
                 for fut in pending:                 # the running ones finish
                     fut.cancel()
     return f"process pool ({n} workers)"
+
+
+def _watch_parent(pid: int, period: float = 0.5) -> None:
+    """Initializer of the pool's worker processes: end the worker once process ``pid``
+    (the one that started the pool) is gone. A node stopped by SIGINT/SIGTERM leaves
+    with ``os._exit`` and a killed command never shuts its pool down; the workers
+    (children of the forkserver, not of ``pid``) would otherwise wait for work forever."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except OSError:               # e.g. EPERM: the process exists
+                pass
+
+    threading.Thread(target=watch, name="cdpr_accuracy_parent_watch", daemon=True).start()
 
 
 def _run_dask(scheduler: Any, jobs, done, stop: Callable[[], bool]) -> str:

@@ -214,3 +214,48 @@ def test_workspace_workers_run_the_cells_in_a_process_pool(start_node, probe):
     assert runs[1].cells_total == runs[2].cells_total == 6
     for key in ('poses', 'lower', 'upper', 'position_error', 'cell_status'):
         assert list(getattr(runs[1], key)) == list(getattr(runs[2], key)), key
+
+
+def _children(pid):
+    """PIDs of the direct children of ``pid`` (from /proc)."""
+    out = []
+    for d in pathlib.Path('/proc').iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / 'stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        state = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_stopping_the_node_ends_its_workspace_pool(start_node, probe, sig):
+    """A signal while ~/analyze_workspace runs in a process pool: the node exits 0 at
+    once (as without a goal), and the pool's worker processes (children of the
+    forkserver, which the node's os._exit does not reach) end within seconds instead
+    of waiting for work forever."""
+    import signal
+
+    node, nut, client = start(start_node, probe, 'workspace_workers:=2')
+    run = Run(probe, client, goal(['x', 'z'], [-0.1, -0.25], [0.1, -0.15], [20, 20]))
+    assert run.handle.accepted
+    probe.wait_for(lambda: len(run.feedback) >= 2, 120.0, 'feedback from the pool')
+    tree = [c for f in _children(node.proc.pid) for c in [f] + _children(f)]
+    assert len(tree) >= 3, tree                  # the forkserver and its 2 workers at least
+    t0 = time.monotonic()
+    assert node.stop(getattr(signal, sig)) == 0
+    assert time.monotonic() - t0 < 5.0
+    deadline = time.monotonic() + 10.0
+    while any(_alive(p) for p in tree) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in tree if _alive(p)], 'pool processes outlived the node'
