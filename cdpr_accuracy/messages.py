@@ -38,13 +38,16 @@ __all__ = ["OK", "ESTIMATE", "NOT_CERTIFIED", "FAILED", "InputError", "status_co
            "scenario_from_robot_parameters", "uncertainty_override", "target_pose",
            "cable_curves", "error_box", "WS_OK", "WS_PARTIAL", "WS_FAILED", "WS_CANCELED",
            "workspace_grid", "workspace_status", "workspace_result_fields",
-           "workspace_feedback_fields"]
+           "workspace_feedback_fields", "CERTIFY_DEFAULT", "CERTIFY_YES", "CERTIFY_NO",
+           "certify_choice", "finite_number"]
 
 # the `status` constants of PoseErrorBounds.msg and TensionRanges.msg
 OK, ESTIMATE, NOT_CERTIFIED, FAILED = 0, 1, 2, 3
 _STATUS = {"ok": OK, "estimate": ESTIMATE, "not_certified": NOT_CERTIFIED, "failed": FAILED}
 # the `status` constants of the result of AnalyzeWorkspace.action
 WS_OK, WS_PARTIAL, WS_FAILED, WS_CANCELED = 0, 1, 2, 3
+# the `certify` constants of AnalyzePose.srv and of the AnalyzeWorkspace.action goal
+CERTIFY_DEFAULT, CERTIFY_YES, CERTIFY_NO = 0, 1, 2
 
 
 class InputError(ValueError):
@@ -309,6 +312,28 @@ def error_box(report: AnalysisReport) -> tuple[np.ndarray, np.ndarray] | None:
     return nominal + 0.5 * (lo + hi), hi - lo
 
 
+def certify_choice(value: int, default: bool) -> bool:
+    """Whether a request certifies: its ``certify`` field (``CERTIFY_DEFAULT``: the
+    node's ``default``, ``CERTIFY_YES``, ``CERTIFY_NO``); raises :class:`InputError` for
+    any other value."""
+    if value == CERTIFY_YES:
+        return True
+    if value == CERTIFY_NO:
+        return False
+    if value == CERTIFY_DEFAULT:
+        return bool(default)
+    raise InputError(f'certify must be CERTIFY_DEFAULT (0), CERTIFY_YES (1) or '
+                     f'CERTIFY_NO (2), got {value}')
+
+
+def finite_number(name: str, value: float) -> float:
+    """``value`` as a float; raises :class:`InputError` naming ``name`` for NaN/inf."""
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f'{name} must be a finite number, got {value!r}')
+    return value
+
+
 def workspace_grid(names: Sequence[str], lower: Sequence[float], upper: Sequence[float],
                    counts: Sequence[int], robot: RobotModel, max_cells: int) -> WorkspaceGrid:
     """The grid of an ``AnalyzeWorkspace`` goal (``axis_*`` arrays: pose component
@@ -366,7 +391,7 @@ def workspace_result_fields(result: WorkspaceResult | None, dof_names: Sequence[
         return [float(v) for v in values] if c.success and len(values) == dof else nan
 
     pmax, rmax = result.max_errors()
-    n_cancel = sum(c.status == "canceled" for c in cells)
+    n_cancel = result.n_canceled
     text = message or (f"{len(cells)} cells: {result.n_certified} certified, "
                        f"{result.n_failed - n_cancel} failed"
                        + (f", {n_cancel} canceled" if n_cancel else "")

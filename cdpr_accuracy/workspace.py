@@ -246,6 +246,10 @@ class WorkspaceResult:
         return sum(c.certified for c in self.cells)
 
     @property
+    def n_canceled(self) -> int:
+        return sum(c.status == "canceled" for c in self.cells)
+
+    @property
     def success(self) -> bool:
         """Every cell was analysed (certified or not)."""
         return self.n_failed == 0
@@ -373,9 +377,8 @@ class WorkspaceResult:
                  f"{rmax:.6g} rad",
                  f"max over all analysed cells (certified or not): {pall:.6g} m, "
                  f"{rall:.6g} rad"]
-        n_canceled = sum(c.status == "canceled" for c in self.cells)
-        if n_canceled:
-            lines.append(f"canceled: {n_canceled} cells not run")
+        if self.n_canceled:
+            lines.append(f"canceled: {self.n_canceled} cells not run")
         for c in self.cells:
             if not c.success and c.status != "canceled":
                 lines.append(f"cell {c.index} at {np.round(c.pose, 6).tolist()}: FAILED: "
@@ -516,14 +519,12 @@ def _run_dask(scheduler: Any, jobs, done, stop: Callable[[], bool]) -> str:
         scenario = client.scatter(jobs[0][0], broadcast=True) if jobs else None
         futures = [client.submit(analyze_cell, scenario, *job[1:], pure=False) for job in jobs]
         index = {f.key: job for f, job in zip(futures, jobs)}
-        count = 0
-        for fut in as_completed(futures):
+        for count, fut in enumerate(as_completed(futures), 1):
             job = index[fut.key]
             try:
                 cell = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker, a pickling error
                 cell = _failed_cell(job, f"dask error: {type(exc).__name__}: {exc}")
-            count += 1
             done(cell, count)
             if stop():
                 client.cancel([f for f in futures if not f.done()])

@@ -467,18 +467,10 @@ class CdprAccuracyNode(Node):
             kwargs['pose'] = mf.target_pose(request.target_pose, robot)
         else:
             raise mf.InputError('give lengths (with cable_names) or a target_pose')
-        alpha = float(request.alpha)
-        if math.isnan(alpha) or math.isinf(alpha):
-            raise mf.InputError(f'alpha must be a finite number, got {alpha!r}')
+        alpha = mf.finite_number('alpha', request.alpha)
         if alpha > 0:
             kwargs['alpha'] = alpha
-        if request.certify == AnalyzePose.Request.CERTIFY_YES:
-            kwargs['certify'] = True
-        elif request.certify == AnalyzePose.Request.CERTIFY_NO:
-            kwargs['certify'] = False
-        elif request.certify != AnalyzePose.Request.CERTIFY_DEFAULT:
-            raise mf.InputError(f'certify must be CERTIFY_DEFAULT (0), CERTIFY_YES (1) or '
-                                f'CERTIFY_NO (2), got {request.certify}')
+        kwargs['certify'] = mf.certify_choice(request.certify, cfg.certify)
         return kwargs
 
     def _service_failed(self, response, cfg: NodeConfig, stamp: Time, text: str):
@@ -567,16 +559,9 @@ class CdprAccuracyNode(Node):
                                 '(nominal.inverse_kinematics): the workspace needs poses')
         grid = mf.workspace_grid(goal.axis_names, goal.axis_lower, goal.axis_upper,
                                  goal.axis_count, sc.robot, cfg.workspace_max_cells)
-        alpha, max_time = float(goal.alpha), float(goal.max_time_per_cell)
-        for name, value in (('alpha', alpha), ('max_time_per_cell', max_time)):
-            if not math.isfinite(value):
-                raise mf.InputError(f'{name} must be a finite number, got {value!r}')
-        certify = {AnalyzeWorkspace.Goal.CERTIFY_DEFAULT: cfg.certify,
-                   AnalyzeWorkspace.Goal.CERTIFY_YES: True,
-                   AnalyzeWorkspace.Goal.CERTIFY_NO: False}.get(goal.certify)
-        if certify is None:
-            raise mf.InputError(f'certify must be CERTIFY_DEFAULT (0), CERTIFY_YES (1) or '
-                                f'CERTIFY_NO (2), got {goal.certify}')
+        alpha = mf.finite_number('alpha', goal.alpha)
+        max_time = mf.finite_number('max_time_per_cell', goal.max_time_per_cell)
+        certify = mf.certify_choice(goal.certify, cfg.certify)
         scenario = replace(sc, analysis=replace(sc.analysis, max_boxes=cfg.max_boxes))
         counts = {'certified': 0, 'failed': 0}
 

@@ -259,3 +259,17 @@ def test_stopping_the_node_ends_its_workspace_pool(start_node, probe, sig):
     while any(_alive(p) for p in tree) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not [p for p in tree if _alive(p)], 'pool processes outlived the node'
+
+
+def test_message_constants_match_the_generated_interfaces():
+    """The ROS-free constants of cdpr_accuracy.messages are those of the .srv/.action."""
+    from cdpr_accuracy import messages as mf
+    from cdpr_accuracy_msgs.action import AnalyzeWorkspace
+    from cdpr_accuracy_msgs.srv import AnalyzePose
+
+    for holder in (AnalyzePose.Request, AnalyzeWorkspace.Goal):
+        assert (holder.CERTIFY_DEFAULT, holder.CERTIFY_YES, holder.CERTIFY_NO) == (
+            mf.CERTIFY_DEFAULT, mf.CERTIFY_YES, mf.CERTIFY_NO)
+    r = AnalyzeWorkspace.Result
+    assert (r.STATUS_OK, r.STATUS_PARTIAL, r.STATUS_FAILED, r.STATUS_CANCELED) == (
+        mf.WS_OK, mf.WS_PARTIAL, mf.WS_FAILED, mf.WS_CANCELED)

@@ -223,6 +223,15 @@ def test_workspace_action_fields(scenario):
     empty = mf.workspace_result_fields(None, robot.dof_names, message="bad goal")
     assert empty["status"] == mf.WS_FAILED and empty["message"] == "bad goal"
     assert empty["cells_total"] == 0 and "lower" not in empty
+    # the request fields shared by AnalyzePose and AnalyzeWorkspace
+    assert [mf.certify_choice(v, d) for v, d in ((0, True), (0, False), (1, False),
+                                                 (2, True))] == [True, False, True, False]
+    with pytest.raises(mf.InputError, match=re.escape("certify must be CERTIFY_DEFAULT (0)")):
+        mf.certify_choice(3, True)
+    assert mf.finite_number("alpha", 1e-5) == 1e-5
+    for bad in (math.nan, math.inf, -math.inf):
+        with pytest.raises(mf.InputError, match="alpha must be a finite number"):
+            mf.finite_number("alpha", bad)
     assert mf.workspace_feedback_fields(2, 6, 1, 0) == {
         "cells_done": 2, "cells_total": 6, "cells_certified": 1, "cells_failed": 0}
 
