@@ -73,7 +73,7 @@ from ..uncertainty.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval import concatenate, round_down, round_up
 from .interval_model import (IntervalResidual, force_coordinates, force_derivatives,
-                             slope_coordinates, slope_hessian, slope_jacobian)
+                             rotate_rows, slope_coordinates, slope_hessian, slope_jacobian)
 from .krawczyk import END_RADIUS, krawczyk_test, preconditioners
 
 # the first remainder box holds this multiple of the float second-order estimate
@@ -318,6 +318,12 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     good &= good_c & np.all(np.isfinite(sens), axis=(1, 2))
     sens = np.where(good[:, None, None], sens, 0.0)
     v_c = slope_coordinates(y_c, dof) if second else y_c          # centre of the tube
+    # the proof runs on P G (rotate_rows: x_i + tau_i z_i, tau_i the cable's slope at
+    # the centre), preconditioned by C P^-1: the same Krawczyk operator in exact
+    # arithmetic, but the sag's curvature nearly cancels in the rotated rows' Hessian
+    tau = np.where(good[:, None], v_c[:, dof + n:], 0.0)
+    precond = precond.copy()
+    precond[:, :, n:2 * n] -= precond[:, :, :n] * tau[:, None, :]
     dq = qb - q_c
     y0 = v_c + (sens @ dq[..., None])[..., 0]                     # v_c + S (Q - q_c)
     l0_b, e_b = cable_boxes(space, qb)
@@ -327,10 +333,11 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     # interval; in slope coordinates G(v_c) = H(y') on the tiny box y' = (pose, Fx, Fx t))
     y_at_c = force_coordinates(IA(v_c), dof) if second else IA(y_c)
     evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True)
-    ch = (precond @ evc.h[..., None])[..., 0]
+    h_c = rotate_rows(evc.h, tau, n)                               # P G at the centre
+    ch = (precond @ h_c[..., None])[..., 0]
     if second:
-        jac_c = slope_jacobian(evc.jac, IA(v_c), dof)              # dG/dv at the centre
-        jq_c = _q_columns(space, evc.jac_l0, evc.jac_k)
+        jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)
+        jq_c = rotate_rows(_q_columns(space, evc.jac_l0, evc.jac_k), tau, n, -2)
         cj_c = precond @ jac_c                                     # C J(v_c, q_c)
         cd_c = cj_c @ sens + precond @ jq_c
         d_c = jac_c @ sens + jq_c                                  # D at the centre
@@ -339,7 +346,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
         # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
         # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
-        hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars).mid()
+        hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars, tau).mid()
         hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
         dj = (hs_c @ wmat[:, None])[:, :, :size, :]               # (B, N, N, m)
         emat = -(precond[:, None] @ dj.transpose(0, 3, 1, 2)
@@ -361,14 +368,14 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         ybox = y0[rows] + z
         if second:
             # second-order forms around the centre with the Hessian over the box
-            hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars)
+            hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows])
             nb, nn, nv, _ = hs.shape
             chw, cr, hw, rr, hz, chz = _hessian_products(hs, precond[rows], wmat[rows], z,
                                                           size)
             d = dq[rows]                                           # (b, m)
             dm = d[:, None, None, :]
             # G(0, q) = H_c + D_c dq + 1/2 dq' R dq, preconditioned by C(q)
-            g0 = evc.h[rows] + (d_c[rows] @ d[..., None])[..., 0] + _quadratic_form(rr, d)
+            g0 = h_c[rows] + (d_c[rows] @ d[..., None])[..., 0] + _quadratic_form(rr, d)
             cg = (ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + _quadratic_form(cr, d)
                   + e_term(rows, g0, d))
             # J(w) - J_c = sum_l (H W)_l dq_l + H z

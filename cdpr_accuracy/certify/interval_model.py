@@ -29,7 +29,8 @@ from .interval import asinh, concatenate, log1p_over_x
 __all__ = ["IntervalCable", "interval_cable", "interval_cable_position",
            "interval_cable_with_partials", "interval_means",
            "IntervalResidual", "IntervalResidualEval", "PI", "force_coordinates",
-           "force_derivatives", "planar_slope_hessian", "slope_coordinates", "slope_jacobian",
+           "force_derivatives", "planar_slope_hessian", "rotate_rows", "slope_coordinates",
+           "slope_jacobian",
            "spatial_slope_hessian", "slope_hessian"]
 
 PI = IA(np.pi, np.nextafter(np.pi, np.inf))   # np.pi < pi < next double
@@ -634,6 +635,29 @@ class _HessianBuilder:
             lo[:, rows, aa, bb] = val.lo
             hi[:, rows, aa, bb] = val.hi
 
+    def rotate(self, n: int, tau: np.ndarray) -> None:
+        """Rows ``i`` (the x equations of the cables) := row ``i + tau_i`` row ``n + i``
+        (the z equations), ``tau`` (B, n) floats: the Hessian of ``P H`` (see
+        :func:`rotate_rows`)."""
+        lo, hi = self.lo, self.hi
+        rot = (IA(lo[:, :n], hi[:, :n])
+               + IA(lo[:, n:2 * n], hi[:, n:2 * n]) * tau[:, :, None, None])
+        lo[:, :n], hi[:, :n] = rot.lo, rot.hi
+
+    def intersect(self, rows, a, b, val: IA) -> None:
+        """Entries (rows[k], a[k], b[k]) and their transposes := their intersection
+        with ``val[:, k]`` (another enclosure of the same entries; kept as they are
+        where the two do not meet)."""
+        lo, hi = self.lo, self.hi
+        val = val.broadcast_to((self.batch, len(rows)))
+        cur = IA(lo[:, rows, a, b], hi[:, rows, a, b])
+        both = cur.intersect(val)
+        bad = np.isnan(both.lo) | np.isnan(both.hi)
+        both = IA(np.where(bad, cur.lo, both.lo), np.where(bad, cur.hi, both.hi))
+        for aa, bb in ((a, b), (b, a)):
+            lo[:, rows, aa, bb] = both.lo
+            hi[:, rows, aa, bb] = both.hi
+
     def result(self, bad: np.ndarray) -> IA:
         """The tensor, the whole line in the rows ``bad`` (B,) and where NaN."""
         lo, hi = self.lo, self.hi
@@ -643,10 +667,18 @@ class _HessianBuilder:
 
 
 def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0: IA, e: IA,
-                 qvars: list[tuple[str, int]], dof: int) -> None:
+                 qvars: list[tuple[str, int]], dof: int,
+                 tau: np.ndarray | None = None) -> list:
     """The cable equations' second derivatives in ``(Fx_i, t_i, kappa_i, L0_i)`` (exact
     Irvine forms, see :func:`planar_slope_hessian`): rows x_i, z_i of every cable, the
-    same for planar (``dof`` 3) and spatial (6) robots."""
+    same for planar (``dof`` 3) and spatial (6) robots.
+
+    With ``tau`` (B, n): also the direct forms of the entries of the rotated rows
+    ``x_i + tau_i z_i`` whose sag part is ``phi'(b)`` (``phi = (1 + tau t)/s``,
+    ``phi'(b) = (tau - b)/s_b^3``), as ``(rows, a, b, value)`` for
+    :meth:`_HessianBuilder.intersect` after :meth:`_HessianBuilder.rotate`: the sum of
+    the x and z entries loses their correlation, the direct form keeps it (it is
+    small where ``tau`` is near ``b``)."""
     put = hb.put
     n = ires.n
     size = ires.size
@@ -690,6 +722,21 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
             put(rows[l_cab], col_fx[l_cab], col_l, (wl[:, l_cab] / fx[:, l_cab].sqr()) * p1)
             put(rows[l_cab], col_l, col_l, -(w[l_cab] / fx[:, l_cab]) * p1)
             put(rows[l_cab], col_t[l_cab], col_l, p1)
+    direct = []
+    if tau is not None:
+        # rotated x rows: sag with phi = (1 + tau t)/s, plus the elastic x + tau z parts
+        dphi_a = (IA(tau) - b) * inv_sb3
+        direct.append((rows_x, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_a))
+        if l_cab.size:
+            ka = kap_a[:, l_cab]
+            tl = tau[:, l_cab]
+            da = dphi_a[:, l_cab]
+            direct.append((rows_x[l_cab], col_fx[l_cab], col_l,
+                           (wl[:, l_cab] / fx[:, l_cab].sqr()) * da
+                           + ka * (t[:, l_cab] * tl + 1.0)))
+            direct.append((rows_x[l_cab], col_l, col_l,
+                           -(w[l_cab] / fx[:, l_cab]) * da - (w[l_cab] * ka) * tl))
+            direct.append((rows_x[l_cab], col_t[l_cab], col_l, da + (fx[:, l_cab] * ka) * tl))
     # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
     put(rows_z, col_fx, col_t, l0 * kap_a, add=True)
     if l_cab.size:
@@ -709,10 +756,23 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
         ck = np.array([qcol[("E", c)] for c in lk_cab], dtype=int)
         put(rows_x[lk_cab], cl, ck, fx[:, lk_cab] / ar)
         put(rows_z[lk_cab], cl, ck, (fx[:, lk_cab] * t[:, lk_cab] - w[lk_cab] * l0[:, lk_cab]) / ar)
+    return direct
+
+
+def _finish(hb: _HessianBuilder, n: int, tau: np.ndarray | None, direct: list,
+            bad: np.ndarray) -> IA:
+    """The builder's tensor, with the x rows rotated by ``tau`` (and the direct forms
+    of :func:`_cable_block` intersected in) when given."""
+    if tau is not None:
+        hb.rotate(n, tau)
+        for rows, a, b, val in direct:
+            hb.intersect(rows, a, b, val)
+    return hb.result(bad)
 
 
 def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
-                         qvars: list[tuple[str, int]]) -> IA | None:
+                         qvars: list[tuple[str, int]],
+                         tau: np.ndarray | None = None) -> IA | None:
     """Enclosure over boxes of the Hessian tensor ``d2 G_i / dw_a dw_b`` (B, N, V, V)
     of a planar robot's residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope
     coordinates ``v = (x, z, theta, Fx_1..n, t_1..n)`` (:func:`slope_coordinates`)
@@ -763,7 +823,7 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     col_fx = 3 + cab
     col_t = 3 + n + cab
     rows_x = cab
-    _cable_block(hb, ires, fx, t, l0, e, qvars, 3)
+    direct = _cable_block(hb, ires, fx, t, l0, e, qvars, 3, tau)
     # geometry
     two = np.full(n, 2)
     put(rows_x, two, two, rbx * sigma)
@@ -778,7 +838,7 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     put(np.array([mom]), np.array([2]), np.array([2]), -m_sum[:, None])
     # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
     bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
-    return hb.result(bad)
+    return _finish(hb, n, tau, direct, bad)
 
 
 def _cross(a: IA, b: IA) -> IA:
@@ -793,7 +853,8 @@ def _stack_last(parts: list) -> IA:
 
 
 def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
-                          qvars: list[tuple[str, int]]) -> IA:
+                          qvars: list[tuple[str, int]],
+                          tau: np.ndarray | None = None) -> IA:
     """Enclosure over boxes of the Hessian tensor (B, N, V, V) of a spatial robot's
     residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope coordinates ``v = (p,
     r, Fx_1..n, t_1..n)`` (position p, rotation vector r) and the uncertain
@@ -822,7 +883,7 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     cab = np.arange(n)
     fx = v[:, 6:6 + n]
     t = v[:, 6 + n:6 + 2 * n]
-    _cable_block(hb, ires, fx, t, l0, e, qvars, 6)
+    direct = _cable_block(hb, ires, fx, t, l0, e, qvars, 6, tau)
     # rotation: R b (B, n, 3), its first derivatives (B, n, 3 comp, 3 r)
     sp, coeffs, k, k2, rb = ires._rotated_attachments(v[:, 0:6])
     jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + np.eye(3)
@@ -926,12 +987,36 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
             put(np.full(n, r), col_t, np.full(n, a), d_t[:, :, a, c])
         put(np.full(pairs, r), iu, ju, pp[:, iu, ju, c])
     bad = ~np.all(xh.lo > 0.0, axis=1) | ~np.all(fx.lo > 0.0, axis=1)
-    return hb.result(bad)
+    return _finish(hb, n, tau, direct, bad)
 
 
 def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
-                  qvars: list[tuple[str, int]]) -> IA:
-    """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot."""
+                  qvars: list[tuple[str, int]], tau: np.ndarray | None = None) -> IA:
+    """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot;
+    with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`)."""
     if ires.robot.planar:
-        return planar_slope_hessian(ires, v, l0, e, qvars)
-    return spatial_slope_hessian(ires, v, l0, e, qvars)
+        return planar_slope_hessian(ires, v, l0, e, qvars, tau)
+    return spatial_slope_hessian(ires, v, l0, e, qvars, tau)
+
+
+def rotate_rows(x, tau: np.ndarray, n: int, axis: int = -1):
+    """``P x`` for the row transform ``P`` that adds ``tau_i`` times the z equation of
+    cable i (row ``n + i``) to its x equation (row ``i``), along ``axis`` of ``x``
+    (floats or intervals; ``tau`` (B, n) floats, B the leading axis of ``x``).
+
+    ``P`` is unit triangular, so ``P H = 0`` has the solutions of ``H = 0``. With
+    ``tau_i`` the cable's slope, the sag's second derivatives in the force nearly
+    cancel in the rotated row (the sag moves the chord across the cable, to first
+    order), which the interval Hessian of the separate rows cannot see."""
+    xs = np.moveaxis(x.lo, axis, -1) if isinstance(x, IA) else np.moveaxis(x, axis, -1)
+    extra = (None,) * (xs.ndim - 2)
+    tb = tau[(slice(None),) + extra + (slice(None),)]
+    if isinstance(x, IA):
+        lo = np.moveaxis(x.lo, axis, -1).copy()
+        hi = np.moveaxis(x.hi, axis, -1).copy()
+        rot = IA(lo[..., :n], hi[..., :n]) + IA(lo[..., n:2 * n], hi[..., n:2 * n]) * tb
+        lo[..., :n], hi[..., :n] = rot.lo, rot.hi
+        return IA(np.moveaxis(lo, -1, axis), np.moveaxis(hi, -1, axis))
+    out = np.moveaxis(x, axis, -1).copy()
+    out[..., :n] = out[..., :n] + out[..., n:2 * n] * tb
+    return np.moveaxis(out, -1, axis)
