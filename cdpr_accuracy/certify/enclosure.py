@@ -318,10 +318,15 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     good &= good_c & np.all(np.isfinite(sens), axis=(1, 2))
     sens = np.where(good[:, None, None], sens, 0.0)
     v_c = slope_coordinates(y_c, dof) if second else y_c          # centre of the tube
-    # the proof runs on P G (rotate_rows: x_i + tau_i z_i, tau_i the cable's slope at
-    # the centre), preconditioned by C P^-1: the same Krawczyk operator in exact
-    # arithmetic, but the sag's curvature nearly cancels in the rotated rows' Hessian
-    tau = np.where(good[:, None], v_c[:, dof + n:], 0.0)
+    l0_p_c, _ = space.cable_parameters(p_c)
+    # the proof runs on P G (rotate_rows: x_i + tau_i z_i, tau_i the slope of the
+    # cable's chord at the centre, ~ t - w L0 / (2 Fx)), preconditioned by C P^-1: the
+    # same Krawczyk operator in exact arithmetic (any float tau is valid), but the
+    # sag's curvature, which moves the chord across the cable, nearly cancels in the
+    # rotated rows' Hessian
+    fx_c = np.where(good[:, None], v_c[:, dof:dof + n], 1.0)
+    tau = np.where(good[:, None],
+                   v_c[:, dof + n:] - 0.5 * ires.weight.mid() * l0_p_c / fx_c, 0.0)
     precond = precond.copy()
     precond[:, :, n:2 * n] -= precond[:, :, :n] * tau[:, None, :]
     dq = qb - q_c

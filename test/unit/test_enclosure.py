@@ -265,3 +265,139 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
             elif isinstance(got, np.ndarray):
                 np.testing.assert_array_equal(
                     got, np.concatenate([getattr(e, f.name) for e in chunks]))
+
+
+def _cogiro(tolerance: float):
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+    from cdpr_accuracy.uncertainty.analysis import nominal_state
+
+    d = parse_yaml((CONFIG / "cogiro.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = tolerance
+    sc = scenario_from_dict(d, "cogiro")
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    return sc, nom, ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+
+
+def test_rotate_rows_is_the_unit_triangular_row_transform():
+    """``rotate_rows`` is ``P x`` with ``P = I + sum_i tau_i e_i e_(n+i)'``, for vectors
+    and along the row axis of matrices, in floats and (enclosing) in intervals."""
+    from cdpr_accuracy.certify.interval_model import rotate_rows
+
+    rng = np.random.default_rng(5)
+    b, n, size = 3, 4, 11
+    tau = rng.normal(size=(b, n))
+    pmat = np.repeat(np.eye(size)[None], b, axis=0)
+    pmat[:, np.arange(n), n + np.arange(n)] = tau
+    x = rng.normal(size=(b, size))
+    a = rng.normal(size=(b, size, 7))
+    np.testing.assert_allclose(rotate_rows(x, tau, n), (pmat @ x[..., None])[..., 0],
+                               rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(rotate_rows(a, tau, n, -2), pmat @ a, rtol=1e-14, atol=1e-14)
+    box = rotate_rows(IA(a - 1e-3, a + 1e-3), tau, n, -2)
+    for _ in range(20):
+        pt = a + rng.uniform(-1e-3, 1e-3, a.shape)
+        got = pmat @ pt
+        assert np.all(box.lo <= got + 1e-14) and np.all(got <= box.hi + 1e-14)
+    # rows >= 2n (the equilibrium) and the z rows are unchanged
+    np.testing.assert_array_equal(rotate_rows(x, tau, n)[:, n:], x[:, n:])
+
+
+@pytest.mark.parametrize("planar", [True, False])
+def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellation(planar):
+    """With ``tau`` the Hessian is that of ``P G`` (``P`` of :func:`rotate_rows`): at
+    points it contains ``P`` times the central differences of the float Jacobian, and
+    the box enclosure contains the point ones. In the rotated x rows the sag's
+    force-force curvature cancels (``phi'(b) = (tau - b)/s_b^3``): over a box of forces
+    as wide as a branch's, that entry is far narrower than the sum of the x and z
+    entries enclosed apart (which is what the contraction used to see)."""
+    from cdpr_accuracy.certify.interval_model import rotate_rows, slope_hessian
+
+    if planar:
+        sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+        ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+        dof, n, jw = 3, 4, _jw
+        e_lo, e_hi = 4.0e6, 5.0e6
+    else:
+        sc, ik, _ = _cogiro(0.0)
+        dof, n, jw = 6, 8, _jw_spatial
+        e_lo, e_hi = 5.0e10, 6.6e10
+    res, ires = Residual(sc.robot), IntervalResidual(sc.robot)
+    size = dof + 2 * n
+    qvars = [("E", i) for i in range(n)] + [("L0", i) for i in range(n)]
+    v_nom = slope_coordinates(ik.y[None], dof)[0]
+    fx_nom = v_nom[dof:dof + n]
+    # the chord's slope, as the enclosure takes it
+    tau = (v_nom[dof + n:] - 0.5 * ires.weight.mid() * ik.lengths / fx_nom)[None]
+    pose_scale = np.r_[0.002 * np.ones(dof)]
+    # forces +- 20 %, slopes +- 1e-3: the motion of a branch over a wide parameter box
+    scale = np.r_[pose_scale, 0.2 * fx_nom, 1e-3 * np.ones(n)]
+    box_v = IA(v_nom - scale, v_nom + scale)[None]
+    box_l0 = IA(ik.lengths * (1 - 1e-4), ik.lengths * (1 + 1e-4))[None]
+    box_e = IA(np.full(n, e_lo), np.full(n, e_hi))[None]
+    plain = slope_hessian(ires, box_v, box_l0, box_e, qvars)
+    rot = slope_hessian(ires, box_v, box_l0, box_e, qvars, tau)
+    assert np.all(np.isfinite(rot.lo)) and np.all(np.isfinite(rot.hi))
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        v = v_nom + rng.uniform(-1, 1, size) * scale
+        l0 = ik.lengths * (1 + 1e-4 * rng.uniform(-1, 1, n))
+        e = rng.uniform(e_lo, e_hi, n)
+        fd, tol = _fd_hessian(lambda vv, ll, ee: jw(res, vv, ll, ee), v, l0, e)
+        fd_rot = rotate_rows(fd[None], tau, n, 1)[0]
+        tol_rot = rotate_rows(tol[None], np.abs(tau), n, 1)[0]
+        hp = slope_hessian(ires, IA(v)[None], IA(l0)[None], IA(e)[None], qvars, tau)
+        assert np.all(hp.lo[0] - tol_rot <= fd_rot) and np.all(fd_rot <= hp.hi[0] + tol_rot)
+        assert np.all(rot.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= rot.hi[0])
+    cab = np.arange(n)
+    col = dof + cab
+    w_rot = (rot.hi - rot.lo)[0, cab, col, col]
+    w_sum = ((plain.hi - plain.lo)[0, cab, col, col]
+             + np.abs(tau[0]) * (plain.hi - plain.lo)[0, n + cab, col, col])
+    # measured: 0.06-0.08 for the published (heavily sagging) cables, below 0.01 for
+    # CoGiRo's; the factor is what the Krawczyk contraction gains on that entry
+    assert np.all(w_rot <= (0.15 if planar else 0.02) * w_sum), w_rot / w_sum
+
+
+@pytest.mark.parametrize("tolerance, e_frac", [(0.0, 1.0), (5e-4, 0.5)])
+def test_spatial_tube_contains_solutions_and_sensitivities(tolerance, e_frac):
+    """CoGiRo: one enclosure proves the whole box of the 8 moduli (5.0e10..6.6e10 Pa),
+    and one the 16-parameter box with the rest lengths +- 0.5 mm and half the modulus
+    range. Solutions at vertices and random points lie in the hull and in the tube at
+    their parameters, and central differences of dy/dq in its sensitivity enclosure."""
+    sc, nom, space = _cogiro(tolerance)
+    res = Residual(sc.robot)
+    is_e = np.array([p.kind == "E" for p in space.parameters])
+    lo = np.where(is_e, space.upper - e_frac * (space.upper - space.lower), space.lower)
+    hi = space.upper.copy()
+    pc = box_centres(space, lo[None], hi[None])
+    yc, _, _ = _newton_batch(res, space, nom.y[None].copy(), pc, 1e-15, 20)
+    enc = enclose_branch(space, yc, lo[None], hi[None])
+    assert enc.ok[0] and enc.sens_ok[0]
+    rng = np.random.default_rng(4)
+    k = 120
+    ps = lo + (hi - lo) * rng.uniform(0, 1, (k, space.m))
+    ps[:60] = np.where(rng.integers(0, 2, (60, space.m)) == 1, hi, lo)       # vertices
+    cr = continue_batch(res, space, np.repeat(nom.y[None], k, axis=0),
+                        space.nominal_vector(), ps, None)
+    assert cr.success.all(), cr.message
+    ys = cr.y
+    assert np.all(enc.y.lo[0] <= ys) and np.all(ys <= enc.y.hi[0])
+    q = q_box(space, ps, ps)
+    off = enc.offset(q, np.zeros(k, dtype=int))
+    z = enc.tube_coordinates(ys) - off.mid()
+    tol = off.rad() + 1e-12 * (1 + np.abs(enc.tube_coordinates(ys)))
+    assert np.all(enc.z.lo[0] - tol <= z) and np.all(z <= enc.z.hi[0] + tol)
+    qb = q_box(space, lo[None], hi[None])
+    h = 1e-4 * (qb.hi[0] - qb.lo[0])
+    for qq in q.mid()[60:63]:
+        cols = []
+        for j in range(space.m):
+            qp, qm = qq.copy(), qq.copy()
+            qp[j] += h[j]
+            qm[j] -= h[j]
+            yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, 30)
+            ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, 30)
+            cols.append((yp[0] - ym[0]) / (2 * h[j]))
+        fd = np.stack(cols, axis=-1)
+        slack = 1e-4 * (np.abs(fd) + np.abs(enc.dy_dq.mid()[0])) + 1e-9
+        assert np.all(enc.dy_dq.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dq.hi[0] + slack)

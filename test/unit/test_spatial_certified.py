@@ -67,7 +67,9 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     """The shipped CoGiRo scenario: 8 uncertain moduli, 256 codes, 44 sides. With 8
     parameters step 1 runs without continuation certificates (step 2 proves the branch
     through the nominal solution over the whole box: a cover of root enclosures, then
-    the faces of global monotonicity)."""
+    the faces of global monotonicity). One root enclosure holds the whole box: the
+    proof runs on the rotated residual, in which the sag's curvature cancels; before,
+    the cover needed 256 roots)."""
     sc = _cogiro(config_dir)
     rep = analyze_scenario(sc, certify=True, max_time=300)
     assert rep.success and rep.certified, rep.message
@@ -76,7 +78,7 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     assert "not certified separately" in rep.format_table()
     n_sides = sum(len(s) for s in rep.certificates.values())
     assert n_sides == 44
-    assert rep.verification_stats["roots"] > 1          # the cover path was taken
+    assert rep.verification_stats["roots"] == 1         # one enclosure, the whole box
     # every proven value of a side is attained on the branch at a parameter point, and
     # the certified bound is within alpha of it
     for sides in rep.certificates.values():
@@ -87,12 +89,12 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
 
 
 def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
-    """8 moduli and 8 rest lengths (+- 0.05 mm) uncertain: 65 536 codes. Step 1 takes
+    """8 moduli and 8 rest lengths (+- 0.5 mm) uncertain: 65 536 codes. Step 1 takes
     the predicted walk (auto beyond 2^12 codes), step 2 certifies every side over the
-    16-dimensional box (the cover holds at this tolerance; at +- 0.1 mm it does not
-    complete within minutes, measured), and 200 interior samples lie inside."""
+    16-dimensional box with a cover of several root enclosures (one does not hold the
+    whole box), and 200 interior samples lie inside."""
     d = parse_yaml((config_dir / "cogiro.yaml").read_text())
-    d["uncertainty"]["length_tolerance"] = 5e-5
+    d["uncertainty"]["length_tolerance"] = 5e-4
     sc = scenario_from_dict(d, "cogiro 16 parameters")
     rep = analyze_scenario(sc, certify=True, max_time=300)
     assert rep.success and rep.certified, rep.message
@@ -100,6 +102,7 @@ def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
     assert f"of {2 ** 16} codes visited" in rep.format_table()     # the predicted walk
     assert rep.continuation_stats["certificates"] == "skipped"
     assert sum(len(s) for s in rep.certificates.values()) == 44
+    assert rep.verification_stats["roots"] > 1          # the cover path was taken
     for sides in rep.certificates.values():
         for c in sides.values():
             assert c["certified"] and abs(c["bound"] - c["best"]) <= rep.alpha
