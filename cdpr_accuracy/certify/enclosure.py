@@ -36,20 +36,36 @@ contraction, made the remainder 1000 times too wide for the stiff published vari
 and t barely moves; the full enclosure of y and dy/dq is mapped back with
 ``Fz = Fx t`` in interval arithmetic, and the tube (for links) stays in v.
 
-**Second-order forms (planar robots).** With the interval Hessian ``H2`` of G in
-``w = (v, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.planar_slope_hessian`)
+**Second-order forms.** With the interval Hessian ``H2`` of G in
+``w = (v, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.slope_hessian`)
 and ``W = [S; I]``, the terms are enclosed around the centre so that their
 correlation along the branch is kept: ``G(0, q) in H_c + D_c dq + 1/2 dq' W' H2 W dq``,
 ``J(w) in J_c + sum_l (H2 W)_l dq_l + H2 z``, ``D(w) in D_c + (W' H2 W) dq + (H2 W)' z``
 (each preconditioned before the contraction with dq). The preconditioner itself
 depends on q: ``C(q) = C - sum_l C (dJ/dq_l) C dq_l`` (any float matrices are valid;
-these make ``I - C(q) J`` of second order in the box width). Spatial robots use the
-first-order forms above.
+these make ``I - C(q) J`` of second order in the box width). Every robot, planar
+or spatial, is proven with these forms.
+
+**Rotated residual.** The test runs on ``P G`` instead of G, ``P`` adding ``tau_i``
+times the z equation of cable i to its x equation
+(:func:`~cdpr_accuracy.certify.interval_model.rotate_rows`), ``tau_i`` the slope of
+the cable's chord at the centre (``t_i - w L0_i / (2 Fx_i)``), with the
+preconditioner ``C P^-1``: in exact arithmetic the same operator (P is unit
+triangular, so ``P G = 0`` has the zeros of G, and any float ``tau`` is valid). In
+floating-point intervals it is not: the sag moves the chord across the cable, so
+its force-force curvature, the same function in the x and z rows, cancels in the
+rotated row, and :func:`~cdpr_accuracy.certify.interval_model.slope_hessian` with
+``tau`` encloses that row directly (``phi'(b) = (tau - b)/s_b^3``). Enclosed apart,
+the two rows' curvatures carry their whole width into the contraction, and the
+preconditioner's cancellation between them is lost: on CoGiRo with the rest
+lengths +- 0.5 mm uncertain, the quadratic term of the preconditioned centre
+residual was 6.6 N against 0.05 N for the same term formed from point Hessians
+sampled over the box (measured; a factor of 130), and one enclosure could not hold
+the box of the 8 moduli, or of the 8 rest lengths. Rotated, each holds in one.
 
 **Sensitivities.** On that enclosure the implicit-function theorem gives
 ``dy/dq = S + Delta`` with ``J Delta = -(J S + dH/dq)``, so ``Delta`` is a fixed
-point of ``Delta = -C D + M Delta``, ``M = I - C J(Y, Q)`` (with ``C(q)`` in the
-second-order case). With the positive
+point of ``Delta = -C D + M Delta``, ``M = I - C(q) J(Y, Q)``. With the positive
 scale ``v`` (the radius of Z) and ``rho = max_i (|M| v)_i / v_i < 1``, every
 column satisfies ``||Delta_j||_v <= ||C D_j||_v / (1 - rho)`` and hence
 ``Delta_j in -C D_j + M [-xi_j v, xi_j v]``.
@@ -304,20 +320,19 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     batch, size = y_c.shape
     n = space.robot.n_cables
     # every robot is proven in the slope coordinates with the second-order forms
+    # (module doc), on the rotated residual
     dof = space.robot.dof
-    second = True
     qb = q_box(space, p_lo, p_hi)
     q_c = qb.mid()
     p_c = q_to_p(space, q_c)
     good = np.all(np.isfinite(y_c), axis=1)
-    if second:
-        # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
-        good &= np.all(y_c[:, dof:dof + n] > 0.0, axis=1)
+    # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
+    good &= np.all(y_c[:, dof:dof + n] > 0.0, axis=1)
     y_c = np.where(good[:, None], y_c, np.where(np.arange(size) < dof, 0.0, 1.0))
-    precond, good_c, sens, _ = float_sensitivities(space, res, y_c, p_c, slope=second)
+    precond, good_c, sens, _ = float_sensitivities(space, res, y_c, p_c, slope=True)
     good &= good_c & np.all(np.isfinite(sens), axis=(1, 2))
     sens = np.where(good[:, None, None], sens, 0.0)
-    v_c = slope_coordinates(y_c, dof) if second else y_c          # centre of the tube
+    v_c = slope_coordinates(y_c, dof)                             # centre of the tube
     l0_p_c, _ = space.cable_parameters(p_c)
     # the proof runs on P G (rotate_rows: x_i + tau_i z_i, tau_i the slope of the
     # cable's chord at the centre, ~ t - w L0 / (2 Fx)), preconditioned by C P^-1: the
@@ -336,28 +351,27 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     qvars = [(par.kind, par.cable) for par in space.parameters]
     # G, its Jacobian and dG/dq at the centre (point boxes; q_c enters as a tiny E
     # interval; in slope coordinates G(v_c) = H(y') on the tiny box y' = (pose, Fx, Fx t))
-    y_at_c = force_coordinates(IA(v_c), dof) if second else IA(y_c)
+    y_at_c = force_coordinates(IA(v_c), dof)
     evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True)
     h_c = rotate_rows(evc.h, tau, n)                               # P G at the centre
     ch = (precond @ h_c[..., None])[..., 0]
-    if second:
-        jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)
-        jq_c = rotate_rows(_q_columns(space, evc.jac_l0, evc.jac_k), tau, n, -2)
-        cj_c = precond @ jac_c                                     # C J(v_c, q_c)
-        cd_c = cj_c @ sens + precond @ jq_c
-        d_c = jac_c @ sens + jq_c                                  # D at the centre
-        wmat = np.concatenate([sens, np.broadcast_to(np.eye(space.m), (batch, space.m,
-                                                                     space.m))], axis=1)
-        # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
-        # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
-        # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
-        hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars, tau).mid()
-        hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
-        dj = (hs_c @ wmat[:, None])[:, :, :size, :]               # (B, N, N, m)
-        emat = -(precond[:, None] @ dj.transpose(0, 3, 1, 2)
-                 @ precond[:, None])                               # (B, m, N, N)
-        emat = np.where(np.isfinite(emat), emat, 0.0)
-        ej_c = (emat @ jac_c[:, None]).transpose(0, 2, 3, 1)       # E_l J_c (B, N, N, m)
+    jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)
+    jq_c = rotate_rows(_q_columns(space, evc.jac_l0, evc.jac_k), tau, n, -2)
+    cj_c = precond @ jac_c                                 # C J(v_c, q_c)
+    cd_c = cj_c @ sens + precond @ jq_c
+    d_c = jac_c @ sens + jq_c                              # D at the centre
+    wmat = np.concatenate([sens, np.broadcast_to(np.eye(space.m), (batch, space.m,
+                                                                 space.m))], axis=1)
+    # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
+    # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
+    # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
+    hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars, tau).mid()
+    hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
+    dj = (hs_c @ wmat[:, None])[:, :, :size, :]           # (B, N, N, m)
+    emat = -(precond[:, None] @ dj.transpose(0, 3, 1, 2)
+             @ precond[:, None])                           # (B, m, N, N)
+    emat = np.where(np.isfinite(emat), emat, 0.0)
+    ej_c = (emat @ jac_c[:, None]).transpose(0, 2, 3, 1)   # E_l J_c (B, N, N, m)
 
     def e_term(rows, x: IA, d: IA) -> IA:
         """Enclose ``sum_l E_l x (q_l - q_c,l)`` for x (b, N) or (b, N, K)."""
@@ -371,33 +385,26 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     def terms(rows, z):
         """Krawczyk image, M = I - C(q) J and C(q) D over the tube, for ``rows``."""
         ybox = y0[rows] + z
-        if second:
-            # second-order forms around the centre with the Hessian over the box
-            hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows])
-            nb, nn, nv, _ = hs.shape
-            chw, cr, hw, rr, hz, chz = _hessian_products(hs, precond[rows], wmat[rows], z,
-                                                          size)
-            d = dq[rows]                                           # (b, m)
-            dm = d[:, None, None, :]
-            # G(0, q) = H_c + D_c dq + 1/2 dq' R dq, preconditioned by C(q)
-            g0 = h_c[rows] + (d_c[rows] @ d[..., None])[..., 0] + _quadratic_form(rr, d)
-            cg = (ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + _quadratic_form(cr, d)
-                  + e_term(rows, g0, d))
-            # J(w) - J_c = sum_l (H W)_l dq_l + H z
-            dj_box = (hw[:, :, :nn, :] * dm).sum(axis=-1) + hz
-            first = chw[:, :, :nn, :] + ej_c[rows]
-            cj = (cj_c[rows] + (first * dm).sum(axis=-1) + chz + e_term(rows, dj_box, d))
-            d_box = (d_c[rows] + (rr * dm).sum(axis=-1)
-                     + (hw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2))
-            cd = (cd_c[rows] + (cr * dm).sum(axis=-1)
-                  + (chw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2)
-                  + e_term(rows, d_box, d))
-        else:
-            ev = ires.evaluate(ybox, l0_b[rows], e_b[rows], jacobian=True)
-            cj = precond[rows] @ ev.jac                            # C J(Y, Q)
-            jq = _q_columns(space, ev.jac_l0, ev.jac_k)            # dH/dq(Y, Q)
-            cd = cj @ sens[rows] + precond[rows] @ jq              # C D
-            cg = ch[rows] + (cd @ dq[rows][..., None])[..., 0]
+        # second-order forms around the centre with the Hessian over the box
+        hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows])
+        nb, nn, nv, _ = hs.shape
+        chw, cr, hw, rr, hz, chz = _hessian_products(hs, precond[rows], wmat[rows], z,
+                                                      size)
+        d = dq[rows]                                           # (b, m)
+        dm = d[:, None, None, :]
+        # G(0, q) = H_c + D_c dq + 1/2 dq' R dq, preconditioned by C(q)
+        g0 = h_c[rows] + (d_c[rows] @ d[..., None])[..., 0] + _quadratic_form(rr, d)
+        cg = (ch[rows] + (cd_c[rows] @ d[..., None])[..., 0] + _quadratic_form(cr, d)
+              + e_term(rows, g0, d))
+        # J(w) - J_c = sum_l (H W)_l dq_l + H z
+        dj_box = (hw[:, :, :nn, :] * dm).sum(axis=-1) + hz
+        first = chw[:, :, :nn, :] + ej_c[rows]
+        cj = (cj_c[rows] + (first * dm).sum(axis=-1) + chz + e_term(rows, dj_box, d))
+        d_box = (d_c[rows] + (rr * dm).sum(axis=-1)
+                 + (hw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2))
+        cd = (cd_c[rows] + (cr * dm).sum(axis=-1)
+              + (chw[:, :, :nn, :] * z[:, None, :, None]).sum(axis=-2)
+              + e_term(rows, d_box, d))
         m = eye - cj
         return -cg + (m @ z[..., None])[..., 0], m, cd
 
@@ -405,14 +412,13 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     h_q = dq.rad()
     rad0 = (0.01 * (np.abs(sens) @ h_q[..., None])[..., 0] + 2.0 * ch.mag()
             + 1e-13 * (1.0 + np.abs(v_c)))
-    if second:
-        # plus a multiple of the second-order term estimated with the float Hessian at
-        # the centre (|C W' H_c W| on the box radii): the remainder is mostly that term,
-        # and a first box that holds it saves a round (a guess only; the proof decides)
-        r_c = (wmat.swapaxes(-1, -2)[:, None] @ hs_c @ wmat[:, None])       # (B, N, m, m)
-        cr_c = np.abs(precond @ r_c.reshape(batch, size, -1)).reshape(r_c.shape)
-        quad = 0.5 * (((cr_c @ h_q[:, None, :, None])[..., 0]) * h_q[:, None, :]).sum(-1)
-        rad0 = rad0 + ROUND0_FACTOR * np.where(np.isfinite(quad), quad, 0.0)
+    # plus a multiple of the second-order term estimated with the float Hessian at
+    # the centre (|C W' H_c W| on the box radii): the remainder is mostly that term,
+    # and a first box that holds it saves a round (a guess only; the proof decides)
+    r_c = (wmat.swapaxes(-1, -2)[:, None] @ hs_c @ wmat[:, None])       # (B, N, m, m)
+    cr_c = np.abs(precond @ r_c.reshape(batch, size, -1)).reshape(r_c.shape)
+    quad = 0.5 * (((cr_c @ h_q[:, None, :, None])[..., 0]) * h_q[:, None, :]).sum(-1)
+    rad0 = rad0 + ROUND0_FACTOR * np.where(np.isfinite(quad), quad, 0.0)
     z_lo, z_hi = -rad0, rad0.copy()
     ok = np.zeros(batch, dtype=bool)
     todo = np.flatnonzero(good)
@@ -460,7 +466,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     z_fin = IA(np.where(ok[:, None], k_lo, -np.inf), np.where(ok[:, None], k_hi, np.inf))
     # the proof holds on Z; the image K (inside Z) is a tighter enclosure of z
     v_all = y0 + IA(np.where(ok[:, None], k_lo, 0.0), np.where(ok[:, None], k_hi, 0.0))
-    y_ok = force_coordinates(v_all, dof) if second else v_all
+    y_ok = force_coordinates(v_all, dof)
     y_all = IA(np.where(ok[:, None], y_ok.lo, -np.inf), np.where(ok[:, None], y_ok.hi, np.inf))
     sens_ok = np.zeros(batch, dtype=bool)
     dy_dq = None
@@ -472,8 +478,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         d_lo = np.full((batch, size, space.m), -np.inf)
         d_hi = np.full((batch, size, space.m), np.inf)
         full = sens[rows] + dlt                                    # dv/dq over the box
-        if second:
-            full = force_derivatives(full, v_all[rows], dof)       # dy/dq
+        full = force_derivatives(full, v_all[rows], dof)           # dy/dq
         ok_s &= np.all(np.isfinite(full.lo) & np.isfinite(full.hi), axis=(1, 2))
         d_lo[rows] = np.where(ok_s[:, None, None], full.lo, -np.inf)
         d_hi[rows] = np.where(ok_s[:, None, None], full.hi, np.inf)
@@ -481,7 +486,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         dy_dq = IA(d_lo, d_hi)
     z_box = IA(np.where(ok[:, None], z_lo, -np.inf), np.where(ok[:, None], z_hi, np.inf))
     return AffineEnclosure(ok, qb, q_c, v_c, sens, z_fin, y_all, dy_dq, sens_ok, tests, z_box,
-                           slope=second, dof=dof)
+                           slope=True, dof=dof)
 
 
 def _hessian_products(hs: IA, precond: np.ndarray, wmat: np.ndarray, z: IA, size: int):
