@@ -11,12 +11,12 @@ Cases:
   (65 536 codes): the predicted walk, the plain walk over all 65 536 codes as its
   baseline (minutes; ``--skip-plain-16`` leaves it out), and the certified analysis
   within ``--max-time`` seconds (it says what it proved); once with ``--tolerance``
-  (+- 0.5 mm: the certified cover does not hold) and once with
-  ``--certified-tolerance`` (+- 0.05 mm: it does).
+  (+- 0.5 mm, the shipped rope's: certified) and once with ``--wide-tolerance``
+  (+- 1 mm: beyond the cover's reach within the budget, the limit).
 
 Both walks of a case must give the same extrema and extremal codes; the script says
 whether they do. Ratios are to the plain float walk of the same case.
-Usage: python bench/bench_walk.py [--tolerance M] [--certified-tolerance M]
+Usage: python bench/bench_walk.py [--tolerance M] [--wide-tolerance M]
                                 [--skip-plain-16] [--repeat N] [--max-time S]
 """
 
@@ -79,9 +79,9 @@ def main() -> None:
     ap.add_argument("--skip-plain-16", action="store_true",
                     help="leave out the plain walk over the 65 536 codes (minutes)")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--certified-tolerance", type=float, default=5e-5,
-                    help="rest-length tolerance of the second 16-parameter case, one where "
-                         "the certified cover holds (m)")
+    ap.add_argument("--wide-tolerance", type=float, default=1e-3,
+                    help="rest-length tolerance of the second 16-parameter case, one "
+                         "beyond the certified cover's reach within the budget (m)")
     ap.add_argument("--max-time", type=float, default=60.0,
                     help="time budget of each certified analysis (s)")
     args = ap.parse_args()
@@ -102,7 +102,7 @@ def main() -> None:
         f"({int(cert.certified_codes.sum())}/{len(cert.codes)} codes)")
     certified_row(sc, t_plain, args.max_time)
 
-    for tol in dict.fromkeys([args.tolerance, args.certified_tolerance]):
+    for tol in dict.fromkeys([args.tolerance, args.wide_tolerance]):
         sixteen(tol, args)
 
 

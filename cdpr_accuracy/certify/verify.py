@@ -597,10 +597,11 @@ class _Verifier:
                 all_ok &= cert
             out[obj.name] = (pair[0], pair[1])
         msg = "all sides certified" if all_ok else "some sides not certified"
-        if link_msg:
-            msg += f": {link_msg}"
-        elif reason:
-            msg += f": {reason}"
+        # the budget (or a stuck point) first: with an incomplete cover the roots need
+        # not reach the start of the branch, and that link failure is only a consequence
+        why_all = "; ".join(w for w in (reason, link_msg) if w)
+        if why_all:
+            msg += f": {why_all}"
         stats = {"boxes": self.boxes, "enclosures": len(self.store.encs),
                  "rounds": rounds, "roots": int(sum(1 for i, p in enumerate(self.store.parent)
                                                     if p < 0 and self.store.ok[i])),
