@@ -76,7 +76,8 @@ class Segments:
 
 def _newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
                   tol: float, max_iter: int):
-    """Undamped Newton corrections on a batch; returns (y, converged mask, iterations)."""
+    """Undamped Newton corrections on a batch; returns (y, converged mask, iterations).
+    ``y`` (B, N) is updated in place (pass a copy to keep it)."""
     l0, e = space.cable_parameters(p)
     conv = np.zeros(len(y), dtype=bool)
     alive = np.ones(len(y), dtype=bool)

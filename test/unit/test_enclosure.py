@@ -41,6 +41,20 @@ def centre_solution(space, res, ik, lo, hi):
                           None).y
 
 
+def _fd_sensitivities(space, res, yc, qq, h, iters):
+    """Central differences (N, m) of the solution y in q at ``qq`` (steps ``h``),
+    solved by Newton from the centre solution ``yc`` (1, N)."""
+    cols = []
+    for j in range(space.m):
+        qp, qm = qq.copy(), qq.copy()
+        qp[j] += h[j]
+        qm[j] -= h[j]
+        yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, iters)
+        ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, iters)
+        cols.append((yp[0] - ym[0]) / (2 * h[j]))
+    return np.stack(cols, axis=-1)
+
+
 def test_tube_contains_solutions_and_sensitivities(case):
     sc, ik, space, res = case
     lo, hi = sub_box(space, 0.1)
@@ -68,15 +82,7 @@ def test_tube_contains_solutions_and_sensitivities(case):
     qc = q_box(space, ps, ps).mid()
     for qq in qc[16:26]:
         h = 1e-5 * (q_box(space, lo[None], hi[None]).hi[0] - q_box(space, lo[None], hi[None]).lo[0])
-        cols = []
-        for j in range(space.m):
-            qp, qm = qq.copy(), qq.copy()
-            qp[j] += h[j]
-            qm[j] -= h[j]
-            yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, 20)
-            ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, 20)
-            cols.append((yp[0] - ym[0]) / (2 * h[j]))
-        fd = np.stack(cols, axis=-1)
+        fd = _fd_sensitivities(space, res, yc, qq, h, 20)
         slack = 1e-5 * (np.abs(fd) + np.abs(enc.dy_dq.mid()[0]) + 1e-9)
         assert np.all(enc.dy_dq.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dq.hi[0] + slack)
 
@@ -390,14 +396,6 @@ def test_spatial_tube_contains_solutions_and_sensitivities(tolerance, e_frac):
     qb = q_box(space, lo[None], hi[None])
     h = 1e-4 * (qb.hi[0] - qb.lo[0])
     for qq in q.mid()[60:63]:
-        cols = []
-        for j in range(space.m):
-            qp, qm = qq.copy(), qq.copy()
-            qp[j] += h[j]
-            qm[j] -= h[j]
-            yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, 30)
-            ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, 30)
-            cols.append((yp[0] - ym[0]) / (2 * h[j]))
-        fd = np.stack(cols, axis=-1)
+        fd = _fd_sensitivities(space, res, yc, qq, h, 30)
         slack = 1e-4 * (np.abs(fd) + np.abs(enc.dy_dq.mid()[0])) + 1e-9
         assert np.all(enc.dy_dq.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dq.hi[0] + slack)
