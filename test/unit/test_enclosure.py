@@ -316,7 +316,8 @@ def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellat
     force-force curvature cancels (``phi'(b) = (tau - b)/s_b^3``): over a box of forces
     as wide as a branch's, that entry is far narrower than the sum of the x and z
     entries enclosed apart (which is what the contraction used to see)."""
-    from cdpr_accuracy.certify.interval_model import rotate_rows, slope_hessian
+    from cdpr_accuracy.certify.interval_model import (_cable_block, _HessianBuilder,
+                                                      rotate_rows, slope_hessian)
 
     if planar:
         sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
@@ -353,6 +354,17 @@ def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellat
         tol_rot = rotate_rows(tol[None], np.abs(tau), n, 1)[0]
         hp = slope_hessian(ires, IA(v)[None], IA(l0)[None], IA(e)[None], qvars, tau)
         assert np.all(hp.lo[0] - tol_rot <= fd_rot) and np.all(fd_rot <= hp.hi[0] + tol_rot)
+        # the direct forms of the rotated sag entries hold the differences on their own
+        # (the Hessian intersects them with the rows' sum: a wrong form would not show
+        # at points, where the sum alone is kept when the two do not meet)
+        hb = _HessianBuilder(1, size, len(qvars))
+        direct = _cable_block(hb, ires, IA(v[dof:dof + n])[None], IA(v[dof + n:])[None],
+                              IA(l0)[None], IA(e)[None], qvars, dof, tau)
+        assert len(direct) == 4
+        for rows, a, b, val in direct:
+            want, slack = fd_rot[rows, a, b], tol_rot[rows, a, b]
+            assert np.all(val.lo[0] - slack <= want) and np.all(want <= val.hi[0] + slack)
+            assert np.all(val.hi[0] - val.lo[0] <= 1e-6 * (1 + np.abs(want)))
         assert np.all(rot.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= rot.hi[0])
     cab = np.arange(n)
     col = dof + cab
