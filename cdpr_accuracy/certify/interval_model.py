@@ -639,10 +639,8 @@ class _HessianBuilder:
         """Rows ``i`` (the x equations of the cables) := row ``i + tau_i`` row ``n + i``
         (the z equations), ``tau`` (B, n) floats: the Hessian of ``P H`` (see
         :func:`rotate_rows`)."""
-        lo, hi = self.lo, self.hi
-        rot = (IA(lo[:, :n], hi[:, :n])
-               + IA(lo[:, n:2 * n], hi[:, n:2 * n]) * tau[:, :, None, None])
-        lo[:, :n], hi[:, :n] = rot.lo, rot.hi
+        rot = rotate_rows(IA(self.lo, self.hi), tau, n, 1)
+        self.lo, self.hi = rot.lo.copy(), rot.hi.copy()     # writable (intersect)
 
     def intersect(self, rows, a, b, val: IA) -> None:
         """Entries (rows[k], a[k], b[k]) and their transposes := their intersection
@@ -1008,9 +1006,7 @@ def rotate_rows(x, tau: np.ndarray, n: int, axis: int = -1):
     ``tau_i`` the cable's slope, the sag's second derivatives in the force nearly
     cancel in the rotated row (the sag moves the chord across the cable, to first
     order), which the interval Hessian of the separate rows cannot see."""
-    xs = np.moveaxis(x.lo, axis, -1) if isinstance(x, IA) else np.moveaxis(x, axis, -1)
-    extra = (None,) * (xs.ndim - 2)
-    tb = tau[(slice(None),) + extra + (slice(None),)]
+    tb = tau[(slice(None),) + (None,) * (x.ndim - 2) + (slice(None),)]
     if isinstance(x, IA):
         lo = np.moveaxis(x.lo, axis, -1).copy()
         hi = np.moveaxis(x.hi, axis, -1).copy()
