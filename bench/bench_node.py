@@ -41,9 +41,9 @@ ROBOTS = {"published": ("merlet2019_planar_node.yaml", "merlet2019_planar.yaml",
 
 
 def library_baseline(samples: int, scenario: str, max_time: float):
-    from cdpr_accuracy.certify.verify import Budget
+    from cdpr_accuracy.uncertainty.verify import Budget
     from cdpr_accuracy.model.scenario import load_scenario
-    from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+    from cdpr_accuracy.analysis import analyze, analyze_scenario
 
     sc = load_scenario(REPO / "config" / scenario)
     lengths = np.array(analyze_scenario(sc, certify=False).lengths)

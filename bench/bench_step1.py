@@ -25,7 +25,7 @@ from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"

@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from cdpr_accuracy.certify.enclosure import BranchCertifier
-from cdpr_accuracy.certify.verify import Budget, objectives_for, verify_extrema
+from cdpr_accuracy.uncertainty.verify import Budget, objectives_for, verify_extrema
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario, parse_yaml, scenario_from_dict
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk, pose_error
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"

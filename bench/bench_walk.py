@@ -30,8 +30,8 @@ import numpy as np
 import cdpr_accuracy.uncertainty.walk as walk_mod
 from cdpr_accuracy.certify.enclosure import BranchCertifier
 from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
-from cdpr_accuracy.uncertainty.analysis import analyze_scenario, nominal_state
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.analysis import analyze_scenario, nominal_state
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
 from bench_step1 import timed  # noqa: E402 - the sibling script (bench/ is on sys.path)

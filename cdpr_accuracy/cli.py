@@ -25,7 +25,7 @@ __all__ = ["main"]
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from .model.scenario import ScenarioError, load_scenario
-    from .uncertainty.analysis import analyze_scenario
+    from .analysis import analyze_scenario
 
     try:
         scenario = load_scenario(args.scenario)

@@ -29,10 +29,10 @@ from typing import Any, Callable
 import numpy as np
 
 from . import messages as mf
-from .certify.verify import Budget
+from .uncertainty.verify import Budget
 from .model.scenario import Scenario
 from .report import AnalysisReport
-from .uncertainty.analysis import analyze
+from .analysis import analyze
 
 __all__ = ["ReplayError", "ReplaySummary", "replay", "msg_definitions", "typestore",
            "BOUNDS_TOPIC", "TENSIONS_TOPIC", "BOUNDS_TYPE", "TENSIONS_TYPE", "PARAMS_TYPE"]

@@ -4,7 +4,7 @@ Every cell of the grid is one nominal pose (the scenario's nominal pose with the
 gridded components replaced; world frame, z up, m and rad): the rest lengths come
 from the IK with the scenario's redundancy resolution, and the analysis bounds the
 pose error and the tensions there under the scenario's uncertainty, certified or not
-(:func:`~cdpr_accuracy.uncertainty.analysis.analyze`). A cell whose pose is not
+(:func:`~cdpr_accuracy.analysis.analyze`). A cell whose pose is not
 reachable (no IK, slack cable) is a failed cell with the reason, never dropped.
 
 Cells run in a local process pool (default), serially (``workers=1``), or on a Dask
@@ -192,8 +192,8 @@ def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
                  certify: bool, max_time: float) -> CellResult:
     """Analyse one cell (top level, so that process pools and Dask can ship it).
     Never raises for a bad cell: an exception becomes a failed cell with its text."""
-    from .certify.verify import Budget
-    from .uncertainty.analysis import analyze
+    from .uncertainty.verify import Budget
+    from .analysis import analyze
 
     t0 = time.perf_counter()
     try:

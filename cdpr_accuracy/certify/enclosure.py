@@ -25,7 +25,7 @@ first-order Taylor model, not a box.
 
 **Slope coordinates (planar robots).** The test runs in ``v = (pose, Fx, t)``,
 ``t = Fz/Fx`` the slope of each cable at the platform
-(:func:`~cdpr_accuracy.certify.interval_model.slope_coordinates`), on
+(:func:`~cdpr_accuracy.certify.interval_residual.slope_coordinates`), on
 ``G(v; q) = H(pose, Fx, Fx t; q)``; y, z, S above then stand for v, its remainder and
 ``dv/dq``. Along the branch a cable's force mostly changes in magnitude at a fixed
 direction, and the chord of a light cable depends on the force mainly through its
@@ -37,7 +37,7 @@ and t barely moves; the full enclosure of y and dy/dq is mapped back with
 ``Fz = Fx t`` in interval arithmetic, and the tube (for links) stays in v.
 
 **Second-order forms.** With the interval Hessian ``H2`` of G in
-``w = (v, q)`` over the box (:func:`~cdpr_accuracy.certify.interval_model.slope_hessian`)
+``w = (v, q)`` over the box (:func:`~cdpr_accuracy.certify.slope_hessian.slope_hessian`)
 and ``W = [S; I]``, the terms are enclosed around the centre so that their
 correlation along the branch is kept: ``G(0, q) in H_c + D_c dq + 1/2 dq' W' H2 W dq``,
 ``J(w) in J_c + sum_l (H2 W)_l dq_l + H2 z``, ``D(w) in D_c + (W' H2 W) dq + (H2 W)' z``
@@ -48,13 +48,13 @@ or spatial, is proven with these forms.
 
 **Rotated residual.** The test runs on ``P G`` instead of G, ``P`` adding ``tau_i``
 times the z equation of cable i to its x equation
-(:func:`~cdpr_accuracy.certify.interval_model.rotate_rows`), ``tau_i`` the slope of
+(:func:`~cdpr_accuracy.certify.interval_residual.rotate_rows`), ``tau_i`` the slope of
 the cable's chord at the centre (``t_i - w L0_i / (2 Fx_i)``), with the
 preconditioner ``C P^-1``: in exact arithmetic the same operator (P is unit
 triangular, so ``P G = 0`` has the zeros of G, and any float ``tau`` is valid). In
 floating-point intervals it is not: the sag moves the chord across the cable, so
 its force-force curvature, the same function in the x and z rows, cancels in the
-rotated row, and :func:`~cdpr_accuracy.certify.interval_model.slope_hessian` with
+rotated row, and :func:`~cdpr_accuracy.certify.slope_hessian.slope_hessian` with
 ``tau`` encloses that row directly (``phi'(b) = (tau - b)/s_b^3``). Enclosed apart,
 the two rows' curvatures carry their whole width into the contraction, and the
 preconditioner's cancellation between them is lost: on CoGiRo with the rest
@@ -71,7 +71,7 @@ column satisfies ``||Delta_j||_v <= ||C D_j||_v / (1 - rho)`` and hence
 ``Delta_j in -C D_j + M [-xi_j v, xi_j v]``.
 
 These are the building blocks of step 2 (MODEL.md section 5,
-:mod:`cdpr_accuracy.certify.verify`).
+:mod:`cdpr_accuracy.uncertainty.verify`).
 """
 
 from __future__ import annotations
@@ -84,12 +84,12 @@ from typing import Callable, TypeVar
 import numpy as np
 
 from ..kinematics.residual import Residual
-from ..uncertainty.continuation import _newton_batch
-from ..uncertainty.parameters import ParameterSpace
+from ..kinematics.newton import newton_batch
+from ..model.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval import concatenate, round_down, round_up
-from .interval_model import (IntervalResidual, force_coordinates, force_derivatives,
-                             rotate_rows, slope_coordinates, slope_hessian, slope_jacobian)
+from .interval_residual import force_coordinates, force_derivatives, IntervalResidual, rotate_rows, slope_coordinates, slope_jacobian
+from .slope_hessian import slope_hessian
 from .krawczyk import END_RADIUS, krawczyk_test, preconditioners
 
 # the first remainder box holds this multiple of the float second-order estimate
@@ -154,7 +154,7 @@ def float_sensitivities(space: ParameterSpace, res: Residual, y: np.ndarray,
     """At solutions ``y`` (B, N) for parameters ``p`` (B, m): ``(C, good, S, jac)`` with
     ``C`` the inverse Jacobian, ``S = dy/dq`` (B, N, m) (q: 1/E or L0) and ``jac`` dH/dy.
     With ``slope``, all three are in the slope coordinates ``v`` of
-    :func:`~cdpr_accuracy.certify.interval_model.slope_coordinates` (``S = dv/dq``)."""
+    :func:`~cdpr_accuracy.certify.interval_residual.slope_coordinates` (``S = dv/dq``)."""
     l0, e = space.cable_parameters(p)
     dof = space.robot.dof
     ev = res.evaluate(y, l0, e, parameter_jacobian=True)
@@ -172,7 +172,7 @@ class AffineEnclosure:
 
     The tube is written in the coordinates ``v`` of the proof: the unknowns y
     themselves, or (``slope``, planar robots) the slope coordinates
-    ``v = (pose, Fx, Fz/Fx)`` of :func:`~cdpr_accuracy.certify.interval_model.slope_coordinates`
+    ``v = (pose, Fx, Fz/Fx)`` of :func:`~cdpr_accuracy.certify.interval_residual.slope_coordinates`
     (a bijection for ``Fx > 0``). ``ok`` (B,): for every ``q in q_box`` exactly one
     solution lies in ``v_c + S (q - q_c) + z_unique`` (the box of the Krawczyk test),
     and it lies in ``v_c + S (q - q_c) + z`` (its image, tighter); ``v_c`` is stored
@@ -646,7 +646,7 @@ class BranchCertifier:
         batch = len(y_a)
         lo, hi = np.minimum(p_a, p_b), np.maximum(p_a, p_b)
         p_c = box_centres(self.space, lo, hi)
-        y_c, _, _ = _newton_batch(self.res, self.space, 0.5 * (y_a + y_b), p_c, 1e-15, 10)
+        y_c, _, _ = newton_batch(self.res, self.space, 0.5 * (y_a + y_b), p_c, 1e-15, 10)
         enc = enclose_branch(self.space, y_c, lo, hi, sensitivities=False, res=self.res,
                              ires=self.ires)
         # each distinct end (y, p) is proven once (steps share their ends)

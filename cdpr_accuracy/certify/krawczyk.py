@@ -25,7 +25,7 @@ import numpy as np
 
 from .interval import IntervalArray as IA
 from .interval import concatenate
-from .interval_model import IntervalResidual
+from .interval_residual import IntervalResidual
 
 __all__ = ["KrawczykResult", "krawczyk_test", "END_RADIUS", "preconditioners"]
 

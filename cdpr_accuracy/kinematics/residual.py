@@ -29,10 +29,10 @@ __all__ = ["Residual", "ResidualEval", "rotation_matrix", "left_jacobian_so3",
            "rotation_log"]
 
 # Spatial pose columns used by the planar robot and their signs (theta = -ry).
-_PLANAR_POSE_COLS = np.array([0, 2, 4])
-_PLANAR_POSE_SIGN = np.array([1.0, 1.0, -1.0])
+PLANAR_POSE_COLS = np.array([0, 2, 4])
+PLANAR_POSE_SIGN = np.array([1.0, 1.0, -1.0])
 # Equilibrium rows kept for the planar robot: force x, force z, moment about y.
-_PLANAR_EQ_ROWS = np.array([0, 2, 4])
+PLANAR_EQ_ROWS = np.array([0, 2, 4])
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -137,7 +137,7 @@ class Residual:
         if not self.robot.planar:
             return pose
         out = np.zeros(pose.shape[:-1] + (6,))
-        out[..., _PLANAR_POSE_COLS] = pose * _PLANAR_POSE_SIGN
+        out[..., PLANAR_POSE_COLS] = pose * PLANAR_POSE_SIGN
         return out
 
     def platform_points(self, pose: np.ndarray):
@@ -178,7 +178,7 @@ class Residual:
         force = f.sum(axis=1) + np.array([0.0, 0.0, -robot.mass * robot.gravity])
         moment = _cross(rb, f).sum(axis=1)
         eq6 = np.concatenate([force, moment], axis=-1)                   # (B, 6)
-        eq = eq6[:, _PLANAR_EQ_ROWS] if robot.planar else eq6
+        eq = eq6[:, PLANAR_EQ_ROWS] if robot.planar else eq6
         h = np.concatenate([cs.x - xh, cs.z - zi, eq], axis=-1)
         if not jacobian:
             return ResidualEval(h, None, None, None, cs, xh, zi)
@@ -222,10 +222,10 @@ class Residual:
             np.einsum("bikl,bil->bik", skew_rb, df_dfz), 1, 2)
         # reduce spatial layout (pose6 first, eq6 last) to the robot's layout
         if robot.planar:
-            rows = np.concatenate([np.arange(2 * n), 2 * n + _PLANAR_EQ_ROWS])
-            cols = np.concatenate([_PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
+            rows = np.concatenate([np.arange(2 * n), 2 * n + PLANAR_EQ_ROWS])
+            cols = np.concatenate([PLANAR_POSE_COLS, 6 + np.arange(2 * n)])
             jac = jac[:, rows][:, :, cols]
-            jac[:, :, 0:3] *= _PLANAR_POSE_SIGN
+            jac[:, :, 0:3] *= PLANAR_POSE_SIGN
         # spatial: the layout (pose, Fx, Fz) x (x, z, equilibrium) is already the robot's
         jac_l0 = jac_e = None
         if parameter_jacobian:

@@ -1,7 +1,7 @@
 """The `cdpr_accuracy` node (executable `cdpr_accuracy_node`): a thin ROS adapter.
 
 Cable-length samples (``cable_lengths``, JointState) and ``~/analyze_pose`` requests
-become jobs of the ROS-free library (:func:`cdpr_accuracy.uncertainty.analysis.analyze`)
+become jobs of the ROS-free library (:func:`cdpr_accuracy.analysis.analyze`)
 run by worker threads (:mod:`cdpr_accuracy.ros.worker`); the executor threads only
 validate input, take a snapshot of the configuration and publish. Every job uses
 one immutable :class:`NodeConfig`, so a parameter change or a new
@@ -56,10 +56,10 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import messages as mf
-from ..certify.verify import Budget
+from ..uncertainty.verify import Budget
 from ..model.scenario import Scenario, ScenarioError, load_scenario
 from ..report import AnalysisReport
-from ..uncertainty.analysis import analyze
+from ..analysis import analyze
 from ..workspace import analyze_workspace
 from .faults import from_environment as faults_from_environment
 from .worker import QUEUE_POLICIES, Job, Worker

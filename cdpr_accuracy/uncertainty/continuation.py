@@ -18,7 +18,8 @@ from typing import Protocol
 import numpy as np
 
 from ..kinematics.residual import Residual
-from .parameters import ParameterSpace
+from ..kinematics.newton import newton_batch
+from ..model.parameters import ParameterSpace
 
 __all__ = ["ContinuationResult", "Segments", "continue_batch", "certify_segments",
            "Certifier"]
@@ -74,42 +75,6 @@ class Segments:
         return len(self.owner)
 
 
-def _newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
-                  tol: float, max_iter: int):
-    """Undamped Newton corrections on a batch; returns (y, converged mask, iterations).
-    ``y`` (B, N) is updated in place (pass a copy to keep it)."""
-    l0, e = space.cable_parameters(p)
-    conv = np.zeros(len(y), dtype=bool)
-    alive = np.ones(len(y), dtype=bool)
-    its = 0
-    for _ in range(max_iter):
-        idx = np.flatnonzero(alive & ~conv)
-        if idx.size == 0:
-            break
-        its += 1
-        ev = res.evaluate(y[idx], l0[idx], e[idx])
-        hnorm = np.max(np.abs(ev.h), axis=1)
-        ok = np.isfinite(hnorm)
-        alive[idx[~ok]] = False
-        try:
-            step = np.linalg.solve(ev.jac[ok], -ev.h[ok][..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.full_like(y[idx[ok]], np.nan)
-            for k, (jk, hk) in enumerate(zip(ev.jac[ok], ev.h[ok])):
-                try:
-                    step[k] = np.linalg.solve(jk, -hk)
-                except np.linalg.LinAlgError:
-                    pass
-        good = np.all(np.isfinite(step), axis=1)
-        sel = idx[ok]
-        alive[sel[~good]] = False
-        sel, step = sel[good], step[good]
-        y[sel] = y[sel] + step
-        small = np.max(np.abs(step) / (1.0 + np.abs(y[sel])), axis=1) < tol
-        conv[sel[small]] = True
-    return y, conv & alive, its
-
-
 def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
                    p_from: np.ndarray, p_to: np.ndarray, certifier: Certifier | None,
                    min_step: float = 1.0 / 2 ** 20, tol: float = 1e-13,
@@ -163,7 +128,7 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
             tangent = np.zeros_like(rhs)
         tangent = np.where(np.isfinite(tangent), tangent, 0.0)
         y_pred = y[act] + tangent
-        y_new, conv, its = _newton_batch(res, space, y_pred, pb, tol, max_newton)
+        y_new, conv, its = newton_batch(res, space, y_pred, pb, tol, max_newton)
         newton_its += its
         ok = conv.copy()
         if certifier is not None and np.any(ok):
@@ -205,7 +170,7 @@ def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
     conv = np.ones((w, k + 1), dtype=bool)
     if k > 1:
         inner_p = pts_p[:, 1:-1].reshape(-1, space.m)
-        y_in, c_in, _ = _newton_batch(res, space, pts_y[:, 1:-1].reshape(-1, ya.shape[1]).copy(),
+        y_in, c_in, _ = newton_batch(res, space, pts_y[:, 1:-1].reshape(-1, ya.shape[1]).copy(),
                                       inner_p, tol, max_newton)
         pts_y[:, 1:-1] = y_in.reshape(w, k - 1, -1)
         conv[:, 1:-1] = c_in.reshape(w, k - 1)

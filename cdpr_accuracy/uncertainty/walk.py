@@ -29,9 +29,9 @@ import numpy as np
 
 from ..kinematics.residual import Residual, rotation_log, rotation_matrix
 from ..kinematics.solvers import MIN_FX, KinematicsResult
-from .continuation import (Certifier, Segments, _newton_batch, certify_segments,
-                           continue_batch)
-from .parameters import ParameterSpace
+from ..kinematics.newton import newton_batch
+from ..model.parameters import ParameterSpace
+from .continuation import Certifier, Segments, certify_segments, continue_batch
 
 __all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS",
            "MAX_PREDICTED_PARAMETERS", "STRATEGIES"]
@@ -291,7 +291,7 @@ class ExtremalWalk:
             h = 1e-4 * (hi - lo)
             pts = np.concatenate([centre + np.diag(h), centre - np.diag(h)])
             guess = np.repeat(cr.y, 2 * m, axis=0)
-            yp, conv, _ = _newton_batch(res, space, guess, pts, 1e-13, 20)
+            yp, conv, _ = newton_batch(res, space, guess, pts, 1e-13, 20)
             if conv.all():
                 f = self._objectives(yp, pts)                            # (2m, K)
                 grad = (f[:m] - f[m:]) / h[:, None]                      # (m, K)

@@ -25,9 +25,9 @@ RESULT = 120.0        # s: one certified analysis on a slow CI machine
 def library():
     """Published lengths (IK at the nominal pose) and the library's certified report at
     those lengths with the node's budget (alpha 1e-5, max_time 30 s)."""
-    from cdpr_accuracy.certify.verify import Budget
+    from cdpr_accuracy.uncertainty.verify import Budget
     from cdpr_accuracy.model.scenario import load_scenario
-    from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+    from cdpr_accuracy.analysis import analyze, analyze_scenario
 
     sc = load_scenario(SCENARIO)
     lengths = np.array(analyze_scenario(sc, certify=False).lengths)
@@ -300,7 +300,7 @@ def test_bad_input_fails_with_a_reason_and_the_node_keeps_answering(
 
 
 def rep_estimate(library):
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.analysis import analyze
 
     sc, lengths, _, _ = library
     return analyze(sc.robot, sc.uncertainty, lengths=lengths, certify=False)
@@ -337,7 +337,7 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=12))
     msg = nut.wait_result((12, 0))
     from cdpr_accuracy.model.scenario import load_scenario
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.analysis import analyze
 
     stiff = load_scenario(REPO / 'config' / 'merlet2019_planar_stiff.yaml')
     want = analyze(stiff.robot, stiff.uncertainty, lengths=lengths, certify=False)
@@ -347,7 +347,7 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
 
 
 def test_robot_parameters_replace_the_description(start_node, probe, library):
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy.model.robot import UncertaintyModel
     from cdpr_accuracy_msgs.msg import RobotParameters
 

@@ -127,7 +127,7 @@ def test_description_and_parameter_changes_during_a_computation_do_not_mix(
     new robot description and a new alpha arrive. Every message of 730 (estimate and
     result) is of the old description, every message of 731 of the new one."""
     from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
 
     sc, lengths, rep, budget = library

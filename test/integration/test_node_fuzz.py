@@ -140,7 +140,7 @@ def run_campaign(h, sc, lengths, counts, slow_values, seed_note):
     """Run the four phases; returns the summary dict (counts per type and status)."""
     from cdpr_accuracy import messages as mf
     from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy.uncertainty.analysis import nominal_state
+    from cdpr_accuracy.analysis import nominal_state
     from cdpr_accuracy_msgs.srv import AnalyzePose
 
     robot = sc.robot

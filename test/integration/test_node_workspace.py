@@ -149,7 +149,7 @@ def test_cancel_stops_after_the_running_cell_and_one_goal_runs_at_a_time(start_n
     from action_msgs.msg import GoalStatus
     from cdpr_accuracy_msgs.action import AnalyzeWorkspace
     from cdpr_accuracy.model.scenario import load_scenario
-    from cdpr_accuracy.uncertainty.analysis import analyze_scenario
+    from cdpr_accuracy.analysis import analyze_scenario
 
     node, nut, client = start(start_node, probe)
     run = Run(probe, client, goal(['x', 'z'], [-0.1, -0.25], [0.1, -0.15], [20, 20]))

@@ -18,7 +18,7 @@ def test_replay_output_deserialises_with_rclpy_types(tmp_path):
 
     from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.replay import BOUNDS_TOPIC, TENSIONS_TOPIC, replay
-    from cdpr_accuracy.uncertainty.analysis import analyze_scenario
+    from cdpr_accuracy.analysis import analyze_scenario
     from cdpr_accuracy_msgs.msg import PoseErrorBounds, TensionRanges
 
     sys.path.insert(0, str(REPO / 'test' / 'unit'))

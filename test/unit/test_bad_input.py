@@ -12,7 +12,7 @@ from cdpr_accuracy.kinematics.solvers import (solve_direct_kinematics,
                                               solve_inverse_kinematics)
 from cdpr_accuracy.model.scenario import (Redundancy, ScenarioError, load_scenario,
                                           parse_yaml, scenario_from_dict)
-from cdpr_accuracy.uncertainty.analysis import analyze
+from cdpr_accuracy.analysis import analyze
 
 
 # -- helpers ------------------------------------------------------------------------------

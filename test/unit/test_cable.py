@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from cdpr_accuracy.certify.force_bounds import cable_force_bounds
 from cdpr_accuracy.model.cable import evaluate_cable, means
 
 A0 = np.pi * 0.003 ** 2
@@ -160,31 +159,3 @@ def test_signs_of_partials_are_constant_on_each_side_of_half_weight():
 def test_nonpositive_horizontal_force_is_nan_not_a_number():
     s = evaluate_cable(np.array([0.0, -1.0]), 3.0, 1.0, 5e6, A0, W)
     assert np.all(np.isnan(s.x)) and np.all(np.isnan(s.z))
-
-
-def test_annex_force_bounds_hold_on_solved_cables():
-    """Sample forces, solve the cable geometry, check the bounds contain the forces."""
-    rng = np.random.default_rng(5)
-    n = 3000
-    fx = 10 ** rng.uniform(-1, 2.5, n)
-    fz = rng.uniform(-1, 1, n) * 10 ** rng.uniform(-1, 2.5, n)
-    l0 = rng.uniform(0.2, 10.0, n)
-    e = 10 ** rng.uniform(6, 10, n)
-    w = W * 10 ** rng.uniform(-2, 1, n)
-    s = evaluate_cable(fx, fz, l0, e, A0, w)
-    ok = np.abs(s.z) > 1e-9
-    b = cable_force_bounds(s.x[ok], s.z[ok], l0[ok], e[ok], A0, w[ok])
-    assert np.all(b.fz.lo <= fz[ok]) and np.all(fz[ok] <= b.fz.hi)
-    assert np.all(b.fx.lo <= fx[ok]) and np.all(fx[ok] <= b.fx.hi)
-    # the bounds are informative: the lower Fx bound is positive for most cables
-    assert np.mean(b.fx.lo > 0) > 0.9
-    assert np.mean(b.fx.lo > 0.5 * fx[ok]) > 0.5
-
-
-def test_annex_inner_bound_is_tight_somewhere():
-    # The inner Fz bound must exclude a neighbourhood of w L0 / 2 when z != 0.
-    l0, e = 1.4, 5e6
-    s = evaluate_cable(11.0, -20.0, l0, e, A0, W)
-    b = cable_force_bounds(s.x, s.z, l0, e, A0, W)
-    assert b.fz.hi < W * l0 / 2
-    assert b.fz.lo < -20.0 < b.fz.hi

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 
-import cdpr_accuracy.uncertainty.analysis as analysis_module
+import cdpr_accuracy.analysis as analysis_module
 from cdpr_accuracy.cli import main
 from cdpr_accuracy.report import format_code
 from certified_checks import check_certified_against_step1

@@ -8,9 +8,10 @@ from cdpr_accuracy.certify.krawczyk import krawczyk_test
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
-from cdpr_accuracy.uncertainty.continuation import (_newton_batch, certify_segments,
+from cdpr_accuracy.kinematics.newton import newton_batch
+from cdpr_accuracy.uncertainty.continuation import (certify_segments,
                                                     continue_batch)
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.model.parameters import ParameterSpace
 
 
 def wide_space(sc, ik, lo):
@@ -61,7 +62,7 @@ def test_direct_newton_fails_where_certified_continuation_succeeds(published):
     pa = space.upper[None]
     pb = pa.copy()
     pb[0, [0, 2]] = lo
-    _, conv, _ = _newton_batch(res, space, ik.y[None].copy(), pb, 1e-13, 30)
+    _, conv, _ = newton_batch(res, space, ik.y[None].copy(), pb, 1e-13, 30)
     assert not conv[0]                                    # one direct Newton solve fails
     cr = continue_batch(res, space, ik.y[None], pa, pb, None)
     assert cr.success[0]
@@ -150,7 +151,7 @@ def test_continuation_stops_at_its_deadline(published):
 
     from cdpr_accuracy.kinematics.residual import Residual
     from cdpr_accuracy.uncertainty.continuation import continue_batch
-    from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+    from cdpr_accuracy.model.parameters import ParameterSpace
 
     sc, ik = published
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.robot.young_moduli)
@@ -168,8 +169,8 @@ def test_continuation_stops_at_its_deadline(published):
 def test_step1_has_a_time_budget(published):
     """A valid but far-off sample (cable 1 at 1.5 times its length: near slack) whose
     walk cannot finish: with a small budget the analysis ends failed, saying why."""
-    from cdpr_accuracy.certify.verify import Budget
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.uncertainty.verify import Budget
+    from cdpr_accuracy.analysis import analyze
 
     sc, ik = published
     lengths = ik.lengths.copy()

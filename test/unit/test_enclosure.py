@@ -8,15 +8,14 @@ import pytest
 from cdpr_accuracy.certify.enclosure import (box_centres, enclose_branch, prove_points,
                                              q_box, q_to_p)
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_model import (IntervalResidual, force_coordinates,
-                                                 planar_slope_hessian, slope_coordinates,
-                                                 spatial_slope_hessian,
-                                                 slope_jacobian)
+from cdpr_accuracy.certify.interval_residual import force_coordinates, IntervalResidual, slope_coordinates, slope_jacobian
+from cdpr_accuracy.certify.slope_hessian import planar_slope_hessian, spatial_slope_hessian
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.uncertainty.continuation import _newton_batch, continue_batch
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.kinematics.newton import newton_batch
+from cdpr_accuracy.uncertainty.continuation import continue_batch
+from cdpr_accuracy.model.parameters import ParameterSpace
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -49,8 +48,8 @@ def _fd_sensitivities(space, res, yc, qq, h, iters):
         qp, qm = qq.copy(), qq.copy()
         qp[j] += h[j]
         qm[j] -= h[j]
-        yp, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, iters)
-        ym, _, _ = _newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, iters)
+        yp, _, _ = newton_batch(res, space, yc.copy(), q_to_p(space, qp[None]), 1e-15, iters)
+        ym, _, _ = newton_batch(res, space, yc.copy(), q_to_p(space, qm[None]), 1e-15, iters)
         cols.append((yp[0] - ym[0]) / (2 * h[j]))
     return np.stack(cols, axis=-1)
 
@@ -64,7 +63,7 @@ def test_tube_contains_solutions_and_sensitivities(case):
     rng = np.random.default_rng(3)
     ps = lo + (hi - lo) * rng.uniform(0, 1, (200, space.m))
     ps[:16] = np.where((np.arange(16)[:, None] >> np.arange(space.m)) & 1, hi, lo)  # vertices
-    ys, conv, _ = _newton_batch(res, space, np.repeat(yc, 200, axis=0), ps, 1e-14, 20)
+    ys, conv, _ = newton_batch(res, space, np.repeat(yc, 200, axis=0), ps, 1e-14, 20)
     assert conv.all()
     # every solution lies in the hull and in the affine tube at its own parameters
     # (the tube of a planar robot is in the slope coordinates)
@@ -101,7 +100,7 @@ def test_wrong_centre_is_never_a_wrong_enclosure(case, shift):
         assert np.all(np.isinf(enc.y.lo[0]))
         return
     ps = np.array([lo, hi, 0.5 * (lo + hi)])
-    ys, conv, _ = _newton_batch(res, space, np.repeat(good, 3, axis=0), ps, 1e-14, 20)
+    ys, conv, _ = newton_batch(res, space, np.repeat(good, 3, axis=0), ps, 1e-14, 20)
     assert conv.all()
     assert np.all(enc.y.lo[0] <= ys) and np.all(ys <= enc.y.hi[0])
 
@@ -185,7 +184,7 @@ def test_spatial_slope_hessian_matches_finite_differences_and_encloses_a_box():
     """CoGiRo (8 cables, 6 dof) near its nominal pose, rotated by up to 0.05 rad: the
     point enclosure contains the central differences of the float slope Jacobian
     (every entry, pose/force/parameter), and the box enclosure the point ones."""
-    from cdpr_accuracy.uncertainty.analysis import nominal_state
+    from cdpr_accuracy.analysis import nominal_state
 
     sc = load_scenario(CONFIG / "cogiro.yaml")
     ik = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
@@ -275,7 +274,7 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
 
 def _cogiro(tolerance: float):
     from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
-    from cdpr_accuracy.uncertainty.analysis import nominal_state
+    from cdpr_accuracy.analysis import nominal_state
 
     d = parse_yaml((CONFIG / "cogiro.yaml").read_text())
     d["uncertainty"]["length_tolerance"] = tolerance
@@ -287,7 +286,7 @@ def _cogiro(tolerance: float):
 def test_rotate_rows_is_the_unit_triangular_row_transform():
     """``rotate_rows`` is ``P x`` with ``P = I + sum_i tau_i e_i e_(n+i)'``, for vectors
     and along the row axis of matrices, in floats and (enclosing) in intervals."""
-    from cdpr_accuracy.certify.interval_model import rotate_rows
+    from cdpr_accuracy.certify.interval_residual import rotate_rows
 
     rng = np.random.default_rng(5)
     b, n, size = 3, 4, 11
@@ -316,8 +315,8 @@ def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellat
     force-force curvature cancels (``phi'(b) = (tau - b)/s_b^3``): over a box of forces
     as wide as a branch's, that entry is far narrower than the sum of the x and z
     entries enclosed apart (which is what the contraction used to see)."""
-    from cdpr_accuracy.certify.interval_model import (_cable_block, _HessianBuilder,
-                                                      rotate_rows, slope_hessian)
+    from cdpr_accuracy.certify.interval_residual import rotate_rows
+    from cdpr_accuracy.certify.slope_hessian import _cable_block, _HessianBuilder, slope_hessian
 
     if planar:
         sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
@@ -388,7 +387,7 @@ def test_spatial_tube_contains_solutions_and_sensitivities(tolerance, e_frac):
     lo = np.where(is_e, space.upper - e_frac * (space.upper - space.lower), space.lower)
     hi = space.upper.copy()
     pc = box_centres(space, lo[None], hi[None])
-    yc, _, _ = _newton_batch(res, space, nom.y[None].copy(), pc, 1e-15, 20)
+    yc, _, _ = newton_batch(res, space, nom.y[None].copy(), pc, 1e-15, 20)
     enc = enclose_branch(space, yc, lo[None], hi[None])
     assert enc.ok[0] and enc.sens_ok[0]
     rng = np.random.default_rng(4)

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_model import (PI, interval_cable,
-                                                  interval_cable_with_partials)
+from cdpr_accuracy.certify.interval_cable import interval_cable, interval_cable_with_partials, PI
 from cdpr_accuracy.model.cable import evaluate_cable
 
 flint.ctx.prec = 200
@@ -85,7 +84,7 @@ def test_non_positive_horizontal_force_gives_the_whole_line():
 def test_monotone_vertex_enclosure_is_exact_and_sound():
     """On boxes with Fz on one side of w L0/2, (x, z) ranges come from two vertices:
     they contain sampled values and equal the sampled extremes up to sampling."""
-    from cdpr_accuracy.certify.interval_model import interval_cable_position
+    from cdpr_accuracy.certify.interval_cable import interval_cable_position
 
     rng = np.random.default_rng(21)
     area = PI * IA(D) * IA(D) / 4.0
@@ -164,7 +163,8 @@ def test_cable_hessian_enclosure_contains_arb_values(width):
     points inside."""
     from pathlib import Path
 
-    from cdpr_accuracy.certify.interval_model import IntervalResidual, planar_slope_hessian
+    from cdpr_accuracy.certify.interval_residual import IntervalResidual
+    from cdpr_accuracy.certify.slope_hessian import planar_slope_hessian
     from cdpr_accuracy.model.scenario import load_scenario
 
     sc = load_scenario(Path(__file__).resolve().parents[2] / "config" /

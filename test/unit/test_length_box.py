@@ -13,9 +13,9 @@ from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import UncertaintyModel
 from cdpr_accuracy.model.scenario import ScenarioError, load_scenario, scenario_from_dict
-from cdpr_accuracy.uncertainty.analysis import analyze, analyze_length_box, analyze_scenario
+from cdpr_accuracy.analysis import analyze, analyze_length_box, analyze_scenario
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.model.parameters import ParameterSpace
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

@@ -12,7 +12,7 @@ from cdpr_accuracy import messages as mf
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.ros.worker import Job, Worker
-from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+from cdpr_accuracy.analysis import analyze, analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

@@ -13,7 +13,7 @@ import pytest
 
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.uncertainty.analysis import analyze_scenario
+from cdpr_accuracy.analysis import analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -133,7 +133,7 @@ def test_tensions_reported_at_both_ends(modulus_scenario):
 
 def test_step1_matches_independent_dk_at_every_code(modulus_scenario):
     """Every code's pose from the walk equals a fresh DK started at the nominal pose."""
-    from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+    from cdpr_accuracy.model.parameters import ParameterSpace
     from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
     s = modulus_scenario
@@ -151,7 +151,7 @@ def test_step1_matches_independent_dk_at_every_code(modulus_scenario):
 def test_modulus_and_length_uncertainty_together(modulus_scenario):
     """E and L0 both uncertain: 2^8 codes; the extrema combine the two published ones."""
     from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy.uncertainty.analysis import analyze
+    from cdpr_accuracy.analysis import analyze
 
     s = modulus_scenario
     unc = UncertaintyModel(s.uncertainty.young_modulus_bounds, np.full(4, 0.01))

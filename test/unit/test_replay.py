@@ -12,7 +12,7 @@ from cdpr_accuracy.cli import main as cli_main
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.replay import (BOUNDS_TOPIC, BOUNDS_TYPE, TENSIONS_TOPIC, ReplayError,
                                   replay, typestore)
-from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario
+from cdpr_accuracy.analysis import analyze, analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SAMPLES = int(os.environ.get("CDPR_REPLAY_SAMPLES", "300"))

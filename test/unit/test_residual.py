@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_model import IntervalResidual
+from cdpr_accuracy.certify.interval_residual import IntervalResidual
 from cdpr_accuracy.kinematics.residual import (Residual, left_jacobian_so3, rotation_log,
                                                rotation_matrix)
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics

@@ -441,7 +441,7 @@ def test_real_robot_scenarios_hold_the_cdpyr_data():
 @pytest.mark.parametrize("path", ["cogiro.yaml", "ipanema3.yaml"])
 def test_step1_analysis_of_the_real_robots_runs(path):
     """Step 1 (the walk over the 256 modulus codes) succeeds; about 25-60 s each."""
-    from cdpr_accuracy.uncertainty.analysis import analyze_scenario
+    from cdpr_accuracy.analysis import analyze_scenario
 
     sc = load_scenario(CONFIG / path)
     rep = analyze_scenario(sc, certify=False)

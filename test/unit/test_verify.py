@@ -7,14 +7,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdpr_accuracy.certify.verify import Budget
+from cdpr_accuracy.uncertainty.verify import Budget
 from certified_checks import assert_inside, check_certified_against_step1
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.model.robot import CableSpec, RobotModel, UncertaintyModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
-from cdpr_accuracy.uncertainty.analysis import analyze, analyze_scenario, nominal_state
+from cdpr_accuracy.analysis import analyze, analyze_scenario, nominal_state
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.uncertainty.parameters import ParameterSpace
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.uncertainty.walk import pose_error
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -237,7 +237,7 @@ def test_spatial_soundness_with_identity_orientation(spatial_dict, e_frac, tol, 
     if e_frac == 0.0 and tol == 0.0:
         tol = 5e-5
     sc = _spatial_case(spatial_dict, e_frac, tol)
-    from cdpr_accuracy.uncertainty.analysis import analyze_scenario as run
+    from cdpr_accuracy.analysis import analyze_scenario as run
 
     rep = run(sc)
     assert rep.success and rep.certified, rep.message
@@ -253,7 +253,7 @@ def test_spatial_soundness_with_rotated_nominal(spatial_dict, rot, seed):
     it, attachments as interval boxes): every side certified, and the orientation error
     log(R R_n^T) of interior samples, solved on the original robot, inside the bounds."""
     sc = _spatial_case(spatial_dict, 1e-4, 0.0, pose=[0.0, 0.0, -0.1, *rot])
-    from cdpr_accuracy.uncertainty.analysis import analyze_scenario as run
+    from cdpr_accuracy.analysis import analyze_scenario as run
 
     rep = run(sc)
     assert rep.success and rep.certified, rep.message

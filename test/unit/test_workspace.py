@@ -15,7 +15,7 @@ import pytest
 
 from cdpr_accuracy.cli import main
 from cdpr_accuracy.model.scenario import load_scenario, scenario_from_dict
-from cdpr_accuracy.uncertainty.analysis import analyze
+from cdpr_accuracy.analysis import analyze
 from cdpr_accuracy.workspace import GridError, WorkspaceGrid, analyze_workspace
 
 GRID = "x=-0.1:0.1:3,z=-0.25:-0.15:2"
@@ -76,7 +76,7 @@ def test_cells_equal_the_single_pose_analysis(scenario, serial):
     cell = serial.cells[4]                               # x = 0.1, z = -0.25
     np.testing.assert_array_equal(cell.pose, [0.1, -0.25, 0.0])
     an = scenario.analysis
-    from cdpr_accuracy.certify.verify import Budget
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     rep = analyze(scenario.robot, scenario.uncertainty, pose=cell.pose,
                   redundancy=scenario.nominal.redundancy, alpha=an.alpha,

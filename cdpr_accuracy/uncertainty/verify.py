@@ -60,14 +60,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kinematics.residual import Residual
-from ..uncertainty.continuation import _newton_batch
-from ..uncertainty.parameters import ParameterSpace
-from .enclosure import (ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, box_centres,
+from ..kinematics.newton import newton_batch
+from ..model.parameters import ParameterSpace
+from ..certify.enclosure import (ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, box_centres,
                         enclose_branch, prove_points, q_box)
-from .interval import IntervalArray as IA
-from .interval import round_down, round_up
-from .interval_model import IntervalResidual
-from .krawczyk import END_RADIUS
+from ..certify.interval import IntervalArray as IA
+from ..certify.interval import round_down, round_up
+from ..certify.interval_residual import IntervalResidual
+from ..certify.krawczyk import END_RADIUS
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
 CHUNK = 512
@@ -104,7 +104,7 @@ def objectives_for(robot) -> list[Objective]:
 @dataclass
 class Budget:
     """Limits of one verification: ``max_boxes`` sub-box evaluations (enclosures and
-    bound evaluations) and ``max_time`` (s; :func:`~cdpr_accuracy.uncertainty.analysis.
+    bound evaluations) and ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
     analyze` gives step 1 the same time budget of its own)."""
 
     max_boxes: int = 200_000
@@ -246,7 +246,7 @@ class _Verifier:
             rows = first[new]
             # Newton to float accuracy (the proof, not a convergence test, decides:
             # with stiff cables the force updates stay at rounding level ~1e-10 N)
-            y, _, _ = _newton_batch(self.res, self.space, y_guess[rows].copy(), p[rows],
+            y, _, _ = newton_batch(self.res, self.space, y_guess[rows].copy(), p[rows],
                                     1e-15, 8)
             pr = prove_points(self.space, y, p[rows], res=self.res, ires=self.ires,
                               p_hi=None if p_hi is None else np.atleast_2d(p_hi)[rows])
@@ -336,7 +336,7 @@ class _Verifier:
                     guess[j] = self.predict(np.array([parent[r]]), pc[j:j + 1])[0]
                 else:
                     guess[j] = self._nearest_vertex_guess(pc[j])
-            yc, _, _ = _newton_batch(self.res, self.space, guess, pc, 1e-15, 10)
+            yc, _, _ = newton_batch(self.res, self.space, guess, pc, 1e-15, 10)
             conv = np.all(np.isfinite(yc), axis=1)
             enc = enclose_branch(self.space, yc, blo, bhi, res=self.res, ires=self.ires)
             okb = enc.ok & conv & enc.sens_ok
@@ -749,7 +749,7 @@ class _Verifier:
             grad = self._float_gradient(ks, it_obj, it_side, y, p)     # d(s f)/dp
             direction = np.sign(grad) * step
             p_new = np.clip(p + direction, blo, bhi)
-            y_new, conv, _ = _newton_batch(self.res, sp, y.copy(), p_new, 1e-12, 20)
+            y_new, conv, _ = newton_batch(self.res, sp, y.copy(), p_new, 1e-12, 20)
             f_new = self._float_objective(ks, it_obj, it_side, y_new, p_new)
             better = conv & (f_new > fval)
             p[better], y[better], fval[better] = p_new[better], y_new[better], f_new[better]
@@ -793,8 +793,8 @@ class _Verifier:
             pp, pm = p.copy(), p.copy()
             pp[:, j] += h[j]
             pm[:, j] -= h[j]
-            yp, _, _ = _newton_batch(self.res, sp, y.copy(), pp, 1e-12, 20)
-            ym, _, _ = _newton_batch(self.res, sp, y.copy(), pm, 1e-12, 20)
+            yp, _, _ = newton_batch(self.res, sp, y.copy(), pp, 1e-12, 20)
+            ym, _, _ = newton_batch(self.res, sp, y.copy(), pm, 1e-12, 20)
             g[:, j] = (self._float_objective(ks, it_obj, it_side, yp, pp)
                        - self._float_objective(ks, it_obj, it_side, ym, pm)) / (2 * h[j])
         return g

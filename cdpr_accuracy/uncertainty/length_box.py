@@ -10,7 +10,7 @@ the centre of the box. For every pose component the verifier bounds
 
 over the whole box (the error over the region of the workspace the box reaches), and
 every cable tension of the real robot, to accuracy alpha, with the machinery of
-:mod:`cdpr_accuracy.certify.verify`.
+:mod:`cdpr_accuracy.uncertainty.verify`.
 
 The branch is one function ``Y(L0, E)`` of all rest lengths and the uncertain moduli
 (the *full* parameter space). A box of the *extended* parameters ``(l, d, E)`` maps to
@@ -31,10 +31,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import RobotModel, UncertaintyModel
-from ..uncertainty.parameters import ParameterSpace, UncertainParameter
-from .enclosure import box_centres, q_box
-from .interval import IntervalArray as IA
-from .interval import round_down, round_up
+from ..model.parameters import ParameterSpace, UncertainParameter
+from ..certify.enclosure import box_centres, q_box
+from ..certify.interval import IntervalArray as IA
+from ..certify.interval import round_down, round_up
 from .verify import (CHUNK, Budget, Objective, VerificationResult, _objective_gradient,
                      _objective_value, _Verifier, objectives_for)
 

@@ -15,16 +15,16 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
+from .kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
                                   solve_inverse_kinematics)
-from ..model.robot import RobotModel, UncertaintyModel
-from ..model.scenario import Redundancy, Scenario
-from ..report import AnalysisReport, TensionReport
-from .parameters import ParameterSpace
-from .walk import ExtremalWalk, WalkResult
+from .model.robot import RobotModel, UncertaintyModel
+from .model.scenario import Redundancy, Scenario
+from .report import AnalysisReport, TensionReport
+from .model.parameters import ParameterSpace
+from .uncertainty.walk import ExtremalWalk, WalkResult
 
 if TYPE_CHECKING:
-    from ..certify.verify import Budget
+    from .uncertainty.verify import Budget
 
 __all__ = ["analyze_scenario", "analyze", "analyze_length_box", "nominal_state"]
 
@@ -57,17 +57,17 @@ def identity_nominal(robot: RobotModel, nom: KinematicsResult
     unchanged). ``R_n b_i`` is known only to rounding: the attachments are its float
     values, and ``attachment_radius`` covers an interval enclosure of the exact ones
     (interval Rodrigues), so every certificate holds for the original robot."""
-    from ..certify.interval import IntervalArray as IA
-    from ..certify.interval import round_up
-    from ..certify.interval_model import IntervalResidual
-    from ..kinematics.residual import rotation_matrix
+    from .certify.interval import IntervalArray as IA
+    from .certify.interval import round_up
+    from .certify.interval_residual import IntervalResidual
+    from .kinematics.residual import rotation_matrix
 
     r_n = np.asarray(nom.pose[3:6], dtype=float)
     b = np.asarray(robot.attachments, dtype=float)
     b_rot = b @ rotation_matrix(r_n).T
     pose = np.zeros(6)
     pose[3:6] = r_n
-    rb = IntervalResidual(robot)._rotated_attachments(IA(pose[None]))[-1][0]    # (n, 3)
+    rb = IntervalResidual(robot).rotated_attachments(IA(pose[None]))[-1][0]    # (n, 3)
     rad = np.maximum(round_up(rb.hi - b_rot), round_up(b_rot - rb.lo))
     turned = robot.rotated_attachments(b_rot, rad)
     y = np.array(nom.y, dtype=float)
@@ -89,7 +89,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
     ``pose`` + ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
-    (:mod:`cdpr_accuracy.certify.verify`); ``budget.max_time`` also bounds step 1
+    (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` also bounds step 1
     (its own budget: a walk not done in time is incomplete, a report with status
     ``failed``). ``certified_continuation``: certify the step-1 continuation paths
     (Krawczyk branch enclosures along the walk). ``None`` (default): certify them when
@@ -123,7 +123,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if not robot.planar and np.any(nom.pose[3:6] != 0.0):
         robot, nom = identity_nominal(robot, nom)
     space = ParameterSpace(robot, uncertainty, nom.lengths, robot.young_moduli)
-    from .walk import MAX_PREDICTED_PARAMETERS, MAX_WALK_PARAMETERS, STRATEGIES
+    from .uncertainty.walk import MAX_PREDICTED_PARAMETERS, MAX_WALK_PARAMETERS, STRATEGIES
 
     strategy = walk
     if walk == "auto":
@@ -145,7 +145,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         certified_continuation = not skipped
     certifier = None
     if certified_continuation:
-        from ..certify.enclosure import BranchCertifier
+        from .certify.enclosure import BranchCertifier
 
         certifier = BranchCertifier(space)
     t1 = time.perf_counter()
@@ -187,7 +187,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             walk: WalkResult, alpha: float, budget) -> list[str]:
     """Step 2 into the report: certified bounds replace the candidates side by side."""
-    from ..certify.verify import verify_extrema
+    from .uncertainty.verify import verify_extrema
 
     vertex_y, vertex_ok = walk.vertex_arrays()
     vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
@@ -258,7 +258,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
     nominal moduli; the branch is the one through the DK at the centre of the box.
     Planar robots."""
-    from ..certify.length_box import verify_length_box
+    from .uncertainty.length_box import verify_length_box
 
     t0 = time.perf_counter()
     base = AnalysisReport(False, "failed", "", robot=robot.name,
@@ -324,7 +324,7 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      max_time: float | None = None,
                      walk: str | None = None) -> AnalysisReport:
     """:func:`analyze` with everything taken from a scenario (overrides optional)."""
-    from ..certify.verify import Budget
+    from .uncertainty.verify import Budget
 
     nom = scenario.nominal
     budget = Budget(max_boxes=scenario.analysis.max_boxes,

@@ -1,0 +1,400 @@
+"""Second-order enclosures: the interval Hessian of the residual in slope coordinates (docs/method.md §7.5).
+
+:func:`slope_hessian` encloses ``d2H/dv2`` (v: slope coordinates and the parameters
+``q = 1/E``, ``L0``) over a box, for planar and spatial robots; the cable block is
+exact point functions of the Irvine model, the geometry of a spatial robot enters by
+the chain rule. With ``tau`` given, the rows are those of the rotated residual
+``P H`` (docs/method.md §7.4), enclosed directly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .interval import IntervalArray as IA
+from .interval import concatenate
+from .interval_cable import interval_means, second_derivative_means
+from .interval_residual import IntervalResidual, rotate_rows, skew, small_matmul
+
+__all__ = ["planar_slope_hessian", "slope_hessian", "spatial_slope_hessian"]
+
+
+class _HessianBuilder:
+    """Interval Hessian tensor (B, N, V, V) under construction (zeros elsewhere)."""
+
+    def __init__(self, batch: int, size: int, nq: int):
+        self.batch = batch
+        nv = size + nq
+        self.lo = np.zeros((batch, size, nv, nv))
+        self.hi = np.zeros_like(self.lo)
+
+    def put(self, rows, a, b, val: IA, add: bool = False) -> None:
+        """Entries (rows[k], a[k], b[k]) and their transposes := (or +=) val[:, k]."""
+        lo, hi = self.lo, self.hi
+        val = val.broadcast_to((self.batch, len(rows)))
+        if add:
+            val = IA(lo[:, rows, a, b], hi[:, rows, a, b]) + val
+        for aa, bb in ((a, b), (b, a)):
+            lo[:, rows, aa, bb] = val.lo
+            hi[:, rows, aa, bb] = val.hi
+
+    def rotate(self, n: int, tau: np.ndarray) -> None:
+        """Rows ``i`` (the x equations of the cables) := row ``i + tau_i`` row ``n + i``
+        (the z equations), ``tau`` (B, n) floats: the Hessian of ``P H`` (see
+        :func:`rotate_rows`)."""
+        rot = rotate_rows(IA(self.lo, self.hi), tau, n, 1)
+        self.lo, self.hi = rot.lo.copy(), rot.hi.copy()     # writable (intersect)
+
+    def intersect(self, rows, a, b, val: IA) -> None:
+        """Entries (rows[k], a[k], b[k]) and their transposes := their intersection
+        with ``val[:, k]`` (another enclosure of the same entries; kept as they are
+        where the two do not meet)."""
+        lo, hi = self.lo, self.hi
+        val = val.broadcast_to((self.batch, len(rows)))
+        cur = IA(lo[:, rows, a, b], hi[:, rows, a, b])
+        both = cur.intersect(val)
+        bad = np.isnan(both.lo) | np.isnan(both.hi)
+        both = IA(np.where(bad, cur.lo, both.lo), np.where(bad, cur.hi, both.hi))
+        for aa, bb in ((a, b), (b, a)):
+            lo[:, rows, aa, bb] = both.lo
+            hi[:, rows, aa, bb] = both.hi
+
+    def result(self, bad: np.ndarray) -> IA:
+        """The tensor, the whole line in the rows ``bad`` (B,) and where NaN."""
+        lo, hi = self.lo, self.hi
+        lo[bad] = -np.inf
+        hi[bad] = np.inf
+        return IA(np.where(np.isnan(lo), -np.inf, lo), np.where(np.isnan(hi), np.inf, hi))
+
+
+def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0: IA, e: IA,
+                 qvars: list[tuple[str, int]], dof: int,
+                 tau: np.ndarray | None = None) -> list:
+    """The cable equations' second derivatives in ``(Fx_i, t_i, kappa_i, L0_i)`` (exact
+    Irvine forms, see :func:`planar_slope_hessian`): rows x_i, z_i of every cable, the
+    same for planar (``dof`` 3) and spatial (6) robots.
+
+    With ``tau`` (B, n): also the direct forms of the entries of the rotated rows
+    ``x_i + tau_i z_i`` whose sag part is ``phi'(b)`` (``phi = (1 + tau t)/s``,
+    ``phi'(b) = (tau - b)/s_b^3``), as ``(rows, a, b, value)`` for
+    :meth:`_HessianBuilder.intersect` after :meth:`_HessianBuilder.rotate`: the sum of
+    the x and z entries loses their correlation, the direct form keeps it (it is
+    small where ``tau`` is near ``b``)."""
+    put = hb.put
+    n = ires.n
+    size = ires.size
+    cab = np.arange(n)
+    col_fx = dof + cab
+    col_t = dof + n + cab
+    rows_x, rows_z = cab, n + cab
+    w = ires.weight
+    area = ires.area
+    kap_a = (1.0 / e) / area                                          # kappa / A
+    wl = w * l0
+    d = wl / fx
+    b = t - d
+    sb2 = b.sqr() + 1.0
+    inv_sb3 = 1.0 / (sb2 * sb2.sqrt())
+    _, _, m2, m3, _ = interval_means(t, b, d)
+    # means of phi'' over [b, t], and its ranges over the hull of [b, t] (for
+    # int_0^1 r phi'' = range / 2): phi_x'' = -(1 - 2t^2)/s^5, phi_z'' = -3 t/s^5
+    (_, _, q12, q1), (_, _, r12, r1) = second_derivative_means(t, b, with_ranges=True)
+    qcol = {(kind, c): size + j for j, (kind, c) in enumerate(qvars)}
+    l_cab = np.array([c for c in cab if ("L0", c) in qcol], dtype=int)
+    k_cab = np.array([c for c in cab if ("E", c) in qcol], dtype=int)
+    lk_cab = np.array([c for c in l_cab if c in set(k_cab)], dtype=int)
+    col_l = np.array([qcol[("L0", c)] for c in l_cab], dtype=int)
+    col_k = np.array([qcol[("E", c)] for c in k_cab], dtype=int)
+    wl2_fx2 = w * l0.sqr() / fx.sqr()
+    # sag parts: phi = 1/s (x rows), t/s (z rows); phi'(b), means of phi' and phi''
+    for rows, dphi_b, mean_dphi, mean_ddphi, range_ddphi in (
+            (rows_x, -(b * inv_sb3), -m3, -q12, -r12),
+            (rows_z, inv_sb3, m2, -3.0 * q1, -3.0 * r1)):
+        put(rows, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_b)
+        natural = (l0 / fx) * (mean_dphi - dphi_b)
+        weighted = wl2_fx2 * range_ddphi * 0.5
+        both = natural.intersect(weighted)
+        bad = np.isnan(both.lo) | np.isnan(both.hi)
+        put(rows, col_fx, col_t, IA(np.where(bad, natural.lo, both.lo),
+                                    np.where(bad, natural.hi, both.hi)))
+        put(rows, col_t, col_t, l0 * mean_ddphi)
+        if l_cab.size:
+            p1 = dphi_b[:, l_cab]
+            put(rows[l_cab], col_fx[l_cab], col_l, (wl[:, l_cab] / fx[:, l_cab].sqr()) * p1)
+            put(rows[l_cab], col_l, col_l, -(w[l_cab] / fx[:, l_cab]) * p1)
+            put(rows[l_cab], col_t[l_cab], col_l, p1)
+    direct = []
+    if tau is not None:
+        # rotated x rows: sag with phi = (1 + tau t)/s, plus the elastic x + tau z parts
+        dphi_a = (IA(tau) - b) * inv_sb3
+        direct.append((rows_x, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_a))
+        if l_cab.size:
+            ka = kap_a[:, l_cab]
+            tl = tau[:, l_cab]
+            da = dphi_a[:, l_cab]
+            direct.append((rows_x[l_cab], col_fx[l_cab], col_l,
+                           (wl[:, l_cab] / fx[:, l_cab].sqr()) * da
+                           + ka * (t[:, l_cab] * tl + 1.0)))
+            direct.append((rows_x[l_cab], col_l, col_l,
+                           -(w[l_cab] / fx[:, l_cab]) * da - (w[l_cab] * ka) * tl))
+            direct.append((rows_x[l_cab], col_t[l_cab], col_l, da + (fx[:, l_cab] * ka) * tl))
+    # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
+    put(rows_z, col_fx, col_t, l0 * kap_a, add=True)
+    if l_cab.size:
+        ka = kap_a[:, l_cab]
+        put(rows_x[l_cab], col_fx[l_cab], col_l, ka, add=True)
+        put(rows_z[l_cab], col_fx[l_cab], col_l, t[:, l_cab] * ka, add=True)
+        put(rows_z[l_cab], col_t[l_cab], col_l, fx[:, l_cab] * ka, add=True)
+        put(rows_z[l_cab], col_l, col_l, -(w[l_cab] * ka), add=True)
+    if k_cab.size:
+        ar = area[k_cab]
+        put(rows_x[k_cab], col_fx[k_cab], col_k, l0[:, k_cab] / ar)
+        put(rows_z[k_cab], col_fx[k_cab], col_k, l0[:, k_cab] * t[:, k_cab] / ar)
+        put(rows_z[k_cab], col_t[k_cab], col_k, l0[:, k_cab] * fx[:, k_cab] / ar)
+    if lk_cab.size:
+        ar = area[lk_cab]
+        cl = np.array([qcol[("L0", c)] for c in lk_cab], dtype=int)
+        ck = np.array([qcol[("E", c)] for c in lk_cab], dtype=int)
+        put(rows_x[lk_cab], cl, ck, fx[:, lk_cab] / ar)
+        put(rows_z[lk_cab], cl, ck, (fx[:, lk_cab] * t[:, lk_cab] - w[lk_cab] * l0[:, lk_cab]) / ar)
+    return direct
+
+
+def _finish(hb: _HessianBuilder, n: int, tau: np.ndarray | None, direct: list,
+            bad: np.ndarray) -> IA:
+    """The builder's tensor, with the x rows rotated by ``tau`` (and the direct forms
+    of :func:`_cable_block` intersected in) when given."""
+    if tau is not None:
+        hb.rotate(n, tau)
+        for rows, a, b, val in direct:
+            hb.intersect(rows, a, b, val)
+    return hb.result(bad)
+
+
+def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
+                         qvars: list[tuple[str, int]],
+                         tau: np.ndarray | None = None) -> IA | None:
+    """Enclosure over boxes of the Hessian tensor ``d2 G_i / dw_a dw_b`` (B, N, V, V)
+    of a planar robot's residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope
+    coordinates ``v = (x, z, theta, Fx_1..n, t_1..n)`` (:func:`slope_coordinates`)
+    and the uncertain parameters: ``w = (v, q)``, V = N + len(qvars), ``q`` given as
+    ``(kind, cable)`` with ``"E"`` entering as the compliance ``kappa = 1/E`` and
+    ``"L0"`` as the rest length. None for spatial robots.
+
+    Why these coordinates: along a solution branch a cable's force mostly changes in
+    magnitude at a fixed direction, and the chord of a light cable depends on the
+    force mainly through its direction. In ``(Fx, Fz)`` that dependence is a strongly
+    curved function whose interval Hessian, multiplied by the force variation squared
+    and by the cable stiffness in the preconditioned contraction, dominates the
+    remainder; in ``(Fx, t)`` it depends on ``t`` alone, which barely moves.
+
+    With ``d = w L0 / Fx``, ``b = t - d``, ``phi_x = 1/s``, ``phi_z = t/s``
+    (``s = sqrt(1 + t^2)``) and ``P = (Fx/w) (Phi(t) - Phi(b))`` (``Phi' = phi``) the
+    sag part of the x (z) equation, the Irvine model gives exactly::
+
+        P_FxFx = -(w L0^2 / Fx^3) phi'(b)   P_FxL0 = (w L0 / Fx^2) phi'(b)
+        P_L0L0 = -(w / Fx) phi'(b)          P_tL0 = phi'(b)
+        P_tFx = (L0/Fx) (mean_[b,t] phi' - phi'(b)) = (w L0^2/Fx^2) int_0^1 r phi''(t - d r) dr
+        P_tt = L0 mean_[b,t] phi''
+
+    (``phi_x' = -t/s^3``, ``phi_x'' = (2t^2 - 1)/s^5``, ``phi_z' = 1/s^3``,
+    ``phi_z'' = -3t/s^5``), plus the elastic parts ``kappa L0 Fx / A`` and
+    ``kappa L0 (Fx t - w L0/2) / A``, bilinear in their variables. Geometry
+    (``rb = R(theta) b``, ``drb/dtheta = (-rb_z, rb_x)``, ``sigma_i`` the sign of
+    ``dx_i``, constant on the box or the result is the whole line there): the
+    x-equation has ``d2/dtheta2 = sigma rb_x``, the z-equation ``rb_z``; the moment
+    ``M_i = Fx (rb_x t - sigma rb_z)`` has ``M_thth = -M_i``,
+    ``M_thFx = -(sigma rb_x + t rb_z)``, ``M_tht = -Fx rb_z``, ``M_Fxt = rb_x``; the
+    vertical force ``-sum Fx t`` has ``-1`` in (Fx, t); the horizontal one is linear.
+    """
+    robot = ires.robot
+    if not robot.planar:
+        return None
+    n = ires.n
+    hb = _HessianBuilder(v.shape[0], ires.size, len(qvars))
+    put = hb.put
+    batch = hb.batch
+    cab = np.arange(n)
+    rb = ires.rotated_attachments(v[:, 0:3])[-1]
+    rbx, rbz = rb[..., 0], rb[..., 2]                                 # (B, n)
+    dx = v[:, 0:1] + rbx - ires.anchors[None, :, 0]
+    sigma = np.where(dx.lo > 0.0, 1.0, np.where(dx.hi < 0.0, -1.0, np.nan))
+    fx = v[:, 3:3 + n]
+    t = v[:, 3 + n:3 + 2 * n]
+    col_fx = 3 + cab
+    col_t = 3 + n + cab
+    rows_x = cab
+    direct = _cable_block(hb, ires, fx, t, l0, e, qvars, 3, tau)
+    # geometry
+    two = np.full(n, 2)
+    put(rows_x, two, two, rbx * sigma)
+    put(n + cab, two, two, rbz)
+    fz_row, mom = 2 * n + 1, 2 * n + 2
+    mom_rows = np.full(n, mom)
+    put(mom_rows, two, col_fx, -(rbx * sigma + t * rbz))
+    put(mom_rows, two, col_t, -(fx * rbz))
+    put(mom_rows, col_fx, col_t, rbx)
+    put(np.full(n, fz_row), col_fx, col_t, IA(np.full((batch, n), -1.0)))
+    m_sum = (fx * (rbx * t - rbz * sigma)).sum(axis=1)
+    put(np.array([mom]), np.array([2]), np.array([2]), -m_sum[:, None])
+    # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
+    bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
+    return _finish(hb, n, tau, direct, bad)
+
+
+def _cross(a: IA, b: IA) -> IA:
+    """Cross products over the last axis (3) of interval arrays (broadcasting)."""
+    return concatenate([(a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1])[..., None],
+                        (a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2])[..., None],
+                        (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])[..., None]], -1)
+
+
+def _stack_last(parts: list) -> IA:
+    return concatenate([p[..., None] for p in parts], -1)
+
+
+def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
+                          qvars: list[tuple[str, int]],
+                          tau: np.ndarray | None = None) -> IA:
+    """Enclosure over boxes of the Hessian tensor (B, N, V, V) of a spatial robot's
+    residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope coordinates ``v = (p,
+    r, Fx_1..n, t_1..n)`` (position p, rotation vector r) and the uncertain
+    parameters (``w = (v, q)`` as in :func:`planar_slope_hessian`).
+
+    The cable rows' parts in ``(Fx_i, t_i, kappa_i, L0_i)`` are the planar ones (the
+    cable equations live in the cable's vertical plane). The geometry, with
+    ``delta_i = p + R(r) b_i - a_i``, ``xh_i = |(dx, dy)|``, ``u_i = (dx, dy)/xh_i``:
+    the x rows ``-xh_i(delta_i(pose))``, the z rows ``-dz_i``, the force rows
+    ``-sum Fx_i (u_i, t_i)``, the moment rows ``-sum Fx_i (R b_i) x (u_i, t_i)``, by the
+    chain rule with the exact derivatives of ``xh`` and ``u`` in ``delta`` and
+    ``d(R b)/dr`` of the residual's Jacobian. The second derivatives of ``R(r) b``
+    come from the exponential series: the quadratic term gives the constant
+    ``(e_j (e_k . b) + e_k (e_j . b))/2 - delta_jk b``, and the terms of degree >= 3
+    are bounded by ``|b| (exp(rho) - 1)`` per component for ``|r| <= rho`` (each
+    degree-n term has second derivatives of norm at most ``rho^(n-2) |b| / (n-2)!``).
+    A box with a vertical cable (``xh`` reaching 0) or ``Fx <= 0`` gets the whole line.
+    """
+    from .interval import expm1
+
+    n = ires.n
+    size = ires.size
+    hb = _HessianBuilder(v.shape[0], size, len(qvars))
+    put = hb.put
+    batch = hb.batch
+    cab = np.arange(n)
+    fx = v[:, 6:6 + n]
+    t = v[:, 6 + n:6 + 2 * n]
+    direct = _cable_block(hb, ires, fx, t, l0, e, qvars, 6, tau)
+    # rotation: R b (B, n, 3), its first derivatives (B, n, 3 comp, 3 r)
+    sp, coeffs, k, k2, rb = ires.rotated_attachments(v[:, 0:6])
+    jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + np.eye(3)
+    drb_dr = -small_matmul(skew(rb), jl[:, None])                           # (B, n, 3, 3)
+    # second derivatives of R b: (B, n, 3 comp, 3, 3)
+    b = ires.attachments                                             # (n, 3) (boxes)
+    rho = v[:, 3:6].mag()
+    rho = (IA(rho).sqr().sum(axis=1)).sqrt().hi                       # |r| <= rho (B,)
+    tail = (expm1(IA(rho))[:, None] * (b.sqr().sum(axis=1)).sqrt()[None, :]).hi   # (B, n)
+    eye3 = np.eye(3)
+    const = ((b[:, None, :, None] * eye3[None, :, None, :]               # e_k[c] b_j
+              + b[:, None, None, :] * eye3[None, :, :, None]) * 0.5      # e_j[c] b_k
+             - b[:, :, None, None] * eye3[None, None, :, :])             # (n, 3c, 3j, 3k)
+    d2rb = const[None] + IA(-tail[:, :, None, None, None],
+                            tail[:, :, None, None, None])               # (B, n, 3, 3, 3)
+    # delta and its pose derivatives: D (B, n, 3 comp, 6 pose)
+    delta = sp[:, None, 0:3] + rb - ires.anchors[None]
+    dx, dy = delta[..., 0], delta[..., 1]
+    xh2 = dx.sqr() + dy.sqr()
+    xh = xh2.sqrt()
+    u0, u1 = dx / xh, dy / xh
+    eye_b = IA(np.broadcast_to(np.eye(3), drb_dr.shape))
+    dmat = concatenate([eye_b, drb_dr], -1)                             # (B, n, 3, 6)
+    xh3 = xh2 * xh
+    xh5 = xh3 * xh2
+    zero = IA(np.zeros(dx.shape))
+    # gradients (B, n, 3) and Hessians (B, n, 3, 3) in delta of xh, u0, u1
+    g_xh = _stack_last([u0, u1, zero])
+    g_u0 = _stack_last([dy.sqr() / xh3, -(dx * dy) / xh3, zero])
+    g_u1 = _stack_last([-(dx * dy) / xh3, dx.sqr() / xh3, zero])
+
+    def hess3(h00, h01, h11) -> IA:
+        rows = [_stack_last([h00, h01, zero]), _stack_last([h01, h11, zero]),
+                _stack_last([zero, zero, zero])]
+        return concatenate([r[..., None, :] for r in rows], -2)
+
+    h_xh = hess3(dy.sqr() / xh3, -(dx * dy) / xh3, dx.sqr() / xh3)
+    a_ = 2.0 * dx.sqr() - dy.sqr()
+    c_ = 2.0 * dy.sqr() - dx.sqr()
+    h_u0 = hess3(-3.0 * dx * dy.sqr() / xh5, dy * a_ / xh5, dx * c_ / xh5)
+    h_u1 = hess3(dy * a_ / xh5, dx * c_ / xh5, -3.0 * dy * dx.sqr() / xh5)
+    dmat_t = dmat.swapaxes(-1, -2)                                      # (B, n, 6, 3)
+
+    def pose_grad(g: IA) -> IA:
+        """d g(delta(pose)) / d pose (B, n, 6)."""
+        return (dmat_t * g[..., None, :]).sum(axis=-1)
+
+    def pose_hess(g: IA, h: IA) -> IA:
+        """d2 g(delta(pose)) / d pose2 (B, n, 6, 6)."""
+        hd = (h[..., :, :, None] * dmat[..., None, :, :]).sum(axis=-2)  # (B, n, 3, 6)
+        out = (dmat_t[..., :, :, None] * hd[..., None, :, :]).sum(axis=-2)
+        rr = (g[..., :, None, None] * d2rb).sum(axis=-3)                # (B, n, 3, 3)
+        lo_, hi_ = out.lo.copy(), out.hi.copy()
+        s = out[..., 3:6, 3:6] + rr
+        lo_[..., 3:6, 3:6], hi_[..., 3:6, 3:6] = s.lo, s.hi
+        return IA(lo_, hi_)
+
+    du0, du1 = pose_grad(g_u0), pose_grad(g_u1)                        # (B, n, 6)
+    hxh = pose_hess(g_xh, h_xh)
+    hu0, hu1 = pose_hess(g_u0, h_u0), pose_hess(g_u1, h_u1)
+    iu, ju = np.triu_indices(6)
+    pairs = len(iu)
+    for i in range(n):
+        row = np.full(pairs, i)
+        put(row, iu, ju, -hxh[:, i, iu, ju])                           # x row: -xh
+        rz = d2rb[:, i, 2]                                              # z row: -dz
+        ri, rj = np.triu_indices(3)
+        put(np.full(len(ri), n + i), 3 + ri, 3 + rj, -rz[:, ri, rj])
+    # force rows
+    f0, fz_row, m0 = 2 * n, 2 * n + 2, 2 * n + 3
+    col_fx, col_t = 6 + cab, 6 + n + cab
+    for c, du, hu in ((0, du0, hu0), (1, du1, hu1)):
+        for a in range(6):
+            put(np.full(n, f0 + c), col_fx, np.full(n, a), -du[:, :, a])
+        put(np.full(pairs, f0 + c), iu, ju, -(fx[:, :, None] * hu[:, :, iu, ju]).sum(axis=1))
+    put(np.full(n, fz_row), col_fx, col_t, IA(np.full((batch, n), -1.0)))
+    # moment rows: M = -sum Fx_i (R b_i) x w_i, w = (u0, u1, t)
+    w_vec = _stack_last([u0, u1, t])                                    # (B, n, 3)
+    dw = _stack_last([du0, du1, IA(np.zeros(du0.shape))])               # (B, n, 6, 3)
+    drb = concatenate([IA(np.zeros(drb_dr.shape)), drb_dr], -1).swapaxes(-1, -2)  # (B,n,6,3)
+    ez = IA(np.broadcast_to(np.array([0.0, 0.0, 1.0]), rb.shape))
+    rb_x_ez = _cross(rb, ez)                                            # (B, n, 3)
+    d_fx = -(_cross(drb, w_vec[..., None, :]) + _cross(rb[..., None, :], dw))   # (B,n,6,3)
+    d_t = -(fx[..., None, None] * _cross(drb, ez[..., None, :]))        # (B, n, 6, 3)
+    d2w = _stack_last([hu0, hu1, IA(np.zeros(hu0.shape))])              # (B, n, 6, 6, 3)
+    d2rb_full = IA(np.zeros(d2w.shape))
+    lo_, hi_ = d2rb_full.lo.copy(), d2rb_full.hi.copy()
+    sw = d2rb.swapaxes(-3, -1).swapaxes(-3, -2)                         # (B, n, 3j, 3k, 3c)
+    lo_[..., 3:6, 3:6, :], hi_[..., 3:6, 3:6, :] = sw.lo, sw.hi
+    d2rb_full = IA(lo_, hi_)
+    pp = (_cross(d2rb_full, w_vec[..., None, None, :])
+          + _cross(drb[..., :, None, :], dw[..., None, :, :])
+          + _cross(drb[..., None, :, :], dw[..., :, None, :])
+          + _cross(rb[..., None, None, :], d2w))                        # (B, n, 6, 6, 3)
+    pp = -(fx[..., None, None, None] * pp).sum(axis=1)                  # (B, 6, 6, 3)
+    for c in range(3):
+        r = m0 + c
+        put(np.full(n, r), col_fx, col_t, -rb_x_ez[..., c])
+        for a in range(6):
+            put(np.full(n, r), col_fx, np.full(n, a), d_fx[:, :, a, c])
+            put(np.full(n, r), col_t, np.full(n, a), d_t[:, :, a, c])
+        put(np.full(pairs, r), iu, ju, pp[:, iu, ju, c])
+    bad = ~np.all(xh.lo > 0.0, axis=1) | ~np.all(fx.lo > 0.0, axis=1)
+    return _finish(hb, n, tau, direct, bad)
+
+
+def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
+                  qvars: list[tuple[str, int]], tau: np.ndarray | None = None) -> IA:
+    """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot;
+    with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`)."""
+    if ires.robot.planar:
+        return planar_slope_hessian(ires, v, l0, e, qvars, tau)
+    return spatial_slope_hessian(ires, v, l0, e, qvars, tau)

@@ -1,0 +1,52 @@
+"""Batched undamped Newton corrector for ``H(y; p) = 0`` (docs/method.md §6.1).
+
+Used by the step-1 continuation and by the enclosures and verification of step 2
+(the float solutions at box centres); the residual is
+:class:`~cdpr_accuracy.kinematics.residual.Residual`, the parameters come from a
+:class:`~cdpr_accuracy.model.parameters.ParameterSpace`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.parameters import ParameterSpace
+from .residual import Residual
+
+__all__ = ["newton_batch"]
+
+
+def newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
+                 tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Undamped Newton corrections on a batch; returns (y, converged mask, iterations).
+    ``y`` (B, N) is updated in place (pass a copy to keep it)."""
+    l0, e = space.cable_parameters(p)
+    conv = np.zeros(len(y), dtype=bool)
+    alive = np.ones(len(y), dtype=bool)
+    its = 0
+    for _ in range(max_iter):
+        idx = np.flatnonzero(alive & ~conv)
+        if idx.size == 0:
+            break
+        its += 1
+        ev = res.evaluate(y[idx], l0[idx], e[idx])
+        hnorm = np.max(np.abs(ev.h), axis=1)
+        ok = np.isfinite(hnorm)
+        alive[idx[~ok]] = False
+        try:
+            step = np.linalg.solve(ev.jac[ok], -ev.h[ok][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.full_like(y[idx[ok]], np.nan)
+            for k, (jk, hk) in enumerate(zip(ev.jac[ok], ev.h[ok])):
+                try:
+                    step[k] = np.linalg.solve(jk, -hk)
+                except np.linalg.LinAlgError:
+                    pass
+        good = np.all(np.isfinite(step), axis=1)
+        sel = idx[ok]
+        alive[sel[~good]] = False
+        sel, step = sel[good], step[good]
+        y[sel] = y[sel] + step
+        small = np.max(np.abs(step) / (1.0 + np.abs(y[sel])), axis=1) < tol
+        conv[sel[small]] = True
+    return y, conv & alive, its
