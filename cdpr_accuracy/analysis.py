@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from .kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
                                   solve_inverse_kinematics)
+from .model import defaults
 from .model.robot import RobotModel, UncertaintyModel
 from .model.scenario import Redundancy, Scenario
 from .report import AnalysisReport, TensionReport
@@ -79,11 +80,11 @@ def identity_nominal(robot: RobotModel, nom: KinematicsResult
 
 def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | None = None,
             lengths: ArrayLike | None = None,
-            redundancy: Redundancy | None = None, alpha: float = 1e-5,
+            redundancy: Redundancy | None = None, alpha: float = defaults.ALPHA,
             certify: bool = True, certified_continuation: bool | None = None,
             budget: "Budget | None" = None,
             on_estimate: Callable[[AnalysisReport], None] | None = None,
-            walk: str = "auto") -> AnalysisReport:
+            walk: str = defaults.WALK) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
 
     Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
@@ -251,7 +252,7 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
 
 
 def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: ArrayLike,
-                       l_hi: ArrayLike, alpha: float = 1e-5,
+                       l_hi: ArrayLike, alpha: float = defaults.ALPHA,
                        budget: "Budget | None" = None) -> AnalysisReport:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
     nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (MODEL.md section 6), the length

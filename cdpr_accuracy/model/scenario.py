@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from . import defaults
 from .robot import CableSpec, RobotModel, UncertaintyModel
 
 __all__ = ["ScenarioError", "Scenario", "NominalSpec", "Redundancy", "AnalysisSpec",
@@ -93,11 +94,11 @@ class AnalysisSpec:
     extremal codes beyond), ``"all"`` or ``"predicted"``
     (:mod:`cdpr_accuracy.uncertainty.walk`)."""
 
-    alpha: float = 1e-5
-    certify: bool = True
-    max_time: float = 120.0
-    max_boxes: int = 200_000
-    walk: str = "auto"
+    alpha: float = defaults.ALPHA
+    certify: bool = defaults.CERTIFY
+    max_time: float = defaults.MAX_TIME
+    max_boxes: int = defaults.MAX_BOXES
+    walk: str = defaults.WALK
 
 
 @dataclass(frozen=True)
@@ -337,17 +338,17 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     an = d.get("analysis")
     an = {} if an is None else an
     _check_keys(an, {"alpha", "certify", "max_time", "max_boxes", "walk"}, "analysis")
-    alpha = _number(an.get("alpha", 1e-5), "analysis.alpha", positive=True)
-    certify = an.get("certify", True)
+    alpha = _number(an.get("alpha", defaults.ALPHA), "analysis.alpha", positive=True)
+    certify = an.get("certify", defaults.CERTIFY)
     if not isinstance(certify, bool):
         raise ScenarioError(f"analysis.certify: must be true or false, got {certify!r}")
     # the nominal robot uses the upper modulus bounds
     robot = robot.replace_moduli(unc.young_modulus_bounds[:, 1])
-    max_time = _number(an.get("max_time", 120.0), "analysis.max_time", positive=True)
-    max_boxes = an.get("max_boxes", 200_000)
+    max_time = _number(an.get("max_time", defaults.MAX_TIME), "analysis.max_time", positive=True)
+    max_boxes = an.get("max_boxes", defaults.MAX_BOXES)
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
         raise ScenarioError(f"analysis.max_boxes: must be a positive integer, got {max_boxes!r}")
-    walk = an.get("walk", "auto")
+    walk = an.get("walk", defaults.WALK)
     if walk not in WALKS:
         raise ScenarioError(f"analysis.walk: must be one of {', '.join(WALKS)}, got {walk!r}")
     return Scenario(robot, unc, nominal,

@@ -61,6 +61,7 @@ import numpy as np
 
 from ..kinematics.residual import Residual
 from ..kinematics.newton import newton_batch
+from ..model import defaults
 from ..model.parameters import ParameterSpace
 from ..certify.enclosure import (ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, box_centres,
                         enclose_branch, prove_points, q_box)
@@ -107,8 +108,8 @@ class Budget:
     bound evaluations) and ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
     analyze` gives step 1 the same time budget of its own)."""
 
-    max_boxes: int = 200_000
-    max_time: float = 120.0
+    max_boxes: int = defaults.MAX_BOXES
+    max_time: float = defaults.MAX_TIME
 
 
 @dataclass

@@ -1,0 +1,24 @@
+"""Every default value of an analysis, in one place (docs/method.md §8.5).
+
+The scenario loader (:class:`~cdpr_accuracy.model.scenario.AnalysisSpec`), the
+verification budget (:class:`~cdpr_accuracy.uncertainty.verify.Budget`), the
+pipeline (:func:`~cdpr_accuracy.analysis.analyze`), the command line and the ROS
+node read them from here.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+__all__ = ["ALPHA", "CERTIFY", "MAX_BOXES", "MAX_TIME", "WALK"]
+
+#: accuracy of the certified bounds, in the unit of each bound (m, rad, N)
+ALPHA: Final[float] = 1e-5
+#: run step 2 (the interval verification) after step 1
+CERTIFY: Final[bool] = True
+#: time budget (s) of step 2, and separately of step 1
+MAX_TIME: Final[float] = 120.0
+#: sub-box evaluations step 2 may spend (enclosures and bound evaluations)
+MAX_BOXES: Final[int] = 200_000
+#: the step-1 strategy: every code up to 2^12, the predicted extremal ones beyond
+WALK: Final[str] = "auto"
