@@ -10,8 +10,24 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from enum import StrEnum
 
-__all__ = ["AnalysisReport", "TensionReport", "format_code"]
+__all__ = ["AnalysisReport", "Status", "TensionReport", "finite_json", "format_code"]
+
+
+class Status(StrEnum):
+    """Outcome of an analysis; the values are the strings of the JSON ``status``.
+
+    ``OK``: every bound certified; ``ESTIMATE``: step 1 only (candidates, not
+    certified); ``NOT_CERTIFIED``: step 2 ran but could not prove every side;
+    ``FAILED``: no result (the message says why). The ROS messages carry the same
+    four as constants (:data:`cdpr_accuracy.messages.STATUS_CODES`).
+    """
+
+    OK = "ok"
+    ESTIMATE = "estimate"
+    NOT_CERTIFIED = "not_certified"
+    FAILED = "failed"
 
 
 def format_code(code: list[int]) -> str:
@@ -94,7 +110,7 @@ class AnalysisReport:
         return d
 
     def to_json(self) -> str:
-        return json.dumps(_finite(self.to_dict()), indent=2)
+        return json.dumps(finite_json(self.to_dict()), indent=2)
 
     def format_table(self) -> str:
         """Human-readable tables (pose-error extrema with codes, tensions, timings)."""
@@ -171,12 +187,12 @@ class AnalysisReport:
         return "\n".join(lines)
 
 
-def _finite(obj):
+def finite_json(obj):
     """JSON has no NaN/inf: map them to None."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
+        return [finite_json(v) for v in obj]
     return obj

@@ -271,9 +271,9 @@ class WorkspaceResult:
                 "cells": [asdict(c) for c in self.cells]}
 
     def write_json(self, path: str | Path) -> None:
-        from .report import _finite
+        from .report import finite_json
 
-        Path(path).write_text(json.dumps(_finite(self.to_dict()), indent=1) + "\n")
+        Path(path).write_text(json.dumps(finite_json(self.to_dict()), indent=1) + "\n")
 
     def csv_header(self) -> list[str]:
         cols = ["index"] + [f"pose_{n}" for n in self.dof_names]
