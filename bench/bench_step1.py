@@ -77,8 +77,8 @@ def main() -> None:
               f" {t_cert * 1e3:>12.1f} ms {t_float / t_base:>11.3f} {t_cert / t_base:>10.3f}"
               f"   max |pose difference| {agree:.1e}")
         st = wc.stats
-        print(f"{'':<34} certified walk: {st['steps']} steps, {st['certificates']} Krawczyk "
-              f"certificates in {st['certifier_calls']} batched call(s)")
+        print(f"{'':<34} certified walk: {st.steps} steps, {st.certification.certificates} Krawczyk "
+              f"certificates in {st.certification.certifier_calls} batched call(s)")
 
 
 if __name__ == "__main__":

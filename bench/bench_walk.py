@@ -58,7 +58,7 @@ def case(tolerance: float):
 def certified_row(sc, base: float, max_time: float) -> None:
     """The whole certified analysis of ``sc`` (step 1 + step 2), as one row."""
     t, rep = timed(lambda: analyze_scenario(sc, certify=True, max_time=max_time), 1)
-    n_cert = sum(int(c["certified"]) for s in rep.certificates.values() for c in s.values())
+    n_cert = sum(int(c.certified) for s in rep.certificates.values() for c in s.values())
     n_sides = sum(len(s) for s in rep.certificates.values())
     st = rep.verification_stats
     tm = rep.timings

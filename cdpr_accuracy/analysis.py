@@ -1,31 +1,41 @@
-"""The analysis pipeline: nominal state -> step 1 walk -> :class:`AnalysisReport`.
+"""The pipeline: nominal state -> step 1 -> step 2 -> :class:`~cdpr_accuracy.report.AnalysisReport`.
 
-Plain Python objects in, a report out; no ROS. Failures (bad input, slack or
-unreachable nominal configuration, incomplete walk) are reports with
-``success = False`` / ``status = "failed"`` and a message naming the problem.
+Plain Python objects in (a robot, its uncertainty, a pose or rest lengths), a report
+out; no ROS (docs/method.md §4-§10). Failures (bad input, slack or unreachable
+nominal configuration, incomplete walk) are reports with ``success = False`` and
+status ``failed``, with a message naming the problem; nothing raises on bad input.
 """
 
 from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .kinematics.solvers import (KinematicsResult, solve_direct_kinematics,
-                                  solve_inverse_kinematics)
+from .certify.enclosure import BranchCertifier
+from .certify.interval import IntervalArray as IA
+from .certify.interval import round_up
+from .certify.interval_residual import IntervalResidual
+from .kinematics.residual import rotation_matrix
+from .kinematics.solvers import KinematicsResult, solve_direct_kinematics, solve_inverse_kinematics
 from .model import defaults
+from .model.parameters import ParameterSpace
 from .model.robot import RobotModel, UncertaintyModel
 from .model.scenario import Redundancy, Scenario
-from .report import AnalysisReport, TensionReport
-from .model.parameters import ParameterSpace
-from .uncertainty.walk import ExtremalWalk, WalkResult
-
-if TYPE_CHECKING:
-    from .uncertainty.verify import Budget
+from .report import AnalysisReport, CodeResult, Status, TensionReport
+from .uncertainty.length_box import verify_length_box
+from .uncertainty.verify import Budget, verify_extrema
+from .uncertainty.walk import (
+    MAX_PREDICTED_PARAMETERS,
+    MAX_WALK_PARAMETERS,
+    STRATEGIES,
+    ExtremalWalk,
+    WalkResult,
+)
 
 __all__ = ["analyze_scenario", "analyze", "analyze_length_box", "nominal_state"]
 
@@ -58,10 +68,6 @@ def identity_nominal(robot: RobotModel, nom: KinematicsResult
     unchanged). ``R_n b_i`` is known only to rounding: the attachments are its float
     values, and ``attachment_radius`` covers an interval enclosure of the exact ones
     (interval Rodrigues), so every certificate holds for the original robot."""
-    from .certify.interval import IntervalArray as IA
-    from .certify.interval import round_up
-    from .certify.interval_residual import IntervalResidual
-    from .kinematics.residual import rotation_matrix
 
     r_n = np.asarray(nom.pose[3:6], dtype=float)
     b = np.asarray(robot.attachments, dtype=float)
@@ -82,7 +88,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
             lengths: ArrayLike | None = None,
             redundancy: Redundancy | None = None, alpha: float = defaults.ALPHA,
             certify: bool = True, certified_continuation: bool | None = None,
-            budget: "Budget | None" = None,
+            budget: Budget | None = None,
             on_estimate: Callable[[AnalysisReport], None] | None = None,
             walk: str = defaults.WALK) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
@@ -108,9 +114,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     """
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    base = AnalysisReport(False, "failed", "", robot=robot.name,
-                          dof_names=list(robot.dof_names),
-                          cable_names=list(robot.cable_names), alpha=float(alpha))
+    base = AnalysisReport.failed("", robot, alpha=alpha)
     if not (np.isfinite(alpha) and alpha > 0):
         base.message = f"alpha must be a positive number, got {alpha!r}"
         return base
@@ -124,7 +128,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if not robot.planar and np.any(nom.pose[3:6] != 0.0):
         robot, nom = identity_nominal(robot, nom)
     space = ParameterSpace(robot, uncertainty, nom.lengths, robot.young_moduli)
-    from .uncertainty.walk import MAX_PREDICTED_PARAMETERS, MAX_WALK_PARAMETERS, STRATEGIES
 
     strategy = walk
     if walk == "auto":
@@ -146,7 +149,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         certified_continuation = not skipped
     certifier = None
     if certified_continuation:
-        from .certify.enclosure import BranchCertifier
 
         certifier = BranchCertifier(space)
     t1 = time.perf_counter()
@@ -168,7 +170,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
     if skipped:
-        rep.continuation_stats["certificates"] = "skipped"
+        rep.continuation_stats.certificates_skipped = True
     rep.nominal_pose = nominal_pose.tolist()
     rep.redundancy_resolution = nom.redundancy or "none (rest lengths given)"
     notes = []
@@ -188,12 +190,10 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             walk: WalkResult, alpha: float, budget) -> list[str]:
     """Step 2 into the report: certified bounds replace the candidates side by side."""
-    from .uncertainty.verify import verify_extrema
 
     vertex_y, vertex_ok = walk.vertex_arrays()
     vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
-    rep.certificates = {name: {"min": lo.to_dict(), "max": hi.to_dict()}
-                        for name, (lo, hi) in vr.sides.items()}
+    rep.certificates = {name: {"min": lo, "max": hi} for name, (lo, hi) in vr.sides.items()}
     rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
     for k, name in enumerate(rep.dof_names):
         lo, hi = vr.sides[name]
@@ -212,9 +212,9 @@ def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
                 maxs[i] = hi.bound
     rep.certified = vr.certified
     if vr.certified:
-        rep.status = "ok"
+        rep.status = Status.OK
         return []
-    rep.status = "not_certified"
+    rep.status = Status.NOT_CERTIFIED
     return [f"step 2: {vr.message}"]
 
 
@@ -228,17 +228,18 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
     rep.codes_total = len(walk.codes)
     rep.codes_solved = int(walk.solved.sum())
     rep.continuation_certified = walk.certified_path
-    rep.continuation_stats = dict(walk.stats)
-    rep.per_code = [{"code": walk.signs[k].tolist(), "solved": bool(walk.solved[k]),
-                     "certified_path": bool(walk.certified_codes[k]),
-                     "error": walk.error[k].tolist(), "winch": walk.tau_a[k].tolist(),
-                     "platform": walk.tau_b[k].tolist()} for k in range(len(walk.codes))]
+    rep.continuation_stats = replace(walk.stats)
+    rep.per_code = [CodeResult(code=walk.signs[k].tolist(), solved=bool(walk.solved[k]),
+                               certified_path=bool(walk.certified_codes[k]),
+                               error=walk.error[k].tolist(), winch=walk.tau_a[k].tolist(),
+                               platform=walk.tau_b[k].tolist())
+                    for k in range(len(walk.codes))]
     if not walk.success:
-        rep.status, rep.success = "failed", False
+        rep.status, rep.success = Status.FAILED, False
         rep.message = f"step 1: {walk.message}"
         return rep
     rep.success = True
-    rep.status = "estimate"
+    rep.status = Status.ESTIMATE
     rep.lower = walk.lower.tolist()
     rep.upper = walk.upper.tolist()
     rep.lower_codes = [space.signs(c)[0].tolist() for c in walk.lower_code]
@@ -253,18 +254,15 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
 
 def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: ArrayLike,
                        l_hi: ArrayLike, alpha: float = defaults.ALPHA,
-                       budget: "Budget | None" = None) -> AnalysisReport:
+                       budget: Budget | None = None) -> AnalysisReport:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
     nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (MODEL.md section 6), the length
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
     nominal moduli; the branch is the one through the DK at the centre of the box.
     Planar robots."""
-    from .uncertainty.length_box import verify_length_box
 
     t0 = time.perf_counter()
-    base = AnalysisReport(False, "failed", "", robot=robot.name,
-                          dof_names=list(robot.dof_names),
-                          cable_names=list(robot.cable_names), alpha=float(alpha))
+    base = AnalysisReport.failed("", robot, alpha=alpha)
     lo, hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
     base.lengths_box = [[float(a), float(b)] for a, b in zip(lo, hi)]
     if not (np.isfinite(alpha) and alpha > 0):
@@ -293,8 +291,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
     rep = base
     rep.success = True
     rep.parameter_names = list(vr.stats.get("parameters", []))
-    rep.certificates = {name: {"min": a.to_dict(), "max": b.to_dict()}
-                        for name, (a, b) in vr.sides.items()}
+    rep.certificates = {name: {"min": a, "max": b} for name, (a, b) in vr.sides.items()}
     rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
 
     def side(c):        # the proven bound, else the best proven attained value
@@ -312,7 +309,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
         platform_min=[side(vr.sides[f"platform_{c}"][0]) for c in names],
         platform_max=[side(vr.sides[f"platform_{c}"][1]) for c in names])
     rep.certified = vr.certified
-    rep.status = "ok" if vr.certified else "not_certified"
+    rep.status = Status.OK if vr.certified else Status.NOT_CERTIFIED
     rep.message = "" if vr.certified else f"step 2: {vr.message}"
     rep.timings["step2"] = vr.elapsed
     rep.timings["total"] = time.perf_counter() - t0

@@ -1,18 +1,29 @@
-"""The result object every front end shares (CLI, ROS node, bag replay).
+"""The result objects every front end shares (CLI, ROS node, bag replay, workspace).
 
-``AnalysisReport`` is plain data: numbers in SI units (m, rad, N, s), pose errors
-``X_r - X_n`` in the world frame (z up), sign codes as lists of +1/-1 in
-``parameter_names`` order.
+:class:`AnalysisReport` holds numbers in SI units (m, rad, N, s), pose errors
+``X_r - X_n`` in the world frame (z up, docs/method.md §1), sign codes as lists of
++1/-1 in ``parameter_names`` order, a :class:`Status`, the step-2
+:class:`~cdpr_accuracy.uncertainty.verify.SideCertificate` of every side and the
+step-1 :class:`~cdpr_accuracy.uncertainty.continuation.ContinuationStats`. Dicts
+appear only at the edge: :meth:`AnalysisReport.to_dict` / :meth:`~AnalysisReport.to_json`.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields
 from enum import StrEnum
+from typing import Any
 
-__all__ = ["AnalysisReport", "Status", "TensionReport", "finite_json", "format_code"]
+from .model.robot import RobotModel
+from .uncertainty.continuation import ContinuationStats
+from .uncertainty.verify import SideCertificate
+
+__all__ = ["AnalysisReport", "CodeResult", "SideCertificate", "Status", "TensionReport",
+           "finite_json", "format_code"]
 
 
 class Status(StrEnum):
@@ -31,6 +42,7 @@ class Status(StrEnum):
 
 
 def format_code(code: list[int]) -> str:
+    """A sign code as text, e.g. ``(+1, -1, -1, +1)``."""
     return "(" + ", ".join(f"{c:+d}" for c in code) + ")"
 
 
@@ -48,6 +60,8 @@ class TensionReport:
     platform_max: list[float]
 
     def to_dict(self) -> dict:
+        """The JSON form: ``cable_names``, ``winch`` and ``platform`` with
+        ``nominal``, ``min``, ``max``."""
         return {"cable_names": self.cable_names,
                 "winch": {"nominal": self.winch_nominal, "min": self.winch_min,
                           "max": self.winch_max},
@@ -56,27 +70,38 @@ class TensionReport:
 
 
 @dataclass
+class CodeResult:
+    """One status code of step 1: ``code`` signs (+1 upper bound), ``solved``,
+    ``certified_path`` (its continuation is certified), the pose ``error``
+    ``X_r - X_n`` (m, rad) and the tensions ``winch`` (at A) / ``platform`` (at B), N."""
+
+    code: list[int]
+    solved: bool
+    certified_path: bool
+    error: list[float]
+    winch: list[float]
+    platform: list[float]
+
+
+@dataclass
 class AnalysisReport:
     """Outcome of one accuracy analysis.
 
-    ``status``: ``ok`` (all bounds certified), ``estimate`` (step 1 only: candidate
-    extrema, not certified), ``not_certified`` (step 2 ran but could not prove every
-    side: see ``certificates``), ``failed`` (no result; ``message`` says why).
+    ``status``: a :class:`Status` (``ok``: all bounds certified, ``estimate``: step 1
+    only, ``not_certified``: step 2 could not prove every side, see ``certificates``,
+    ``failed``: no result, ``message`` says why).
     ``lower``/``upper``: bounds of ``X_r - X_n`` per dof: the certified bounds where a
     side is proven, else the step-1 candidate; ``certified`` is true only when every
     side (pose and tensions) was proven to accuracy ``alpha``. ``certificates``: per
     objective (dof name, ``winch_<cable>``, ``platform_<cable>``) and side
-    (``min``/``max``): ``certified``, ``bound``, ``best`` (a value proven to be attained),
-    ``best_point`` (parameters), ``boxes``, ``time``, ``reason``. ``lengths_box``: the
-    box of nominal rest lengths analysed (MODEL.md section 6): ``X_n`` then depends
-    on the lengths, ``nominal_pose``/``lengths`` are at its centre, and there are no
-    status codes (no step 1). ``per_code``: one entry per
-    status code (``code`` signs, pose ``error``, tensions ``winch``/``platform``,
-    ``certified_path``).
+    (``"min"``/``"max"``) a :class:`SideCertificate`. ``lengths_box``: the box of
+    nominal rest lengths analysed (docs/method.md §9): ``X_n`` then depends on the
+    lengths, ``nominal_pose``/``lengths`` are at its centre, and there are no status
+    codes (no step 1). ``per_code``: a :class:`CodeResult` per status code visited.
     """
 
     success: bool
-    status: str
+    status: Status
     message: str
     robot: str = ""
     dof_names: list[str] = field(default_factory=list)
@@ -97,19 +122,42 @@ class AnalysisReport:
     codes_total: int = 0
     codes_solved: int = 0
     continuation_certified: bool = False
-    continuation_stats: dict = field(default_factory=dict)
-    per_code: list[dict] = field(default_factory=list)
-    certificates: dict = field(default_factory=dict)
-    verification_stats: dict = field(default_factory=dict)
+    continuation_stats: ContinuationStats | None = None
+    per_code: list[CodeResult] = field(default_factory=list)
+    certificates: dict[str, dict[str, SideCertificate]] = field(default_factory=dict)
+    verification_stats: dict[str, Any] = field(default_factory=dict)
     lengths_box: list[list[float]] = field(default_factory=list)
-    timings: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def failed(cls, message: str, robot: RobotModel | None = None,
+               alpha: float = math.nan, lengths: Sequence[float] = ()) -> AnalysisReport:
+        """A report with status ``failed`` and ``message``; the robot's names when given,
+        the rest lengths (m) the analysis was asked for."""
+        return cls(False, Status.FAILED, message, robot=robot.name if robot else "",
+                   dof_names=list(robot.dof_names) if robot else [],
+                   cable_names=list(robot.cable_names) if robot else [],
+                   alpha=float(alpha), lengths=[float(v) for v in lengths])
+
+    @property
+    def certificate_list(self) -> list[SideCertificate]:
+        """Every side's certificate, objective by objective (min, then max)."""
+        return [c for sides in self.certificates.values() for c in sides.values()]
 
     def to_dict(self) -> dict:
-        d = asdict(self)
+        """The JSON form (the keys of ``cdpr-accuracy analyze --json``)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["status"] = str(self.status)
         d["tensions"] = self.tensions.to_dict() if self.tensions else None
-        return d
+        d["continuation_stats"] = (self.continuation_stats.to_dict()
+                                   if self.continuation_stats else {})
+        d["per_code"] = [asdict(c) for c in self.per_code]
+        d["certificates"] = {name: {side: c.to_dict() for side, c in sides.items()}
+                             for name, sides in self.certificates.items()}
+        return copy.deepcopy(d)
 
     def to_json(self) -> str:
+        """:meth:`to_dict` as JSON (NaN and infinities as null)."""
         return json.dumps(finite_json(self.to_dict()), indent=2)
 
     def format_table(self) -> str:
@@ -136,15 +184,14 @@ class AnalysisReport:
                          + ", ".join(self.parameter_names))
             cont = ("certified (parametric Krawczyk branch enclosures)"
                     if self.continuation_certified else "NOT certified")
-            if self.continuation_stats.get("certificates") == "skipped":
+            if self.continuation_stats and self.continuation_stats.certificates_skipped:
                 cont = "not certified separately (step 2 proves the branch over the box)"
             visited = ("" if self.codes_total == 1 << m else
                        f" (predicted walk: {self.codes_total} of {1 << m} codes visited)")
             lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved"
                          f"{visited}, continuation {cont}")
-        n_cert = sum(int(c.get("certified", False)) for sides in self.certificates.values()
-                     for c in sides.values())
-        n_sides = sum(len(sides) for sides in self.certificates.values())
+        n_cert = sum(c.certified for c in self.certificate_list)
+        n_sides = len(self.certificate_list)
         detail = f" ({n_cert}/{n_sides} sides proven)" if n_sides else " (step 2 not run)"
         lines.append(f"bounds certified to alpha = {self.alpha:g}: "
                      f"{'yes' if self.certified else 'no'}{detail}")
@@ -165,9 +212,8 @@ class AnalysisReport:
             hi_c = format_code(self.upper_codes[i]) if self.upper_codes else "-"
             lines.append(f"{name:<{w}}  {self.lower[i]:>{fw}.{dec}f}  {lo_c:<{cw}}"
                          f"  {self.upper[i]:>{fw}.{dec}f}  {hi_c}")
-        missing = [f"{name} {side}: {c.get('reason', '')}"
-                   for name, sides in self.certificates.items()
-                   for side, c in sides.items() if not c.get("certified", False)]
+        missing = [f"{c.objective} {c.side}: {c.reason}"
+                   for c in self.certificate_list if not c.certified]
         if missing:
             lines.append("not certified: " + "; ".join(missing[:6])
                          + (f"; ... ({len(missing)} sides)" if len(missing) > 6 else ""))
@@ -187,8 +233,8 @@ class AnalysisReport:
         return "\n".join(lines)
 
 
-def finite_json(obj):
-    """JSON has no NaN/inf: map them to None."""
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every NaN or infinite float replaced by None (JSON has neither)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):

@@ -12,17 +12,17 @@ step is halved. Elements whose step falls below ``min_step`` are reported as fai
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Protocol
 
 import numpy as np
 
-from ..kinematics.residual import Residual
 from ..kinematics.newton import newton_batch
+from ..kinematics.residual import Residual
 from ..model.parameters import ParameterSpace
 
-__all__ = ["ContinuationResult", "Segments", "continue_batch", "certify_segments",
-           "Certifier"]
+__all__ = ["Certifier", "CertificationStats", "ContinuationResult", "ContinuationStats",
+           "Segments", "certify_segments", "continue_batch"]
 
 class Certifier(Protocol):
     """Proves continuation steps (see :class:`cdpr_accuracy.certify.enclosure.BranchCertifier`).
@@ -40,6 +40,61 @@ class Certifier(Protocol):
 
 
 @dataclass
+class CertificationStats:
+    """Counters of :func:`certify_segments`: ``certificates`` sub-steps proven or tried,
+    ``certifier_calls`` batched calls, ``subdivision_depth`` deepest halving,
+    ``budget_exhausted`` (certificates or seconds) left steps uncertified."""
+
+    certificates: int = 0
+    certifier_calls: int = 0
+    subdivision_depth: int = 0
+    budget_exhausted: bool = False
+
+
+@dataclass
+class ContinuationStats:
+    """Counters of one step-1 walk (docs/method.md §6).
+
+    ``steps`` accepted and ``halvings`` rejected continuation steps,
+    ``newton_iterations`` corrector iterations, ``strategy`` of the walk;
+    ``predicted_codes`` and ``local_search_rounds`` for the predicted walk;
+    ``certification`` the step certificates (None: not run), ``certify_time`` (s);
+    ``certificates_skipped``: not run because step 2 proves the branch
+    (docs/method.md §6.4); ``redo_codes`` / ``redo_time`` (s): codes re-walked with
+    certified steps. ``None`` fields did not apply and are left out of :meth:`to_dict`.
+    """
+
+    strategy: str
+    steps: int = 0
+    halvings: int = 0
+    newton_iterations: int = 0
+    predicted_codes: int | None = None
+    local_search_rounds: int | None = None
+    certification: CertificationStats | None = None
+    certify_time: float | None = None
+    redo_codes: int | None = None
+    redo_time: float | None = None
+    certificates_skipped: bool = False
+
+    def to_dict(self) -> dict:
+        """The JSON form: the counters that applied; ``certificates`` is
+        ``"skipped"`` when the step certificates were skipped."""
+        d: dict = {"steps": self.steps, "halvings": self.halvings,
+                   "newton_iterations": self.newton_iterations, "strategy": self.strategy}
+        for name in ("predicted_codes", "local_search_rounds"):
+            if getattr(self, name) is not None:
+                d[name] = getattr(self, name)
+        if self.certification is not None:
+            d.update(asdict(self.certification))
+        for name in ("certify_time", "redo_codes", "redo_time"):
+            if getattr(self, name) is not None:
+                d[name] = getattr(self, name)
+        if self.certificates_skipped:
+            d["certificates"] = "skipped"
+        return d
+
+
+@dataclass
 class ContinuationResult:
     """``y`` (B, N) final unknowns, ``success`` (B,), ``steps`` accepted steps,
     ``halvings`` rejected steps, ``newton_iterations`` total corrector iterations,
@@ -52,7 +107,7 @@ class ContinuationResult:
     newton_iterations: int
     certified_steps: int
     message: str = ""
-    segments: "Segments | None" = None
+    segments: Segments | None = None
 
 
 @dataclass
@@ -67,7 +122,7 @@ class Segments:
     p_b: np.ndarray
 
     @staticmethod
-    def concatenate(parts: "list[Segments]") -> "Segments":
+    def concatenate(parts: list[Segments]) -> Segments:
         return Segments(*[np.concatenate([getattr(p, f) for p in parts])
                           for f in ("owner", "y_a", "y_b", "p_a", "p_b")])
 
@@ -183,7 +238,8 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                      certifier: Certifier, pieces: int | None = None, max_depth: int = 12,
                      tol: float = 1e-13, max_newton: int = 12,
                      max_certificates: int | None = None,
-                     max_seconds: float = 10.0, chunk: int = 256) -> tuple[np.ndarray, dict]:
+                     max_seconds: float = 10.0, chunk: int = 256
+                     ) -> tuple[np.ndarray, CertificationStats]:
     """Certify accepted continuation steps a posteriori, in a few batched calls.
 
     Each step is cut into ``pieces`` sub-steps (interior solutions by Newton); every
@@ -192,7 +248,7 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     batched call), up to ``max_depth`` times. Returns ``ok`` (S,): the step is proven
     to follow one branch from ``y_a`` to ``y_b``; and statistics. When more than
     ``max_certificates`` certificates would be needed, the remaining steps are left
-    uncertified and ``stats["budget_exhausted"]`` is set (default budget: 20
+    uncertified and ``budget_exhausted`` is set in the statistics (default budget: 20
     certificates per step, at least 5000); likewise after ``max_seconds`` (checked
     between batches of ``chunk`` sub-steps, which also bounds the memory used).
     ``pieces=None`` takes the certifier's own ``pieces``.
@@ -200,8 +256,7 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
     t_start = time.perf_counter()
     n_seg = len(segs)
     ok = np.ones(n_seg, dtype=bool)
-    stats = {"certificates": 0, "certifier_calls": 0, "subdivision_depth": 0,
-             "budget_exhausted": False}
+    stats = CertificationStats()
     if n_seg == 0:
         return ok, stats
     if max_certificates is None:
@@ -212,11 +267,11 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                                  tol, max_newton)
     sid = np.repeat(np.arange(n_seg), pieces)
     for depth in range(max_depth + 1):
-        stats["subdivision_depth"] = depth
+        stats.subdivision_depth = depth
         good = np.zeros(len(sid), dtype=bool)
-        if (stats["certificates"] + int(valid.sum()) > max_certificates
+        if (stats.certificates + int(valid.sum()) > max_certificates
                 or time.perf_counter() - t_start > max_seconds):
-            stats["budget_exhausted"] = True
+            stats.budget_exhausted = True
             ok[sid] = False
             break
         rows = np.flatnonzero(valid)
@@ -226,11 +281,11 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
                 out_of_time = True
                 break
             sel = rows[start:start + chunk]
-            stats["certifier_calls"] += 1
-            stats["certificates"] += len(sel)
+            stats.certifier_calls += 1
+            stats.certificates += len(sel)
             good[sel] = certifier(ya[sel], yb[sel], pa[sel], pb[sel])
         if out_of_time:
-            stats["budget_exhausted"] = True
+            stats.budget_exhausted = True
             ok[sid[~good]] = False
             break
         ok[sid[~valid]] = False                 # a piece end that Newton could not reach

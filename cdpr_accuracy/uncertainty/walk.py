@@ -22,16 +22,16 @@ dependencies); the plain walk (``strategy="all"``) visits every code.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..kinematics.newton import newton_batch
 from ..kinematics.residual import Residual, rotation_log, rotation_matrix
 from ..kinematics.solvers import MIN_FX, KinematicsResult
-from ..kinematics.newton import newton_batch
 from ..model.parameters import ParameterSpace
-from .continuation import Certifier, Segments, certify_segments, continue_batch
+from .continuation import Certifier, ContinuationStats, Segments, certify_segments, continue_batch
 
 __all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS",
            "MAX_PREDICTED_PARAMETERS", "STRATEGIES"]
@@ -95,7 +95,7 @@ class WalkResult:
     tau_a_max: np.ndarray
     tau_b_min: np.ndarray
     tau_b_max: np.ndarray
-    stats: dict = field(default_factory=dict)
+    stats: ContinuationStats = field(default_factory=lambda: ContinuationStats("all"))
     elapsed: float = 0.0
 
     def vertex_arrays(self) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +178,7 @@ class ExtremalWalk:
         y = np.full((n_codes, res.size), np.nan)
         solved = np.zeros(n_codes, dtype=bool)
         attempted = np.zeros(n_codes, dtype=bool)
-        stats = {"steps": 0, "halvings": 0, "newton_iterations": 0, "strategy": self.strategy}
+        stats = ContinuationStats(self.strategy)
         messages = []
         parent_of = np.full(n_codes, -1)
         seg_parts: list[Segments] = []
@@ -186,9 +186,9 @@ class ExtremalWalk:
         def account(cr, owner_codes):
             s = cr.segments
             seg_parts.append(Segments(owner_codes[s.owner], s.y_a, s.y_b, s.p_a, s.p_b))
-            stats["steps"] += cr.steps
-            stats["halvings"] += cr.halvings
-            stats["newton_iterations"] += cr.newton_iterations
+            stats.steps += cr.steps
+            stats.halvings += cr.halvings
+            stats.newton_iterations += cr.newton_iterations
             if cr.message:
                 messages.append(cr.message)
 
@@ -234,7 +234,7 @@ class ExtremalWalk:
             self._predicted(solve, y, solved, attempted, codes, parent_all, stats)
         certified = np.zeros(n_codes, dtype=bool)
         if on_float is not None:
-            on_float(self._summarise(y.copy(), solved.copy(), certified.copy(), dict(stats),
+            on_float(self._summarise(y.copy(), solved.copy(), certified.copy(), replace(stats),
                                      list(messages), time.perf_counter() - t0, attempted))
         if self.certifier is not None:
             t_c = time.perf_counter()
@@ -244,8 +244,8 @@ class ExtremalWalk:
             ok, cstats = certify_segments(res, space, segs, self.certifier,
                                           max_certificates=self.certificate_budget,
                                           max_seconds=min(10.0, left))
-            stats.update(cstats)
-            stats["certify_time"] = time.perf_counter() - t_c
+            stats.certification = cstats
+            stats.certify_time = time.perf_counter() - t_c
             seg_ok = np.ones(n_codes, dtype=bool)
             np.logical_and.at(seg_ok, segs.owner, ok)
             # the start: a unique solution near the nominal state, at the nominal parameters
@@ -265,7 +265,7 @@ class ExtremalWalk:
                 self._redo_certified(y, solved, certified, parent_of, stats, attempted,
                                      lowered)
             if solved.any() and not certified[solved].all():
-                why = (" (certification budget exhausted)" if cstats.get("budget_exhausted")
+                why = (" (certification budget exhausted)" if cstats.budget_exhausted
                        else "")
                 messages.append(f"{int((solved & ~certified).sum())} code(s) reached without "
                                 f"a continuation certificate{why}: their values may belong to "
@@ -323,8 +323,8 @@ class ExtremalWalk:
             best = new_best
             cand = np.unique(best)
             targets = list((cand[:, None] ^ bits[None, :]).reshape(-1)) + list(cand)
-        stats["predicted_codes"] = int(attempted.sum())
-        stats["local_search_rounds"] = rounds
+        stats.predicted_codes = int(attempted.sum())
+        stats.local_search_rounds = rounds
 
     def _n_objectives(self) -> int:
         return self.res.dof + 2 * self.res.n
@@ -376,8 +376,8 @@ class ExtremalWalk:
             solved[good] = True
             certified[good] = True
             redone += int(todo.size)
-        stats["redo_codes"] = redone
-        stats["redo_time"] = time.perf_counter() - t0
+        stats.redo_codes = redone
+        stats.redo_time = time.perf_counter() - t0
 
     def _summarise(self, y, solved, certified, stats, messages, elapsed,
                    attempted: np.ndarray) -> WalkResult:

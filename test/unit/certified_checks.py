@@ -9,8 +9,8 @@ SAMPLE_SLACK = 1e-12
 def check_certified_against_step1(rep):
     """Every certified interval contains the step-1 extremum and exceeds it by <= alpha."""
     alpha = rep.alpha
-    solved = [pc for pc in rep.per_code if pc["solved"]]
-    err = np.array([pc["error"] for pc in solved])
+    solved = [pc for pc in rep.per_code if pc.solved]
+    err = np.array([pc.error for pc in solved])
     for k, name in enumerate(rep.dof_names):
         lo, hi = err[:, k].min(), err[:, k].max()
         assert rep.lower[k] <= lo and hi <= rep.upper[k], name
@@ -18,7 +18,7 @@ def check_certified_against_step1(rep):
     t = rep.tensions
     for key, mins, maxs in (("winch", t.winch_min, t.winch_max),
                             ("platform", t.platform_min, t.platform_max)):
-        vals = np.array([pc[key] for pc in solved])
+        vals = np.array([getattr(pc, key) for pc in solved])
         assert np.all(np.array(mins) <= vals.min(axis=0))
         assert np.all(vals.max(axis=0) <= np.array(maxs))
         assert np.all(vals.min(axis=0) - np.array(mins) <= alpha)

@@ -69,7 +69,7 @@ def test_direct_newton_fails_where_certified_continuation_succeeds(published):
     cert = BranchCertifier(space)
     ok, stats = certify_segments(res, space, cr.segments, cert)
     assert ok.all()
-    assert stats["subdivision_depth"] >= 1               # the certificate needed halving
+    assert stats.subdivision_depth >= 1               # the certificate needed halving
     # the continued solution is an equilibrium: a fresh DK from it agrees
     _, e = space.cable_parameters(pb)
     dk = solve_direct_kinematics(sc.robot, ik.lengths, e[0], initial_pose=cr.y[0, :3],
@@ -126,7 +126,7 @@ def test_walk_recovers_with_in_loop_certification_when_the_budget_is_tiny(publis
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
     plain = ExtremalWalk(space, ik).run()
     walk = ExtremalWalk(space, ik, BranchCertifier(space), certificate_budget=1).run()
-    assert walk.stats["budget_exhausted"] and walk.stats["redo_codes"] == 15
+    assert walk.stats.certification.budget_exhausted and walk.stats.redo_codes == 15
     assert walk.certified_path and walk.certified_codes.all()
     np.testing.assert_allclose(walk.error, plain.error, atol=1e-11)
 

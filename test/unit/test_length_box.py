@@ -60,7 +60,7 @@ def test_shipped_length_box_is_certified_and_sound():
     assert len(rep.parameter_names) == 12 and rep.lower_codes == []
     for name, sides in rep.certificates.items():
         for side, c in sides.items():
-            assert c["certified"] and abs(c["bound"] - c["best"]) <= rep.alpha, (name, side)
+            assert c.certified and abs(c.bound - c.best) <= rep.alpha, (name, side)
     box = np.array(sc.nominal.lengths_box)
     err = check_box_sound(sc.robot, sc.uncertainty, box[:, 0], box[:, 1], rep,
                           np.random.default_rng(1), 60)
@@ -77,7 +77,7 @@ def test_shipped_length_box_is_certified_and_sound():
                           centre, sc.robot.young_moduli)
     nom = solve_direct_kinematics(sc.robot, centre)
     for k, dof in enumerate(rep.dof_names):
-        bp = np.array(rep.certificates[dof]["max"]["best_point"])
+        bp = np.array(rep.certificates[dof]["max"].best_point)
         lv, dv, ev = bp[:4], bp[4:8], bp[8:12]
         pts = np.array([np.r_[ev, lv + dv], np.r_[sc.robot.young_moduli, lv]])
         cr = continue_batch(res, full, np.repeat(nom.y[None], 2, 0),

@@ -168,8 +168,8 @@ def test_modulus_and_length_uncertainty_together(modulus_scenario):
     assert tuple(rep.lower_codes[0]) == (1, -1, -1, 1, -1, 1, 1, -1)
     # every code is listed with its pose error and both tensions
     assert len(rep.per_code) == 256
-    errs = np.array([c["error"] for c in rep.per_code])
+    errs = np.array([c.error for c in rep.per_code])
     np.testing.assert_allclose(errs.min(axis=0), rep.lower)
     np.testing.assert_allclose(errs.max(axis=0), rep.upper)
-    winch = np.array([c["winch"] for c in rep.per_code])
+    winch = np.array([c.winch for c in rep.per_code])
     np.testing.assert_allclose(winch.min(axis=0), rep.tensions.winch_min)

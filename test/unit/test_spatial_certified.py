@@ -74,7 +74,7 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     rep = analyze_scenario(sc, certify=True, max_time=300)
     assert rep.success and rep.certified, rep.message
     assert not rep.continuation_certified
-    assert rep.continuation_stats["certificates"] == "skipped"
+    assert rep.continuation_stats.certificates_skipped
     assert "not certified separately" in rep.format_table()
     n_sides = sum(len(s) for s in rep.certificates.values())
     assert n_sides == 44
@@ -83,8 +83,8 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     # the certified bound is within alpha of it
     for sides in rep.certificates.values():
         for c in sides.values():
-            assert c["certified"] and c["best_point"] is not None
-            assert abs(c["bound"] - c["best"]) <= rep.alpha
+            assert c.certified and c.best_point is not None
+            assert abs(c.bound - c.best) <= rep.alpha
     assert _check_samples(sc, rep, 300, seed=2) == 301
 
 
@@ -100,12 +100,12 @@ def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
     assert rep.success and rep.certified, rep.message
     assert len(rep.parameter_names) == 16 and rep.codes_solved == rep.codes_total
     assert f"of {2 ** 16} codes visited" in rep.format_table()     # the predicted walk
-    assert rep.continuation_stats["certificates"] == "skipped"
+    assert rep.continuation_stats.certificates_skipped
     assert sum(len(s) for s in rep.certificates.values()) == 44
     assert rep.verification_stats["roots"] > 1          # the cover path was taken
     for sides in rep.certificates.values():
         for c in sides.values():
-            assert c["certified"] and abs(c["bound"] - c["best"]) <= rep.alpha
+            assert c.certified and abs(c.bound - c.best) <= rep.alpha
     # the length tolerance widens the bounds beyond the modulus-only case
     assert np.all(np.array(rep.upper) - np.array(rep.lower) > 0)
     assert _check_samples(sc, rep, 200, seed=6) == 201

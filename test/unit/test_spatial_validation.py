@@ -450,8 +450,8 @@ def test_step1_analysis_of_the_real_robots_runs(path):
     lo, hi = np.array(rep.lower), np.array(rep.upper)
     assert np.all(lo <= 0) and np.all(hi >= 0) and np.all(hi - lo > 0)
     # every code's pose is an equilibrium at its moduli (the report's lengths)
-    k = int(np.argmin(np.array([c["error"][2] for c in rep.per_code])))
-    code = np.array(rep.per_code[k]["code"])
+    k = int(np.argmin(np.array([c.error[2] for c in rep.per_code])))
+    code = np.array(rep.per_code[k].code)
     bounds = sc.uncertainty.young_modulus_bounds
     young = np.where(code > 0, bounds[:, 1], bounds[:, 0])
     dk = solve_direct_kinematics(sc.robot, rep.lengths, young_moduli=young,

@@ -43,9 +43,9 @@ def test_published_length_case_is_certified(length_report):
     assert rep.success and rep.certified and rep.status == "ok", rep.message
     assert len(sides(rep)) == 2 * (3 + 2 * 4)
     for name, side, c in sides(rep):
-        assert c["certified"] and c["reason"] == "" and c["boxes"] > 0, (name, side)
+        assert c.certified and c.reason == "" and c.boxes > 0, (name, side)
         # the bound is within alpha of a value proven to be attained
-        assert abs(c["bound"] - c["best"]) <= rep.alpha, (name, side)
+        assert abs(c.bound - c.best) <= rep.alpha, (name, side)
     check_certified_against_step1(rep)
     for k, name in enumerate(rep.dof_names):
         lo_txt, hi_txt = LENGTH_TABLE[name]
@@ -65,7 +65,7 @@ def test_stiff_modulus_case_is_certified_to_1e_9():
     assert rep.alpha == 1e-9
     assert rep.certified and rep.status == "ok", rep.message
     assert rep.continuation_certified
-    assert all(c["certified"] for _, _, c in sides(rep))
+    assert all(c.certified for _, _, c in sides(rep))
     check_certified_against_step1(rep)
     # the extrema are at vertices and of the order of 5e-5 m: no tolerance hides them
     assert 1e-5 < rep.upper[0] < 1e-4
@@ -96,15 +96,15 @@ def test_too_small_budget_is_not_certified():
                   redundancy=sc.nominal.redundancy, budget=Budget(max_boxes=2))
     assert rep.success and not rep.certified and rep.status == "not_certified"
     assert "budget exhausted" in rep.message
-    open_sides = [c for _, _, c in sides(rep) if not c["certified"]]
+    open_sides = [c for _, _, c in sides(rep) if not c.certified]
     assert open_sides
     for c in open_sides:
-        assert "budget exhausted" in c["reason"] and np.isnan(c["bound"])
+        assert "budget exhausted" in c.reason and np.isnan(c.bound)
     # uncertified sides keep the step-1 candidates, never a claimed bound
     step1 = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
                     redundancy=sc.nominal.redundancy, certify=False)
     for k, name in enumerate(rep.dof_names):
-        if not rep.certificates[name]["max"]["certified"]:
+        if not rep.certificates[name]["max"].certified:
             assert rep.upper[k] == step1.upper[k]
     rep_t = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
                     redundancy=sc.nominal.redundancy, budget=Budget(max_time=1e-9))
@@ -191,13 +191,13 @@ def test_interior_extremum_found_refined_and_certified(interior_case):
     sc, unc, rep = interior_case
     assert rep.success and rep.certified, rep.message
     cert = rep.certificates["x"]["max"]
-    step1_max = max(pc["error"][0] for pc in rep.per_code)
+    step1_max = max(pc.error[0] for pc in rep.per_code)
     # step 1 (the two vertices) misses the maximum by more than alpha
-    assert cert["bound"] - step1_max > 1.5 * rep.alpha
-    assert rep.upper[0] == cert["bound"]
+    assert cert.bound - step1_max > 1.5 * rep.alpha
+    assert rep.upper[0] == cert.bound
     # the proven maximiser lies strictly inside the range
     space = ParameterSpace(sc.robot, unc, np.array(rep.lengths), sc.robot.young_moduli)
-    l0 = cert["best_point"][0]
+    l0 = cert.best_point[0]
     assert space.lower[0] + 1e-3 < l0 < space.upper[0] - 1e-3
     # dense sampling of the branch: never above the bound, and within alpha of it
     res = Residual(sc.robot)
@@ -207,8 +207,8 @@ def test_interior_extremum_found_refined_and_certified(interior_case):
                         np.repeat(space.nominal_vector()[None], len(ps), 0), ps, None)
     assert cr.success.all()
     x = cr.y[:, 0] - rep.nominal_pose[0]
-    assert x.max() <= cert["bound"] + 1e-12
-    assert cert["bound"] - x.max() <= rep.alpha
+    assert x.max() <= cert.bound + 1e-12
+    assert cert.bound - x.max() <= rep.alpha
     assert np.argmax(x) not in (0, len(ps) - 1)
 
 

@@ -59,7 +59,7 @@ def test_predicted_walk_finds_the_plain_walks_extrema(config_dir, name, tol):
         assert visited[getattr(pred, f)].all()
     # the per-code values of the visited codes are those of the plain walk
     np.testing.assert_allclose(pred.error, plain.error[pred.codes], rtol=0, atol=1e-12)
-    assert pred.stats["strategy"] == "predicted" and plain.stats["strategy"] == "all"
+    assert pred.stats.strategy == "predicted" and plain.stats.strategy == "all"
 
 
 def test_predicted_walk_visits_fewer_codes_when_there_are_many(config_dir):
