@@ -20,8 +20,10 @@ test-slow:
 	tools/bootstrap.sh --colcon
 	CDPR_SLOW_TESTS=1 $(PYTHON) -m pytest test -m slow
 
+# The same two commands as test/test_lint.py (paths in ruff.toml and mypy.ini).
 lint: bootstrap
-	$(PYTHON) -m ruff check cdpr_accuracy test
+	$(PYTHON) -m ruff check
+	$(PYTHON) -m mypy
 
 bench: bootstrap
 	@set -e; found=0; for f in bench/*.py; do \

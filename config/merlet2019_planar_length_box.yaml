@@ -1,5 +1,5 @@
 # The published planar robot (config/merlet2019_planar.yaml; Merlet, IROS 2019) with a
-# box of nominal rest lengths instead of one nominal state (MODEL.md section 6): the
+# box of nominal rest lengths instead of one nominal state (docs/method.md §9): the
 # commanded lengths range over +-1 mm around the published IK lengths (a short motion
 # segment), the real ones differ from them by up to +-0.1 mm, and the moduli lie in
 # [4.95e6, 5e6] Pa. The analysis bounds X_r(l + d, E) - X_n(l) over the whole box.

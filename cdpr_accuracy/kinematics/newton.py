@@ -19,7 +19,8 @@ __all__ = ["newton_batch"]
 def newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
                  tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Undamped Newton corrections on a batch; returns (y, converged mask, iterations).
-    ``y`` (B, N) is updated in place (pass a copy to keep it)."""
+    ``y`` (B, N) is updated in place (pass a copy to keep it).
+    """
     l0, e = space.cable_parameters(p)
     conv = np.zeros(len(y), dtype=bool)
     alive = np.ones(len(y), dtype=bool)
@@ -34,10 +35,10 @@ def newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndar
         ok = np.isfinite(hnorm)
         alive[idx[~ok]] = False
         try:
-            step = np.linalg.solve(ev.jac[ok], -ev.h[ok][..., None])[..., 0]
+            step = np.linalg.solve(ev.dh_dy()[ok], -ev.h[ok][..., None])[..., 0]
         except np.linalg.LinAlgError:
             step = np.full_like(y[idx[ok]], np.nan)
-            for k, (jk, hk) in enumerate(zip(ev.jac[ok], ev.h[ok])):
+            for k, (jk, hk) in enumerate(zip(ev.dh_dy()[ok], ev.h[ok], strict=True)):
                 try:
                     step[k] = np.linalg.solve(jk, -hk)
                 except np.linalg.LinAlgError:

@@ -1,4 +1,4 @@
-"""The square residual ``H(X, F; L0, E)`` of the robot statics, with analytic Jacobians.
+"""The square residual ``H(X, F; L0, E)`` of the statics and its Jacobians (docs/method.md §3).
 
 Unknowns ``y = (X, Fx_1..Fx_n, Fz_1..Fz_n)`` (pose in the robot's dof order, then the
 forces on the cables at B, N). Equations (rows), in this order:
@@ -111,6 +111,12 @@ class ResidualEval:
     horizontal: np.ndarray
     vertical: np.ndarray
 
+    def dh_dy(self) -> np.ndarray:
+        """``jac``, which every evaluation with ``jacobian=True`` (the default) has."""
+        if self.jac is None:
+            raise ValueError("the residual was evaluated without its Jacobian")
+        return self.jac
+
 
 class Residual:
     """``H(X, F; L0, E)`` for one robot description; batched evaluation."""
@@ -151,7 +157,8 @@ class Residual:
     def evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
                  jacobian: bool = True, parameter_jacobian: bool = False) -> ResidualEval:
         """Evaluate H (and Jacobians) at unknowns ``y`` (B, N), rest lengths ``l0`` (B, n)
-        (m) and moduli ``young`` (B, n) (Pa)."""
+        (m) and moduli ``young`` (B, n) (Pa).
+        """
         robot = self.robot
         n = self.n
         y = np.atleast_2d(np.asarray(y, dtype=float))

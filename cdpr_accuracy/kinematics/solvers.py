@@ -1,13 +1,16 @@
-"""Direct and inverse kinematics of the sagging-cable robot (Newton on the one residual).
+"""Direct and inverse kinematics on the one residual (docs/method.md §4).
 
-Failures are values, not exceptions: every solver returns a :class:`KinematicsResult`
-with ``success``, a ``status`` string, a human ``message`` and iteration counts, in
-the manner of ``scipy.optimize.OptimizeResult``.
+:func:`solve_direct_kinematics` (pose and forces from rest lengths, damped Newton)
+and :func:`solve_inverse_kinematics` (rest lengths and forces at a pose, with a
+redundancy resolution). Failures are values: every solver returns a
+:class:`KinematicsResult` with ``success``, a ``status``, a ``message`` and iteration
+counts, in the manner of ``scipy.optimize.OptimizeResult``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,6 +28,10 @@ __all__ = ["KinematicsResult", "solve_direct_kinematics", "solve_inverse_kinemat
 MIN_FX = 1e-9
 
 
+def _empty() -> np.ndarray:
+    return np.empty(0)
+
+
 @dataclass
 class KinematicsResult:
     """Result of a DK/IK solve. Units: m, rad, N, Pa.
@@ -33,24 +40,24 @@ class KinematicsResult:
     ``lengths`` the rest lengths L0; ``tau_a``/``tau_b`` the tensions at the winch
     exit point A and at the platform attachment B; ``y`` the packed unknowns of the
     residual. ``status`` is one of ``converged``, ``slack``, ``vertical``,
-    ``singular``, ``max_iterations``, ``invalid_input``, ``inconsistent``.
+    ``singular``, ``max_iterations``, ``invalid_input``, ``inconsistent``. The arrays
+    of a failed solve are empty.
     """
 
     success: bool
     status: str
     message: str
-    pose: np.ndarray | None = None
-    fx: np.ndarray | None = None
-    fz: np.ndarray | None = None
-    lengths: np.ndarray | None = None
-    young_moduli: np.ndarray | None = None
-    tau_a: np.ndarray | None = None
-    tau_b: np.ndarray | None = None
-    y: np.ndarray | None = None
+    pose: np.ndarray = field(default_factory=_empty)
+    fx: np.ndarray = field(default_factory=_empty)
+    fz: np.ndarray = field(default_factory=_empty)
+    lengths: np.ndarray = field(default_factory=_empty)
+    young_moduli: np.ndarray = field(default_factory=_empty)
+    tau_a: np.ndarray = field(default_factory=_empty)
+    tau_b: np.ndarray = field(default_factory=_empty)
+    y: np.ndarray = field(default_factory=_empty)
     iterations: int = 0
     residual_norm: float = float("nan")
     redundancy: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 def _fail(status: str, message: str, **kw) -> KinematicsResult:
@@ -109,7 +116,7 @@ def _newton(res: Residual, y0: np.ndarray, l0: np.ndarray, young: np.ndarray,
         return y, 0, "slack", "residual not finite at the initial guess (slack cable)"
     for it in range(1, max_iter + 1):
         try:
-            step = np.linalg.solve(ev.jac[0], -ev.h[0])
+            step = np.linalg.solve(ev.dh_dy()[0], -ev.h[0])
         except np.linalg.LinAlgError:
             return y, it, "singular", "singular Jacobian (singular configuration)"
         if not np.all(np.isfinite(step)):
@@ -148,24 +155,30 @@ def _result_from_y(res: Residual, y, l0, young, status, message, it, redundancy=
                             redundancy=redundancy)
 
 
-def _validate_vector(v, size: int, what: str, positive: bool = False):
+
+
+def _validate_vector(v: Any, size: int, what: str, positive: bool = False
+                     ) -> tuple[np.ndarray, str]:
+    """``v`` as a float vector of ``size`` values, and "" or why it is not one (the
+    vector is then empty).
+    """
     try:
         arr = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
-        return None, f"{what}: must be {size} numbers, got {v!r}"
+        return np.empty(0), f"{what}: must be {size} numbers, got {v!r}"
     if arr.ndim != 1:
-        return None, f"{what}: must be a flat list of {size} numbers, got shape {arr.shape}"
+        return np.empty(0), f"{what}: must be a flat list of {size} numbers, got shape {arr.shape}"
     if arr.size != size:
-        return None, f"{what}: expected {size} values, got {arr.size}"
+        return np.empty(0), f"{what}: expected {size} values, got {arr.size}"
     if not np.all(np.isfinite(arr)):
-        return None, f"{what}: contains NaN or infinity"
+        return np.empty(0), f"{what}: contains NaN or infinity"
     if positive and np.any(arr <= 0):
         i = int(np.flatnonzero(arr <= 0)[0])
-        return None, f"{what}[{i}]: must be positive, got {arr[i]!r}"
+        return np.empty(0), f"{what}[{i}]: must be positive, got {arr[i]!r}"
     return arr, ""
 
 
-def _moduli(robot: RobotModel, young_moduli):
+def _moduli(robot: RobotModel, young_moduli: ArrayLike | None) -> tuple[np.ndarray, str]:
     """The moduli to use (Pa): the given ones, validated, or the robot's nominal ones."""
     young = robot.young_moduli if young_moduli is None else young_moduli
     return _validate_vector(young, robot.n_cables, "young_moduli", positive=True)
@@ -323,7 +336,8 @@ def solve_inverse_kinematics(robot: RobotModel, pose: ArrayLike, redundancy: Red
 
 def _scaled_robot(robot: RobotModel, lam: float) -> RobotModel:
     """The robot with cable weights scaled by lam and compliances by lam (lam = 0:
-    massless inextensible cables, lam = 1: the robot itself)."""
+    massless inextensible cables, lam = 1: the robot itself).
+    """
     from ..model.robot import CableSpec
 
     if lam == 1.0:
@@ -335,7 +349,8 @@ def _scaled_robot(robot: RobotModel, lam: float) -> RobotModel:
 
 def _ik_system(res: Residual, pose, young, kind: str, idx, n: int, dof: int):
     """IK equations and Jacobian in z = (L0, Fx, Fz) plus the resolution rows
-    ``q(z) - target`` (q = Fz or L0 of the named cables)."""
+    ``q(z) - target`` (q = Fz or L0 of the named cables).
+    """
     n_eq = 2 * n + dof + len(idx)
 
     def system(z, target):
@@ -343,8 +358,9 @@ def _ik_system(res: Residual, pose, young, kind: str, idx, n: int, dof: int):
         ev = res.evaluate(res.pack(pose, fx, fz)[None], l0[None], young[None],
                           parameter_jacobian=True)
         jac = np.zeros((n_eq, 3 * n))
+        assert ev.jac_l0 is not None        # parameter_jacobian=True
         jac[:2 * n + dof, :n] = ev.jac_l0[0]
-        jac[:2 * n + dof, n:] = ev.jac[0][:, dof:]
+        jac[:2 * n + dof, n:] = ev.dh_dy()[0][:, dof:]
         col = 2 * n + idx if kind == "fixed_vertical_force" else idx
         jac[2 * n + dof + np.arange(len(idx)), col] = 1.0
         return np.concatenate([ev.h[0], z[col] - target]), jac
@@ -387,7 +403,8 @@ def _gauss_newton(system, z, target, n_unknowns: int, tol: float, max_iter: int)
 
 def _continue_targets(system, z, start, final, tol, max_iter, accept=None):
     """Gauss-Newton continuation of the resolution targets from ``start`` to ``final``
-    (adaptive steps); returns (z, status, message, iterations, reached fraction)."""
+    (adaptive steps); returns (z, status, message, iterations, reached fraction).
+    """
     s_done, step, total = 0.0, 1.0, 0
     msg = "converged"
     while s_done < 1.0:
@@ -408,8 +425,9 @@ def _continue_targets(system, z, start, final, tol, max_iter, accept=None):
 
 
 def _complementing_cables(robot: RobotModel, pose) -> np.ndarray:
-    """n - dof cables whose tensions, once fixed, determine the straight-cable tension
-    distribution (pivots of a QR factorisation of the wrench null space)."""
+    """N - dof cables whose tensions, once fixed, determine the straight-cable tension
+    distribution (pivots of a QR factorisation of the wrench null space).
+    """
     from scipy.linalg import qr
 
     n, dof = robot.n_cables, robot.dof

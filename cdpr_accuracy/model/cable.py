@@ -1,37 +1,14 @@
-"""Irvine elastic catenary: the one cable model of the package.
+"""Irvine elastic catenary: the one cable model of the package (docs/method.md §2).
 
-Conventions (MODEL.md section 1): the cable hangs in the vertical plane through
-its winch exit point A and its platform attachment B. In that plane the origin
-is at A, the horizontal axis points from A towards B and z points up. ``(Fx, Fz)``
-is the force (N) applied **on the cable at B by the platform**; a taut cable has
-``Fx > 0``. ``L0`` is the rest length (m), ``E`` the Young modulus (Pa), ``A0`` the
-cross-section area (m^2) and ``w = mu g`` the weight per unit length (N/m).
-
-The closed form of the published model is
-
-    x = Fx L0 / (E A0) + (Fx / w) (asinh(Fz/Fx) - asinh((Fz - w L0)/Fx))
-    z = Fz L0 / (E A0) - w L0^2 / (2 E A0) + (tau_B - tau_A) / w.
-
-Substituting ``t = V / Fx`` for the vertical force ``V`` along the cable, every
-quantity of the model is a *mean over t in [b, a]* of one of five elementary
-functions, with ``a = Fz/Fx``, ``b = (Fz - w L0)/Fx`` and ``d = a - b = w L0 / Fx``::
-
-    x / L0      = Fx c + mean(1 / s)              s = sqrt(1 + t^2), c = 1/(E A0)
-    z / L0      = (Fz - w L0/2) c + mean(t / s)
-    dx/dFx      = L0 c + (L0/Fx) mean(t^2 / s^3)
-    dx/dFz      = dz/dFx = -(L0/Fx) mean(t / s^3)
-    dz/dFz      = L0 c + (L0/Fx) mean(1 / s^3)
-
-Written this way the three behaviours are one model: ``w -> 0`` (``d -> 0``, the
-interval [b, a] shrinks to a point, the purely elastic cable) and additionally
-``E -> inf`` (``c = 0``, the ideal cable) are evaluated without any division by
-``w`` and without cancellation. Means are computed with a 12-point Gauss-Legendre
-rule when the interval is short compared with its distance to the singularities
-``t = +-i`` (the rule is then exact to rounding), and with cancellation-free
-rearrangements of the closed forms otherwise.
-
-All functions are numpy-vectorised: every argument may be an array, and they
-broadcast together.
+The cable hangs in the vertical plane through its winch exit point A and its platform
+attachment B; in that plane the origin is at A, the horizontal axis points from A
+towards B and z points up. ``(Fx, Fz)`` is the force (N) applied on the cable at B
+by the platform (taut: ``Fx > 0``); ``L0`` the rest length (m), ``E`` the Young
+modulus (Pa), ``A0`` the cross-section (m^2), ``w = mu g`` the weight per length
+(N/m). Every quantity is a mean over ``t in [b, a]`` (``a = Fz/Fx``,
+``b = (Fz - w L0)/Fx``) of an elementary function, so the elastic (``w -> 0``) and
+ideal (``E -> inf``) cables are the model's own limits. All functions are
+numpy-vectorised and broadcast their arguments.
 """
 
 from __future__ import annotations

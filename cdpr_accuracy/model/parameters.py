@@ -1,8 +1,9 @@
-"""Uncertain parameters and status codes.
+"""The uncertain parameters of a robot and the status codes (docs/method.md §5).
 
-A *status code* is a sign vector ``S in {-1, +1}^m`` over the m uncertain parameters
-(+1: the parameter at its upper bound, -1: at its lower bound). Codes are stored as
-integers: bit j set <=> ``S_j = +1``.
+:class:`ParameterSpace` is the box of uncertain moduli ``E_<cable>`` (Pa) and rest
+lengths ``L0_<cable>`` (m) around the nominal state. A *status code* is a sign vector
+``S in {-1, +1}^m`` (+1: the parameter at its upper bound), stored as an integer whose
+bit j is set when ``S_j = +1``.
 """
 
 from __future__ import annotations

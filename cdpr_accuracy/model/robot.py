@@ -1,6 +1,6 @@
 """Frozen robot description and uncertainty model (the "Model" of a Model/Data split).
 
-Frames (REP-103): world frame with z up; gravity along -z. The platform frame has
+Frames (REP-103, docs/method.md §1): world frame with z up; gravity along -z. The platform frame has
 its origin at the platform's centre of mass C. A planar robot lives in the
 vertical x-z plane of the world frame; internally it is embedded in 3-D with
 y = 0 so that one residual serves both kinds of robot.
@@ -39,7 +39,8 @@ def _frozen(a) -> np.ndarray:
 class CableSpec:
     """One cable: winch exit point ``anchor`` (world frame, m), attachment point
     ``attachment`` (platform frame relative to C, m), ``diameter`` (m),
-    ``linear_density`` mu (kg/m) and nominal ``young_modulus`` E (Pa)."""
+    ``linear_density`` mu (kg/m) and nominal ``young_modulus`` E (Pa).
+    """
 
     name: str
     anchor: np.ndarray
@@ -78,7 +79,7 @@ class RobotModel:
 
     @classmethod
     def build(cls, name: str, planar: bool, gravity: float, mass: float,
-              cables: list[CableSpec]) -> "RobotModel":
+              cables: list[CableSpec]) -> RobotModel:
         """Assemble the derived arrays. ``cables`` hold 3-D anchor/attachment vectors."""
         return cls(
             name=name, planar=planar, gravity=float(gravity), mass=float(mass),
@@ -114,7 +115,7 @@ class RobotModel:
             raise KeyError(f"unknown cable name {name!r}; known cables: "
                            f"{', '.join(self.cable_names)}") from None
 
-    def replace_moduli(self, young_moduli) -> "RobotModel":
+    def replace_moduli(self, young_moduli) -> RobotModel:
         """Copy with other nominal moduli (Pa), one per cable."""
         e = np.asarray(young_moduli, dtype=float)
         cables = [CableSpec(c.name, c.anchor, c.attachment, c.diameter, c.linear_density,
@@ -123,10 +124,11 @@ class RobotModel:
         return replace(out, attachment_radius=self.attachment_radius)
 
     def rotated_attachments(self, attachments: np.ndarray, radius: np.ndarray
-                            ) -> "RobotModel":
+                            ) -> RobotModel:
         """Copy whose attachment points (platform frame, m) are the float ``attachments``
         (n, 3), with the boxes ``attachments +- radius`` holding the exact points (for
-        a platform frame turned by a rotation known only to rounding)."""
+        a platform frame turned by a rotation known only to rounding).
+        """
         cables = [CableSpec(c.name, c.anchor, np.array(b, dtype=float), c.diameter,
                             c.linear_density, c.young_modulus)
                   for c, b in zip(self.cables, np.asarray(attachments, dtype=float))]

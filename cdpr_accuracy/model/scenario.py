@@ -27,7 +27,8 @@ REDUNDANCY_KINDS = ("fixed_vertical_force", "fixed_lengths", "min_tension_norm")
 
 class _Loader(yaml.SafeLoader):
     """Safe loader that reads ``5.0e6`` and ``1e-5`` as floats (YAML 1.2 style);
-    PyYAML's YAML 1.1 resolver would return them as strings."""
+    PyYAML's YAML 1.1 resolver would return them as strings.
+    """
 
 
 _Loader.add_implicit_resolver(
@@ -74,7 +75,8 @@ class Redundancy:
 @dataclass(frozen=True)
 class NominalSpec:
     """Nominal state: a pose with an IK resolution, rest lengths (DK), or a box of rest
-    lengths ``lengths_box`` ((lo, hi) per cable, m; MODEL.md section 6)."""
+    lengths ``lengths_box`` ((lo, hi) per cable, m; docs/method.md §9).
+    """
 
     pose: tuple[float, ...] | None
     lengths: tuple[float, ...] | None
@@ -92,7 +94,8 @@ class AnalysisSpec:
     ``max_time`` (s) / ``max_boxes``: budget of step 2 (exhausted: not certified);
     ``walk``: the step-1 strategy, ``"auto"`` (every code up to 2^12, the predicted
     extremal codes beyond), ``"all"`` or ``"predicted"``
-    (:mod:`cdpr_accuracy.uncertainty.walk`)."""
+    (:mod:`cdpr_accuracy.uncertainty.walk`).
+    """
 
     alpha: float = defaults.ALPHA
     certify: bool = defaults.CERTIFY
@@ -245,7 +248,7 @@ def _robot_from_dict(d: dict) -> RobotModel:
     return RobotModel.build(name, planar, gravity, mass, cables)
 
 
-def _uncertainty_from_dict(d: dict, robot: RobotModel) -> UncertaintyModel:
+def _uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel:
     n = robot.n_cables
     if d is None:
         d = {}

@@ -1,12 +1,9 @@
-"""Certified continuation of solutions of ``H(y; p) = 0`` along straight parameter paths.
+"""Batched continuation of ``H(y; p) = 0`` along parameter paths (docs/method.md §6.1, §6.2).
 
-Algorithm A of the method (MODEL.md section 4), batched: every element of a batch
-moves its parameter vector from ``p_from`` to ``p_to`` in steps ``eps`` of the path
-parameter ``s in [0, 1]``. A step is an Euler predictor along the solution tangent
-``dy/ds = -J_y^-1 J_p (p_to - p_from)`` followed by Newton corrections; it is
-accepted only if a *certifier* proves that one solution branch connects the two
-ends (see :func:`cdpr_accuracy.certify.krawczyk.certify_segments`); otherwise the
-step is halved. Elements whose step falls below ``min_step`` are reported as failed.
+:func:`continue_batch` moves every element of a batch from ``p_from`` to ``p_to``:
+Euler predictor along ``dy/ds = -J_y^-1 J_p (p_to - p_from)``, Newton corrector,
+step halving on failure. :func:`certify_segments` proves the accepted steps a
+posteriori with a :class:`Certifier` (one branch joins the two ends of each step).
 """
 
 from __future__ import annotations
@@ -27,7 +24,8 @@ __all__ = ["Certifier", "CertificationStats", "ContinuationResult", "Continuatio
 class Certifier(Protocol):
     """Proves continuation steps (see :class:`cdpr_accuracy.certify.enclosure.BranchCertifier`).
 
-    ``pieces``: into how many sub-steps :func:`certify_segments` first cuts a step."""
+    ``pieces``: into how many sub-steps :func:`certify_segments` first cuts a step.
+    """
 
     pieces: int
 
@@ -43,7 +41,8 @@ class Certifier(Protocol):
 class CertificationStats:
     """Counters of :func:`certify_segments`: ``certificates`` sub-steps proven or tried,
     ``certifier_calls`` batched calls, ``subdivision_depth`` deepest halving,
-    ``budget_exhausted`` (certificates or seconds) left steps uncertified."""
+    ``budget_exhausted`` (certificates or seconds) left steps uncertified.
+    """
 
     certificates: int = 0
     certifier_calls: int = 0
@@ -78,7 +77,8 @@ class ContinuationStats:
 
     def to_dict(self) -> dict:
         """The JSON form: the counters that applied; ``certificates`` is
-        ``"skipped"`` when the step certificates were skipped."""
+        ``"skipped"`` when the step certificates were skipped.
+        """
         d: dict = {"steps": self.steps, "halvings": self.halvings,
                    "newton_iterations": self.newton_iterations, "strategy": self.strategy}
         for name in ("predicted_codes", "local_search_rounds"):
@@ -98,7 +98,8 @@ class ContinuationStats:
 class ContinuationResult:
     """``y`` (B, N) final unknowns, ``success`` (B,), ``steps`` accepted steps,
     ``halvings`` rejected steps, ``newton_iterations`` total corrector iterations,
-    ``certified_steps`` steps accepted with a certificate."""
+    ``certified_steps`` steps accepted with a certificate.
+    """
 
     y: np.ndarray
     success: np.ndarray
@@ -113,7 +114,8 @@ class ContinuationResult:
 @dataclass
 class Segments:
     """Accepted steps of a continuation: ``owner`` (S,) batch index, the unknowns
-    ``y_a``/``y_b`` (S, N) and parameters ``p_a``/``p_b`` (S, m) at both ends."""
+    ``y_a``/``y_b`` (S, N) and parameters ``p_a``/``p_b`` (S, m) at both ends.
+    """
 
     owner: np.ndarray
     y_a: np.ndarray
@@ -178,7 +180,7 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
         jp = _parameter_jacobian(ev, space)                       # (b, N, m)
         rhs = -np.einsum("bnm,bm->bn", jp, pb - pa)
         try:
-            tangent = np.linalg.solve(ev.jac, rhs[..., None])[..., 0]
+            tangent = np.linalg.solve(ev.dh_dy(), rhs[..., None])[..., 0]
         except np.linalg.LinAlgError:
             tangent = np.zeros_like(rhs)
         tangent = np.where(np.isfinite(tangent), tangent, 0.0)
@@ -217,7 +219,8 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
 
 def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):
     """Cut steps into k pieces; interior solutions by Newton from the Euler predictor.
-    Returns the piece ends (W*k rows each) and a mask of pieces with converged ends."""
+    Returns the piece ends (W*k rows each) and a mask of pieces with converged ends.
+    """
     w = len(ya)
     t = np.arange(k + 1) / k
     pts_p = pa[:, None, :] + t[None, :, None] * (pb - pa)[:, None, :]        # (W, k+1, m)

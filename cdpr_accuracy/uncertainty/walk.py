@@ -1,22 +1,12 @@
-"""Step 1: the walk over all 2^m status codes (MODEL.md section 4).
+"""Step 1: the walk over the status codes (docs/method.md §6).
 
-The nominal state is first moved to the vertex "all +1" by certified continuation
-(moduli already sit at their upper bounds; rest lengths move from nominal to
-nominal + tolerance). The hypercube is then visited breadth-first by layers: every
-code of layer k (k parameters at their lower bound) is continued from its
-neighbour in layer k-1 obtained by raising its lowest lowered parameter, and a
-whole layer is solved as one batch. The min and max over the codes of every pose
-component and tension are the *candidate* extrema of step 2.
-
-``strategy="predicted"`` visits only the codes that can be extremal to first order:
-the sensitivities of every pose component and tension at the centre of the box
-(central differences of the float branch) give, by their signs, the code of each
-one's predicted minimum and maximum; a 1-flip local search then moves each candidate
-to a code none of whose neighbours is better. Only those codes and their chains of
-parents (the same steps as in the plain walk) are solved, so 2^16 codes cost a few
-hundred steps. It is exact whenever every extremum over the vertices is a 1-flip
-local optimum reached from the first-order prediction (true for monotone
-dependencies); the plain walk (``strategy="all"``) visits every code.
+:class:`ExtremalWalk` moves the nominal state to the vertex "all +1", then solves the
+codes breadth-first, a layer per batch, each from the neighbour with its lowest
+lowered parameter raised (``strategy="all"``: every code), or only the codes that the
+first-order sensitivities predict extremal, improved by a 1-flip local search
+(``"predicted"``, §6.3). The result, :class:`WalkResult`, holds per code the
+solution, the pose error ``X_r - X_n`` (m, rad, world frame) and the tensions (N),
+and the candidate extrema over the codes that step 2 then proves.
 """
 
 from __future__ import annotations
@@ -52,7 +42,8 @@ REDO_ROUNDS = 40
 def pose_error(res: Residual, pose: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     """``X_r - X_n`` per dof (B, dof): position difference in the world frame; the
     orientation part is ``theta_r - theta_n`` (planar) or the rotation vector of
-    ``R_r R_n^T`` (spatial, world frame)."""
+    ``R_r R_n^T`` (spatial, world frame).
+    """
     pose = np.atleast_2d(pose)
     err = pose - nominal
     if not res.robot.planar:
@@ -100,7 +91,8 @@ class WalkResult:
 
     def vertex_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Solutions (2^m, N) and continuation certificates (2^m,) indexed by code, NaN /
-        False for the codes the walk did not visit."""
+        False for the codes the walk did not visit.
+        """
         n_codes = 1 << len(self.parameter_names)
         y = np.full((n_codes, self.y.shape[1]), np.nan)
         ok = np.zeros(n_codes, dtype=bool)
@@ -147,7 +139,8 @@ class ExtremalWalk:
         layer of the in-loop certified re-run of codes left uncertified; ``strategy``:
         ``"all"`` codes or the ``"predicted"`` extremal ones (module doc);
         ``max_time`` (s): time budget of the walk, certificates included (codes not
-        reached in time are unsolved, steps not certified in time uncertified)."""
+        reached in time are unsolved, steps not certified in time uncertified).
+        """
         if strategy not in STRATEGIES:
             raise ValueError(f"walk strategy must be one of {', '.join(STRATEGIES)}, "
                              f"got {strategy!r}")
@@ -164,7 +157,8 @@ class ExtremalWalk:
     def run(self, on_float: Callable[[WalkResult], None] | None = None) -> WalkResult:
         """Walk all codes. ``on_float`` (if given) first receives the result of the float
         walk, before any continuation certificate is computed (every code then
-        ``certified_codes = False``): the earliest estimate."""
+        ``certified_codes = False``): the earliest estimate.
+        """
         t0 = time.perf_counter()
         self._deadline = None if self.max_time is None else t0 + float(self.max_time)
         space, res = self.space, self.res
@@ -208,7 +202,8 @@ class ExtremalWalk:
 
         def solve(want: np.ndarray) -> None:
             """Solve the codes of ``want`` (closed under parents) not attempted yet:
-            breadth-first over the layers of lowered parameters, one batch per layer."""
+            breadth-first over the layers of lowered parameters, one batch per layer.
+            """
             todo = want & ~attempted
             for k in range(1, m + 1):
                 layer = codes[todo & (lowered == k)]
@@ -276,7 +271,8 @@ class ExtremalWalk:
     def _predicted(self, solve, y, solved, attempted, codes, parent_all, stats) -> None:
         """The ``predicted`` strategy (module doc): first-order extremal codes from the
         sensitivities at the box centre, then a 1-flip local search; ``solve`` solves
-        codes with their parent chains."""
+        codes with their parent chains.
+        """
         space, res = self.space, self.res
         m = space.m
         full = (1 << m) - 1
@@ -341,11 +337,12 @@ class ExtremalWalk:
                         attempted: np.ndarray, lowered: np.ndarray) -> None:
         """Codes whose steps could not be certified afterwards are continued again from
         their (certified) parents with the certifier inside the loop: a step is then
-        accepted only when proven, otherwise halved (MODEL.md section 4). Layer by
+        accepted only when proven, otherwise halved (docs/method.md §6). Layer by
         layer, so that children start from re-done parents; bounded by
         ``REDO_ROUNDS`` batched rounds per layer, over the ``attempted`` codes
         (``lowered``: their numbers of lowered parameters). Updates the arrays in
-        place."""
+        place.
+        """
         space, res = self.space, self.res
         m = space.m
         full = (1 << m) - 1
@@ -382,7 +379,8 @@ class ExtremalWalk:
     def _summarise(self, y, solved, certified, stats, messages, elapsed,
                    attempted: np.ndarray) -> WalkResult:
         """Per-code results and the extrema over the codes visited (all codes for the
-        plain walk, the predicted ones otherwise: only those are returned)."""
+        plain walk, the predicted ones otherwise: only those are returned).
+        """
         space, res = self.space, self.res
         codes = np.flatnonzero(attempted)
         y, solved, certified = y[codes], solved[codes], certified[codes]

@@ -425,7 +425,7 @@ def test_direct_kinematics_bad_lengths(planar, lengths, expected):
     assert r.success is False
     assert r.status == "invalid_input"
     assert expected in r.message, r.message
-    assert r.pose is None
+    assert r.pose.size == 0
 
 
 @pytest.mark.parametrize("kwargs, expected", [

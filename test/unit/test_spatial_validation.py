@@ -3,7 +3,7 @@
 The independent formulation shares nothing with :mod:`cdpr_accuracy.kinematics` or
 :mod:`cdpr_accuracy.model.cable` but the data of the robot:
 
-- the Irvine elastic catenary is the closed form of MODEL.md section 1 (``asinh`` and
+- the Irvine elastic catenary is the closed form of docs/method.md §2 (``asinh`` and
   square roots), written here again;
 - the platform equilibrium is the stationarity of the total potential energy
   (virtual work): with the forces ``F_i`` on the cables at ``B_i`` held fixed,
@@ -41,7 +41,7 @@ FORCE_RTOL = 1e-8      # relative to the largest force
 
 # -- the independent formulation ------------------------------------------------------
 def irvine(fx, fz, l0, ea, w):
-    """(x, z) of B in the cable plane (MODEL.md section 1, closed form); w > 0."""
+    """(x, z) of B in the cable plane (docs/method.md §2, closed form); w > 0."""
     x = fx * l0 / ea + fx / w * (np.arcsinh(fz / fx) - np.arcsinh((fz - w * l0) / fx))
     z = (fz * l0 / ea - w * l0 ** 2 / (2 * ea)
          + (np.sqrt(fx ** 2 + fz ** 2) - np.sqrt(fx ** 2 + (fz - w * l0) ** 2)) / w)
@@ -62,7 +62,7 @@ def rodrigues(r):
 
 
 class Independent:
-    """Robot data as plain arrays, and the statics written from MODEL.md."""
+    """Robot data as plain arrays, and the statics written from docs/method.md §3."""
 
     def __init__(self, robot: RobotModel):
         self.a = np.array(robot.anchors, dtype=float)
@@ -235,7 +235,7 @@ def test_spatial_ik_and_dk_match_the_independent_formulation(robot_case):
         np.testing.assert_allclose(dk.pose, p_i, rtol=0, atol=POSE_TOL)
         np.testing.assert_allclose(dk.fx, fx_d, rtol=0, atol=FORCE_RTOL * fmax)
         np.testing.assert_allclose(dk.fz, fz_d, rtol=0, atol=FORCE_RTOL * fmax)
-        # the tensions at both ends follow from the forces (MODEL.md section 1)
+        # the tensions at both ends follow from the forces (docs/method.md §2)
         w = ind.w
         np.testing.assert_allclose(dk.tau_b, np.hypot(fx_d, fz_d), rtol=1e-9)
         np.testing.assert_allclose(dk.tau_a, np.hypot(fx_d, fz_d - w * l0), rtol=1e-9)
