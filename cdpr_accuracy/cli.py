@@ -24,8 +24,8 @@ __all__ = ["main"]
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from .model.scenario import ScenarioError, load_scenario
     from .analysis import analyze_scenario
+    from .model.scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
@@ -170,7 +170,8 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
 def _batch_options(p: argparse.ArgumentParser, unit: str) -> None:
     """--no-certify, --alpha, --max-time and --quiet of the commands that analyse many
-    inputs (replay: per sample, workspace: per cell)."""
+    inputs (replay: per sample, workspace: per cell).
+    """
     p.add_argument("--no-certify", action="store_true", help="step-1 estimates only")
     p.add_argument("--alpha", type=float, default=None, help="accuracy of the bounds")
     p.add_argument("--max-time", type=float, default=None,

@@ -22,17 +22,18 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from . import messages as mf
-from .uncertainty.verify import Budget
+from .analysis import analyze
 from .model.scenario import Scenario
 from .report import AnalysisReport
-from .analysis import analyze
+from .uncertainty.verify import Budget
 
 __all__ = ["ReplayError", "ReplaySummary", "replay", "msg_definitions", "typestore",
            "BOUNDS_TOPIC", "TENSIONS_TOPIC", "BOUNDS_TYPE", "TENSIONS_TYPE", "PARAMS_TYPE"]
@@ -55,7 +56,8 @@ class ReplayError(RuntimeError):
 @dataclass
 class ReplaySummary:
     """Counts of one replay: ``inputs`` messages read on the topic, ``outputs`` results
-    written (one per input), per status name, and the elapsed time (s)."""
+    written (one per input), per status name, and the elapsed time (s).
+    """
 
     inputs: int = 0
     outputs: int = 0
@@ -67,7 +69,8 @@ class ReplaySummary:
 def msg_definitions() -> dict[str, str]:
     """Text of the three ``cdpr_accuracy_msgs`` message definitions, from the installed
     interface package (``share/cdpr_accuracy_msgs/msg`` under ``AMENT_PREFIX_PATH`` or
-    this interpreter's prefix) or, in a source checkout, ``msg_defs/msg``."""
+    this interpreter's prefix) or, in a source checkout, ``msg_defs/msg``.
+    """
     roots = [Path(p) / "share" / "cdpr_accuracy_msgs" / "msg"
              for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     roots += [Path(sys.prefix) / "share" / "cdpr_accuracy_msgs" / "msg",
@@ -229,7 +232,8 @@ def _progress(total: int, progress) -> Callable[[int], None]:
 def _update_description(reader, conn, raw, current: Scenario | None, overrides: dict):
     """A RobotParameters message: the new scenario (its analysis settings those of
     ``current``, ``alpha > 0`` of the message replacing alpha), or ``current`` when the
-    message is bad. Without a ``current`` description the defaults with ``overrides``."""
+    message is bad. Without a ``current`` description the defaults with ``overrides``.
+    """
     try:
         msg = reader.deserialize(raw, conn.msgtype)
         base = current if current is not None else _minimal_base(msg, overrides)
@@ -251,7 +255,8 @@ def _minimal_base(msg, overrides: dict) -> Scenario:
 def _analyse_raw(reader, conn, raw, log_time: int, scenario: Scenario | None,
                  cache: dict):
     """One input message to (report, stamp, lengths): never raises. ``cache`` maps
-    (description, lengths) to reports already computed."""
+    (description, lengths) to reports already computed.
+    """
     stamp = (log_time // 1_000_000_000, log_time % 1_000_000_000)
     robot = scenario.robot if scenario is not None else None
     alpha = scenario.analysis.alpha if scenario is not None else math.nan
