@@ -3,12 +3,12 @@ robot model is built must be a clear InputError (it was an OverflowError that es
 the robot_parameters callback and stopped the node)."""
 
 import types
+from pathlib import Path
 
 import pytest
 
 from cdpr_accuracy import messages as mf
 from cdpr_accuracy.model.scenario import load_scenario
-from pathlib import Path
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

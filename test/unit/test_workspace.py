@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cdpr_accuracy.analysis import analyze
 from cdpr_accuracy.cli import main
 from cdpr_accuracy.model.scenario import load_scenario, scenario_from_dict
-from cdpr_accuracy.analysis import analyze
 from cdpr_accuracy.workspace import GridError, WorkspaceGrid, analyze_workspace
 
 GRID = "x=-0.1:0.1:3,z=-0.25:-0.15:2"
@@ -119,7 +119,7 @@ def test_process_pool_and_dask_give_the_same_numbers(scenario, serial):
     # come out a few ulps off (measured <= 4e-16 m on the bounds, also in a plain
     # python that imports codac and restores round-to-nearest; the elementwise numpy
     # functions and LAPACK give identical bits there, the cause is not found yet)
-    for a, b in zip(_numbers(serial), _numbers(pooled)):
+    for a, b in zip(_numbers(serial), _numbers(pooled), strict=True):
         assert a[:5] == b[:5]
         np.testing.assert_allclose(np.hstack(a[5:]), np.hstack(b[5:]), rtol=1e-12,
                                    atol=1e-15)
