@@ -1,21 +1,10 @@
-"""Test-only fault injection of the node (not part of the ROS interface).
+"""Test-only fault injection of the node (not part of the ROS interface; never on a robot).
 
-The environment variable ``CDPR_ACCURACY_FAULT_INJECTION`` is read **once**, when the
-node starts. Unset or empty, nothing is injected and every hook is a no-op (one
-dictionary lookup). It is a comma-separated list of faults:
-
-- ``raise@S``: the worker raises ``InjectedFault`` for a ``cable_lengths`` sample whose
-  header stamp has ``sec == S``, before its analysis starts;
-- ``raise_after_estimate@S``: the same, right after the step-1 estimate of that sample
-  was published (an exception in the middle of a computation);
-- ``hold@S:T``: the worker sleeps ``T`` seconds before analysing the sample with
-  ``sec == S`` (a long computation at a known moment, its configuration snapshot
-  already taken);
-- ``service_raise@N``: the ``N``-th ``~/analyze_pose`` call (1-based) raises inside the
-  service worker.
-
-Tests use it to check that an exception or a long computation gives an error result,
-that the worker recovers and that a shutdown is not held up. Never set it on a robot.
+``CDPR_ACCURACY_FAULT_INJECTION`` is read once at node start; unset or empty, every hook
+is a no-op. A comma-separated list of ``raise@S`` (the sample with stamp ``sec == S``
+raises before its analysis), ``raise_after_estimate@S`` (after its estimate),
+``hold@S:T`` (the worker sleeps ``T`` s first) and ``service_raise@N`` (the ``N``-th
+``~/analyze_pose`` call raises). See docs/ros.md.
 """
 
 from __future__ import annotations

@@ -1,15 +1,9 @@
 """The node's compute worker: one thread, a bounded queue, counters (no ROS import).
 
-The executor thread only validates input and submits jobs; every analysis runs here.
-Queue policies for jobs waiting while one computes:
-
-- ``latest`` (default): at most one job waits; a new one replaces it (latest wins);
-- ``fifo``: up to ``queue_size`` jobs wait in order; when full the oldest is dropped.
-
-Every submitted job is either run (then counted as ``completed`` or ``failed``) or
-``replaced``, so ``submitted == completed + failed + replaced + waiting + running``.
-A job's exception is caught, counted, handed to the job's ``on_error`` and the worker
-goes on with the next job.
+Jobs run one at a time; while one runs, ``latest`` keeps only the newest waiting job,
+``fifo`` up to ``queue_size`` (the oldest dropped). Every job is run (``completed`` or
+``failed``: its exception goes to ``on_error`` and the worker goes on) or ``replaced``.
+See docs/ros.md.
 """
 
 from __future__ import annotations
@@ -17,8 +11,8 @@ from __future__ import annotations
 import collections
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 __all__ = ["Job", "Worker", "QUEUE_POLICIES"]
 
@@ -97,19 +91,22 @@ class Worker:
         return self._thread.is_alive()
 
     def idle(self) -> bool:
+        """Nothing runs and nothing waits."""
         with self._cond:
             return self._running is None and not self._queue
 
     def stop(self, timeout: float = 1.0) -> None:
         """Stop after the running job (waiting jobs are discarded); wait at most
         ``timeout`` s for it (the thread is a daemon: a computation still running when
-        the process exits is abandoned)."""
+        the process exits is abandoned).
+        """
         self.request_stop()
         self.join(timeout)
 
     def request_stop(self) -> None:
         """Ask the thread to stop after the running job and discard the waiting ones
-        (returns at once; several workers can be asked before any is waited for)."""
+        (returns at once; several workers can be asked before any is waited for).
+        """
         with self._cond:
             self._stop = True
             self._queue.clear()

@@ -1,4 +1,6 @@
-"""The ROS-free parts of the node: the worker queue and the message contents."""
+"""The parts of the node that run without a ROS graph: the worker queue, the message
+contents, and the messages built by cdpr_accuracy/ros/diagnostics.py, markers.py and the
+parameter descriptors of node.py (those skip without the ROS message packages)."""
 
 import threading
 import time
@@ -9,10 +11,10 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy import messages as mf
+from cdpr_accuracy.analysis import analyze, analyze_scenario
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.ros.worker import Job, Worker
-from cdpr_accuracy.analysis import analyze, analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -198,3 +200,83 @@ def test_analyze_hands_out_the_float_estimate_before_certifying(scenario):
     analyze(scenario.robot, scenario.uncertainty, lengths=lengths, certify=False,
             on_estimate=lambda e: seen.append(e))
     assert seen == []
+
+
+def _ros(name):
+    """A ROS module, or skip (the ROS-free part of the suite runs without them)."""
+    return pytest.importorskip(name)
+
+
+def test_diagnostic_status_keys_and_levels():
+    msg = _ros("diagnostic_msgs.msg")
+    from cdpr_accuracy.ros.config import build_config
+    from cdpr_accuracy.ros.diagnostics import COUNTERS, TIMES, diagnostic_status
+
+    cfg = build_config({"scenario_file": str(CONFIG / "merlet2019_planar.yaml")})
+    w = Worker()
+    try:
+        st = w.state()
+    finally:
+        w.stop()
+    counts = dict.fromkeys(COUNTERS, 0)
+    counts["samples_received"] = 3
+    times = dict.fromkeys(TIMES, float("nan"))
+    status = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg)
+    assert status.name == "cdpr_accuracy: analysis worker"
+    assert status.hardware_id == cfg.scenario.robot.name
+    assert (status.level, status.message) == (msg.DiagnosticStatus.OK, "idle")
+    values = {kv.key: kv.value for kv in status.values}
+    assert list(values) == [
+        "worker_state", "running_for", "queue_depth", "queue_policy", "samples_received",
+        "samples_invalid", "samples_analysed", "samples_replaced", "samples_failed",
+        "worker_exceptions", "robot_parameters_accepted", "robot_parameters_rejected",
+        "service_calls", "service_failed", "workspace_goals", "workspace_rejected",
+        "workspace_failed", "workspace_state", "last_estimate_time", "last_result_time",
+        "last_service_time", "last_workspace_time", "last_error", "robot",
+        "description_version", "alpha", "certify"]
+    assert values["samples_received"] == "3" and values["workspace_state"] == "idle"
+    assert values["last_result_time"] == "nan" and values["running_for"] == "0.000"
+    assert values["alpha"] == f"{cfg.alpha:g}" and values["certify"] == "True"
+    status = diagnostic_status("n", True, st, counts, times, "x" * 300, "2/9 cells", cfg)
+    assert (status.level, status.message) == (msg.DiagnosticStatus.WARN, "x" * 200)
+    assert {kv.key: kv.value for kv in status.values}["workspace_state"] == "2/9 cells"
+    status = diagnostic_status("n", False, st, counts, times, "x", "", cfg)
+    assert (status.level, status.message) == (msg.DiagnosticStatus.ERROR,
+                                              "worker thread stopped")
+
+
+def test_markers_are_the_cables_and_the_error_box(scenario):
+    vis = _ros("visualization_msgs.msg")
+    Time = _ros("builtin_interfaces.msg").Time
+    from cdpr_accuracy.ros.markers import marker_array
+
+    robot = scenario.robot
+    rep = analyze_scenario(scenario, certify=False)
+    arr = marker_array(rep, robot, Time(sec=7), "map", 5)
+    cables, box = arr.markers[:-1], arr.markers[-1]
+    assert [m.text for m in cables] == list(robot.cable_names)
+    for i, m in enumerate(cables):
+        assert (m.ns, m.id, m.type) == ("cables", i, vis.Marker.LINE_STRIP)
+        assert len(m.points) == 5 and m.header.frame_id == "map" and m.header.stamp.sec == 7
+        assert (m.points[0].x, m.points[0].z) == (robot.anchors[i][0], robot.anchors[i][2])
+    assert (box.ns, box.type) == ("error_box", vis.Marker.CUBE)
+    assert (box.color.r, box.color.g, box.color.b) == (0.9, 0.8, 0.1)   # not certified
+    failed = mf.failed_report(robot, "bad", 1e-5, rep.lengths)
+    assert mf.error_box(failed) is None
+
+
+def test_parameter_descriptors_carry_the_table():
+    _ros("rclpy")
+    from cdpr_accuracy.ros.config import PARAMETERS
+    from cdpr_accuracy.ros.node import parameter_descriptor
+
+    for spec in PARAMETERS.values():
+        desc = parameter_descriptor(spec)
+        assert desc.description == spec.description
+        ranges = list(desc.floating_point_range) + list(desc.integer_range)
+        if spec.range is None:
+            assert ranges == []
+        else:
+            (rng,) = ranges
+            assert (rng.from_value, rng.to_value, rng.step) == (*spec.range, 0)
+            assert bool(desc.floating_point_range) == (spec.type is float)
