@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import fsolve
 
-from cdpr_accuracy.certify.enclosure import BranchCertifier
+from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario

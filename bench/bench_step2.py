@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cdpr_accuracy.certify.enclosure import BranchCertifier
-from cdpr_accuracy.uncertainty.verify import Budget, objectives_for, verify_extrema
+from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import load_scenario, parse_yaml, scenario_from_dict
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.uncertainty.verify import Budget, objectives_for, verify_extrema
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk, pose_error
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -47,7 +47,7 @@ def combined_scenario():
 def dense_sampling(space: ParameterSpace, nominal, grid: int):
     """Extrema of the pose error over a grid of grid^m parameter vectors (float)."""
     res = Residual(space.robot)
-    axes = [np.linspace(lo, hi, grid) for lo, hi in zip(space.lower, space.upper)]
+    axes = [np.linspace(lo, hi, grid) for lo, hi in zip(space.lower, space.upper, strict=True)]
     ps = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, space.m)
     cr = continue_batch(res, space, np.repeat(nominal.y[None], len(ps), 0),
                         np.repeat(space.nominal_vector()[None], len(ps), 0), ps, None)
@@ -84,7 +84,7 @@ def run_case(name, sc, grid, max_time):
         n_ok = sum(int(a.certified) + int(b.certified) for a, b in v.sides.values())
         what = "step 2: 6 pose extrema" if label == "pose" else "step 2: all 22 sides"
         print(f"  {what:<34} {t:>9.3f}s {t / t_base:>10.2f}x  {n_ok}/{n_sides} "
-              f"({v.stats['boxes']} boxes, {v.stats['roots']} root enclosures)"
+              f"({v.stats.boxes} boxes, {v.stats.roots} root enclosures)"
               + ("" if v.certified else f" - {v.message}"))
     print(f"  {'dof':<6} {'sampled min':>13} {'certified min':>14} {'sampled max':>13} "
           f"{'certified max':>14}")

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 import cdpr_accuracy.uncertainty.walk as walk_mod
-from cdpr_accuracy.certify.enclosure import BranchCertifier
+from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
 from cdpr_accuracy.model.parameters import ParameterSpace
@@ -64,8 +64,8 @@ def certified_row(sc, base: float, max_time: float) -> None:
     tm = rep.timings
     row("certified analysis (step 1 + step 2)", t, base, rep.codes_total,
         f"certified: {rep.certified} ({n_cert}/{n_sides} sides; step 1 {tm.get('step1', 0):.1f} s,"
-        f" step 2 {tm.get('step2', 0):.1f} s, {st.get('roots', 0)} roots, "
-        f"{st.get('enclosures', 0)} enclosures){'' if rep.certified else ': ' + rep.message}")
+        f" step 2 {tm.get('step2', 0):.1f} s, {st.roots if st else 0} roots, "
+        f"{st.enclosures if st else 0} enclosures){'' if rep.certified else ': ' + rep.message}")
 
 
 def row(label: str, t: float, base: float, codes: int, note: str = "") -> None:

@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .certify.enclosure import BranchCertifier
+from .certify.branch_certifier import BranchCertifier
 from .certify.interval import IntervalArray as IA
 from .certify.interval import round_up
 from .certify.interval_residual import IntervalResidual
@@ -194,7 +194,7 @@ def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
     vertex_y, vertex_ok = walk.vertex_arrays()
     vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
     rep.certificates = {name: {"min": lo, "max": hi} for name, (lo, hi) in vr.sides.items()}
-    rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
+    rep.verification_stats = vr.stats
     for k, name in enumerate(rep.dof_names):
         lo, hi = vr.sides[name]
         if lo.certified:
@@ -256,7 +256,7 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
                        l_hi: ArrayLike, alpha: float = defaults.ALPHA,
                        budget: Budget | None = None) -> AnalysisReport:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
-    nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (MODEL.md section 6), the length
+    nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (docs/method.md §9), the length
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
     nominal moduli; the branch is the one through the DK at the centre of the box.
     Planar robots."""
@@ -290,9 +290,9 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
         return base
     rep = base
     rep.success = True
-    rep.parameter_names = list(vr.stats.get("parameters", []))
+    rep.parameter_names = list(vr.stats.parameters or [])
     rep.certificates = {name: {"min": a, "max": b} for name, (a, b) in vr.sides.items()}
-    rep.verification_stats = dict(vr.stats, elapsed=vr.elapsed)
+    rep.verification_stats = vr.stats
 
     def side(c):        # the proven bound, else the best proven attained value
         return c.bound if c.certified else c.best

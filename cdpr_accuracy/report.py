@@ -20,7 +20,7 @@ from typing import Any
 
 from .model.robot import RobotModel
 from .uncertainty.continuation import ContinuationStats
-from .uncertainty.verify import SideCertificate
+from .uncertainty.verify import SideCertificate, VerificationStats
 
 __all__ = ["AnalysisReport", "CodeResult", "SideCertificate", "Status", "TensionReport",
            "finite_json", "format_code"]
@@ -98,6 +98,9 @@ class AnalysisReport:
     nominal rest lengths analysed (docs/method.md §9): ``X_n`` then depends on the
     lengths, ``nominal_pose``/``lengths`` are at its centre, and there are no status
     codes (no step 1). ``per_code``: a :class:`CodeResult` per status code visited.
+    ``verification_stats``: the step-2
+    :class:`~cdpr_accuracy.uncertainty.verify.VerificationStats` (None when step 2
+    did not run).
     """
 
     success: bool
@@ -125,7 +128,7 @@ class AnalysisReport:
     continuation_stats: ContinuationStats | None = None
     per_code: list[CodeResult] = field(default_factory=list)
     certificates: dict[str, dict[str, SideCertificate]] = field(default_factory=dict)
-    verification_stats: dict[str, Any] = field(default_factory=dict)
+    verification_stats: VerificationStats | None = None
     lengths_box: list[list[float]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -151,6 +154,8 @@ class AnalysisReport:
         d["tensions"] = self.tensions.to_dict() if self.tensions else None
         d["continuation_stats"] = (self.continuation_stats.to_dict()
                                    if self.continuation_stats else {})
+        vs = self.verification_stats
+        d["verification_stats"] = dict(vs.to_dict(), elapsed=vs.elapsed) if vs else {}
         d["per_code"] = [asdict(c) for c in self.per_code]
         d["certificates"] = {name: {side: c.to_dict() for side, c in sides.items()}
                              for name, sides in self.certificates.items()}

@@ -1,9 +1,13 @@
-"""Suite-wide guard: every test runs in IEEE round-to-nearest.
+"""Suite-wide guard: every test runs in the floating-point environment of a plain process.
 
-``import codac`` switches the process to round-upward (FE_UPWARD). The interval
-module is correct in every rounding mode, but the float solvers, ``repr(float)``
-(hence JSON output) and the reference numbers assume round-to-nearest, so the mode
-is restored after collection and before every test.
+``import codac`` switches the process to round-upward (FE_UPWARD) and the x87 unit to
+53-bit precision. The interval module is correct in every rounding mode, but the
+float solvers, ``repr(float)`` (hence JSON output) and the reference numbers assume
+round-to-nearest, and the numbers of the node (a process that never imports codac)
+are compared bit for bit with the library's in the test process: x87 code in the
+linear algebra rounds differently at 53 bits. So the whole environment saved before
+``import codac`` (``fegetenv``: rounding mode, x87 control word, MXCSR) is restored
+after collection and before every test.
 """
 
 import ctypes
@@ -21,10 +25,15 @@ if os.environ.get("CI"):
 
 _LIBM = ctypes.CDLL(ctypes.util.find_library("m"))
 FE_TONEAREST = 0
+# fenv_t (32 bytes on x86-64 glibc, 8 on aarch64), saved before codac is imported
+_PLAIN_ENV = ctypes.create_string_buffer(256)
+if _LIBM.fegetenv(_PLAIN_ENV) != 0 or _LIBM.fegetround() != FE_TONEAREST:
+    raise RuntimeError("the test process does not start in round-to-nearest")
 
 
 def restore_round_to_nearest() -> None:
-    _LIBM.fesetround(FE_TONEAREST)
+    """The floating-point environment of a plain process (round-to-nearest)."""
+    _LIBM.fesetenv(_PLAIN_ENV)
 
 
 # Import codac once, first, and undo its rounding-mode switch before any test module

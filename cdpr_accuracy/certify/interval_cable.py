@@ -1,12 +1,14 @@
-"""Interval extension of the cable model (docs/method.md §2, §11).
+"""Interval extension of the cable model (docs/method.md §2.5, §11).
 
 The formulas of :mod:`cdpr_accuracy.model.cable`, evaluated in outward-rounded
 interval arithmetic (:mod:`cdpr_accuracy.certify.interval`) on boxes of forces
-``Fx, Fz`` (N), rest lengths ``L0`` (m) and moduli ``E`` (Pa). Each of the five
-means of the model is enclosed twice and the enclosures intersected: by the closed
-forms, and by the range of the integrand over ``[b, a]`` (tight for short intervals:
-the ideal and elastic limits). ``A0 = pi d^2 / 4`` uses an enclosure of pi, so the
-enclosures hold for the data as written, not for their floating-point roundings.
+``Fx, Fz`` (N, on the cable at B, in the cable's vertical plane: origin at A,
+horizontal axis towards B, z up), rest lengths ``L0`` (m) and moduli ``E`` (Pa); the
+results are the coordinates (x, z) of B in that plane (m) and their partials. Each of
+the five means of the model is enclosed twice and the enclosures intersected: by the
+closed forms, and by the range of the integrand over ``[b, a]`` (tight for short
+intervals: the ideal and elastic limits). ``A0 = pi d^2 / 4`` uses an enclosure of pi,
+so the enclosures hold for the data as written, not for their floating-point roundings.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ def _pt(x) -> IA:
 
 def _range_increasing(f, lo: np.ndarray, hi: np.ndarray) -> IA:
     """Range of an increasing function given as an interval function ``f`` over
-    [lo, hi] (NaN bounds give the whole real line)."""
+    [lo, hi] (NaN bounds give the whole real line).
+    """
     bad = np.isnan(lo) | np.isnan(hi)
     lo2, hi2 = np.where(bad, 0.0, np.minimum(lo, hi)), np.where(bad, 0.0, np.maximum(lo, hi))
     return IA(np.where(bad, -np.inf, f(_pt(lo2)).lo), np.where(bad, np.inf, f(_pt(hi2)).hi))
@@ -130,7 +133,8 @@ class IntervalCable:
 
 def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCable:
     """Enclose x, z and their force partials over boxes (Fx must be > 0 on the box;
-    where it is not, the enclosure is the whole real line)."""
+    where it is not, the enclosure is the whole real line).
+    """
     c = 1.0 / (e * area)
     wl = w * l0
     a = fz / fx
@@ -157,7 +161,7 @@ def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCa
 
 def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> tuple[IA, IA]:
     """Enclosures of the cable-plane coordinates (x, z) of B over boxes, exact (up to
-    rounding) where the monotonicity facts of MODEL.md section 1 apply.
+    rounding) where the monotonicity facts of docs/method.md §2.3 apply.
 
     On a box whose Fz range lies entirely below ``w L0 / 2`` (or entirely above),
     every partial derivative of x and z has a constant sign: dx/dFx > 0, dz/dFz > 0,
@@ -188,7 +192,8 @@ def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> t
     # z: up in Fz; in Fx and E up below, down above; in L0 down below, up above w L0
     z_min_pt = [pick(below, fx), pick(True, fz), pick(~below, l0), pick(below, e)]
     z_max_pt = [pick(~below, fx), pick(False, fz), pick(below, l0), pick(~below, e)]
-    pts = [np.stack([a, b, c, d]) for a, b, c, d in zip(x_min_pt, x_max_pt, z_min_pt, z_max_pt)]
+    pts = [np.stack([a, b, c, d])
+           for a, b, c, d in zip(x_min_pt, x_max_pt, z_min_pt, z_max_pt, strict=True)]
     safe_fx = np.where(one_side, pts[0], 1.0)
     vert = interval_cable(IA(safe_fx), IA(pts[1]), IA(pts[2]), IA(pts[3]), area, w)
     x_lo, x_hi = vert.x.lo[0], vert.x.hi[1]
@@ -201,7 +206,8 @@ def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> t
     return x, z
 
 
-def second_derivative_means(a: IA, b: IA, with_ranges: bool = False):
+def second_derivative_means(a: IA, b: IA, with_ranges: bool = False
+                            ) -> tuple[IA, ...] | tuple[tuple[IA, ...], tuple[IA, ...]]:
     """Enclosures of the means over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2t^2)/s^5,
     t/s^5 (``s = sqrt(1 + t^2)``); with ``with_ranges`` also the four ranges of these
     functions over the hull of [b, a] (the natural extension), as a second tuple.
@@ -236,7 +242,7 @@ def second_derivative_means(a: IA, b: IA, with_ranges: bool = False):
     c = (a + b) * 0.5
     rem = (a - b).sqr() / 24.0
     out = []
-    for rg, at_c, d2 in zip(ranges, phis(c), second):
+    for rg, at_c, d2 in zip(ranges, phis(c), second, strict=True):
         mid_rule = at_c + d2 * rem
         both = rg.intersect(mid_rule)
         bad = np.isnan(both.lo) | np.isnan(both.hi)
@@ -245,7 +251,7 @@ def second_derivative_means(a: IA, b: IA, with_ranges: bool = False):
 
 
 def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
-                                 w: IA) -> tuple["IntervalCable", list[IA]]:
+                                 w: IA) -> tuple[IntervalCable, list[IA]]:
     """The natural enclosure of the cable (:func:`interval_cable`) and tight
     enclosures of its force partials ``(dx/dFx, dx/dFz, dz/dFz)`` over a box.
 
@@ -263,8 +269,8 @@ def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
     shape = np.broadcast_shapes(fx.shape, fz.shape, l0.shape, e.shape)
     boxes = [v.broadcast_to(shape) for v in (fx, fz, l0, e)]
     mids = [IA(v.mid()) for v in boxes]
-    both = interval_cable(*[concatenate([bx[None], md[None]], 0) for bx, md in zip(boxes, mids)],
-                          area, w)
+    both = interval_cable(*[concatenate([bx[None], md[None]], 0)
+                            for bx, md in zip(boxes, mids, strict=True)], area, w)
     natural = IntervalCable(*[getattr(both, f)[0] for f in IntervalCable.__dataclass_fields__])
     centre = [both.dx_dfx[1], both.dx_dfz[1], both.dz_dfz[1]]
     fx, fz, l0, e = boxes

@@ -1,9 +1,11 @@
-"""Interval extension of the residual ``H`` and the slope coordinates (docs/method.md §3, §7.3, §7.4).
+"""Interval extension of the residual H (docs/method.md §3, §7.3, §7.4, §10).
 
-:class:`IntervalResidual` evaluates :class:`~cdpr_accuracy.kinematics.residual.Residual`
-(same layout of unknowns and equations) on boxes of unknowns and parameters, with
-the cable rows from :mod:`cdpr_accuracy.certify.interval_cable`; the rotation of a
-spatial platform by interval Rodrigues series. Also the change to slope coordinates
+:class:`IntervalResidual` evaluates
+:class:`~cdpr_accuracy.kinematics.residual.Residual` (same layout of unknowns and
+equations: pose in m and rad in the world frame, z up, forces in N; rest lengths in
+m, moduli in Pa) on boxes of unknowns and parameters, with the cable rows from
+:mod:`cdpr_accuracy.certify.interval_cable`; the rotation of a spatial platform by
+interval Rodrigues series. Also the change to slope coordinates
 ``(pose, Fx, t = Fz/Fx)`` and the row rotation ``P`` of the rotated residual.
 """
 
@@ -34,7 +36,8 @@ _SERIES_TERMS = 14
 def _rodrigues_coefficients(u: IA) -> IA:
     """Enclose ``sum_k (-u)^k / (2k + j)!`` for j = 1, 2, 3 (last axis), ``u = |r|^2``:
     sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3. Valid (alternating series with
-    decreasing terms) for u <= 10; beyond, the result is the whole real line."""
+    decreasing terms) for u <= 10; beyond, the result is the whole real line.
+    """
     from math import factorial
 
     dens = (1, 2, 3)
@@ -78,7 +81,8 @@ def _is_zero(v: IA) -> bool:
 
 def small_matmul(a: IA, b: IA) -> IA:
     """Batched interval matrix product (..., i, k) @ (..., k, j); terms whose factor
-    is exactly zero (frequent: planar robots, skew matrices) are skipped."""
+    is exactly zero (frequent: planar robots, skew matrices) are skipped.
+    """
     acc = None
     for k in range(a.shape[-1]):
         ak, bk = a[..., :, k], b[..., k, :]
@@ -142,7 +146,8 @@ def _horizontal_direction(dx: IA, dy: IA) -> tuple[IA, IA]:
 @dataclass
 class IntervalResidualEval:
     """Enclosures over a box: ``h`` (B, N), ``jac`` = dH/dy (B, N, N), ``jac_l0`` and
-    ``jac_e`` = dH/dL0, dH/dE (B, N, n); ``jac_k`` = dH/dkappa, kappa = 1/E."""
+    ``jac_e`` = dH/dL0, dH/dE (B, N, n); ``jac_k`` = dH/dkappa, kappa = 1/E.
+    """
 
     h: IA
     jac: IA | None
@@ -153,9 +158,10 @@ class IntervalResidualEval:
 
 class IntervalResidual:
     """Interval extension of :class:`~cdpr_accuracy.kinematics.residual.Residual`
-    (same layout of unknowns and equations)."""
+    (same layout of unknowns and equations).
+    """
 
-    def __init__(self, robot: RobotModel):
+    def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
         self.n = robot.n_cables
         self.dof = robot.dof
@@ -180,12 +186,12 @@ class IntervalResidual:
             return pose
         lo = np.zeros(pose.shape[:-1] + (6,))
         hi = np.zeros_like(lo)
-        for j, (c, sgn) in enumerate(zip(PLANAR_POSE_COLS, PLANAR_POSE_SIGN)):
+        for j, (c, sgn) in enumerate(zip(PLANAR_POSE_COLS, PLANAR_POSE_SIGN, strict=True)):
             lo[..., c], hi[..., c] = ((pose.lo[..., j], pose.hi[..., j]) if sgn > 0
                                       else (-pose.hi[..., j], -pose.lo[..., j]))
         return IA(lo, hi)
 
-    def rotated_attachments(self, pose: IA):
+    def rotated_attachments(self, pose: IA) -> tuple[IA, IA, IA, IA, IA]:
         """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3)."""
         sp = self._spatial_pose(pose)
         r = sp[:, 3:6]
@@ -198,7 +204,8 @@ class IntervalResidual:
 
     def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True) -> IntervalResidualEval:
         """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
-        parameter boxes ``l0``, ``e`` (B, n)."""
+        parameter boxes ``l0``, ``e`` (B, n).
+        """
         with np.errstate(all="ignore"):
             return self._evaluate(y, l0, e, jacobian)
 
@@ -296,18 +303,19 @@ class IntervalResidual:
         return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
 
 
-def slope_coordinates(y, dof: int = 3):
+def slope_coordinates(y: np.ndarray | IA, dof: int = 3) -> np.ndarray | IA:
     """Unknowns ``(pose, Fx, Fz)`` to the slope coordinates ``v = (pose, Fx, t)``,
     ``t = Fz / Fx`` the slope of the cable at its platform end (float arrays or
     interval boxes, last axis N = dof + 2n; ``Fx > 0`` is the caller's condition;
-    ``dof`` 3 for planar robots, 6 for spatial ones)."""
+    ``dof`` 3 for planar robots, 6 for spatial ones).
+    """
     f = dof + (y.shape[-1] - dof) // 2
     if isinstance(y, IA):
         return concatenate([y[..., :f], y[..., f:] / y[..., dof:f]], -1)
     return np.concatenate([y[..., :f], y[..., f:] / y[..., dof:f]], -1)
 
 
-def force_coordinates(v, dof: int = 3):
+def force_coordinates(v: np.ndarray | IA, dof: int = 3) -> np.ndarray | IA:
     """Inverse of :func:`slope_coordinates`: ``Fz = Fx t``."""
     f = dof + (v.shape[-1] - dof) // 2
     if isinstance(v, IA):
@@ -315,9 +323,11 @@ def force_coordinates(v, dof: int = 3):
     return np.concatenate([v[..., :f], v[..., f:] * v[..., dof:f]], -1)
 
 
-def slope_jacobian(jac, v, dof: int = 3):
+def slope_jacobian(jac: np.ndarray | IA, v: np.ndarray | IA, dof: int = 3
+                   ) -> np.ndarray | IA:
     """``dH/dv = dH/dy . dy/dv`` (..., N, N) from ``jac = dH/dy`` and ``v``: the Fx
-    columns gain ``t dH/dFz``, the t columns are ``Fx dH/dFz`` (floats or intervals)."""
+    columns gain ``t dH/dFz``, the t columns are ``Fx dH/dFz`` (floats or intervals).
+    """
     f = dof + (v.shape[-1] - dof) // 2
     fx, t = v[..., None, dof:f], v[..., None, f:]
     jf, jz = jac[..., dof:f], jac[..., f:]
@@ -330,13 +340,15 @@ def slope_jacobian(jac, v, dof: int = 3):
 def force_derivatives(dv: IA, v: IA, dof: int = 3) -> IA:
     """Derivatives ``dy/ds = dy/dv . dv/ds`` (..., N, K) of the unknowns from those of
     the slope coordinates ``dv`` (..., N, K) over boxes ``v`` (..., N):
-    ``dFz = t dFx + Fx dt``."""
+    ``dFz = t dFx + Fx dt``.
+    """
     f = dof + (v.shape[-1] - dof) // 2
     fx, t = v[..., dof:f, None], v[..., f:, None]
     return concatenate([dv[..., :f, :], t * dv[..., dof:f, :] + fx * dv[..., f:, :]], -2)
 
 
-def rotate_rows(x, tau: np.ndarray, n: int, axis: int = -1):
+def rotate_rows(x: np.ndarray | IA, tau: np.ndarray, n: int, axis: int = -1
+                ) -> np.ndarray | IA:
     """``P x`` for the row transform ``P`` that adds ``tau_i`` times the z equation of
     cable i (row ``n + i``) to its x equation (row ``i``), along ``axis`` of ``x``
     (floats or intervals; ``tau`` (B, n) floats, B the leading axis of ``x``).
@@ -344,7 +356,8 @@ def rotate_rows(x, tau: np.ndarray, n: int, axis: int = -1):
     ``P`` is unit triangular, so ``P H = 0`` has the solutions of ``H = 0``. With
     ``tau_i`` the cable's slope, the sag's second derivatives in the force nearly
     cancel in the rotated row (the sag moves the chord across the cable, to first
-    order), which the interval Hessian of the separate rows cannot see."""
+    order), which the interval Hessian of the separate rows cannot see.
+    """
     tb = tau[(slice(None),) + (None,) * (x.ndim - 2) + (slice(None),)]
     if isinstance(x, IA):
         lo = np.moveaxis(x.lo, axis, -1).copy()

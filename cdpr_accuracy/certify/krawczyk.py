@@ -1,20 +1,16 @@
-"""Existence and uniqueness certificates: the interval Krawczyk test.
+"""The point Krawczyk test: existence and uniqueness in a box (docs/method.md §7.1).
 
-For a box ``Y`` of unknowns, a centre ``c in Y``, any real matrix ``C`` (here the
-inverse of the float Jacobian at ``c``) and a box ``P`` of parameters,
+For boxes ``Y`` (B, N) of unknowns (pose in m and rad, world frame z up, then forces
+in N), their centres ``c``, real matrices ``C`` (the inverse float Jacobians at ``c``,
+:func:`preconditioners`) and parameter boxes ``P`` (rest lengths in m, moduli in Pa),
 
     K(Y, P) = c - C H(c, P) + (I - C J(Y, P)) (Y - c).
 
-If ``K(Y, P)`` lies in the interior of ``Y``, then for **every** parameter vector
-``p in P`` the system ``H(y; p) = 0`` has exactly one solution in ``Y`` (and it lies
-in ``K``), and ``J`` is non-singular on ``Y``. With ``P`` the segment of a
-continuation step this proves that one solution branch, continuous in p, crosses
-the step: the published Kantorovich test at the start point proves less.
-
-Here the test proves tiny boxes around single solutions (point parameters, or
-parameter boxes of a few ulps); the continuation certifier
-(:class:`~cdpr_accuracy.certify.enclosure.BranchCertifier`) proves whole steps with
-the affine branch enclosures built on it.
+If ``K(Y, P)`` lies in the interior of ``Y``, then for every ``p in P`` exactly one
+solution of ``H(y; p) = 0`` lies in ``Y`` (and in ``K``), and ``J`` is non-singular
+on ``Y``. It proves tiny boxes around single solutions
+(:mod:`~cdpr_accuracy.certify.point_proofs`); whole continuation steps are proven
+with the affine enclosures (:class:`~cdpr_accuracy.certify.branch_certifier.BranchCertifier`).
 """
 
 from __future__ import annotations
@@ -37,7 +33,8 @@ END_RADIUS = 1e-9
 @dataclass
 class KrawczykResult:
     """``ok`` (B,) bool: unique solution proven in ``box``; ``image`` the Krawczyk
-    image (an enclosure of the solution where ``ok``)."""
+    image (an enclosure of the solution where ``ok``).
+    """
 
     ok: np.ndarray
     image: IA

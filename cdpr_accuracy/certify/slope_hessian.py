@@ -1,4 +1,4 @@
-"""Second-order enclosures: the interval Hessian of the residual in slope coordinates (docs/method.md §7.5).
+"""The interval Hessian of the residual in slope coordinates (docs/method.md §7.5).
 
 :func:`slope_hessian` encloses ``d2H/dv2`` (v: slope coordinates and the parameters
 ``q = 1/E``, ``L0``) over a box, for planar and spatial robots; the cable block is
@@ -41,14 +41,16 @@ class _HessianBuilder:
     def rotate(self, n: int, tau: np.ndarray) -> None:
         """Rows ``i`` (the x equations of the cables) := row ``i + tau_i`` row ``n + i``
         (the z equations), ``tau`` (B, n) floats: the Hessian of ``P H`` (see
-        :func:`rotate_rows`)."""
+        :func:`rotate_rows`).
+        """
         rot = rotate_rows(IA(self.lo, self.hi), tau, n, 1)
         self.lo, self.hi = rot.lo.copy(), rot.hi.copy()     # writable (intersect)
 
     def intersect(self, rows, a, b, val: IA) -> None:
         """Entries (rows[k], a[k], b[k]) and their transposes := their intersection
         with ``val[:, k]`` (another enclosure of the same entries; kept as they are
-        where the two do not meet)."""
+        where the two do not meet).
+        """
         lo, hi = self.lo, self.hi
         val = val.broadcast_to((self.batch, len(rows)))
         cur = IA(lo[:, rows, a, b], hi[:, rows, a, b])
@@ -79,7 +81,8 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
     ``phi'(b) = (tau - b)/s_b^3``), as ``(rows, a, b, value)`` for
     :meth:`_HessianBuilder.intersect` after :meth:`_HessianBuilder.rotate`: the sum of
     the x and z entries loses their correlation, the direct form keeps it (it is
-    small where ``tau`` is near ``b``)."""
+    small where ``tau`` is near ``b``).
+    """
     put = hb.put
     n = ires.n
     size = ires.size
@@ -163,7 +166,8 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
 def _finish(hb: _HessianBuilder, n: int, tau: np.ndarray | None, direct: list,
             bad: np.ndarray) -> IA:
     """The builder's tensor, with the x rows rotated by ``tau`` (and the direct forms
-    of :func:`_cable_block` intersected in) when given."""
+    of :func:`_cable_block` intersected in) when given.
+    """
     if tau is not None:
         hb.rotate(n, tau)
         for rows, a, b, val in direct:
@@ -329,11 +333,11 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     dmat_t = dmat.swapaxes(-1, -2)                                      # (B, n, 6, 3)
 
     def pose_grad(g: IA) -> IA:
-        """d g(delta(pose)) / d pose (B, n, 6)."""
+        """Pose gradient ``d g(delta(pose)) / d pose`` (B, n, 6)."""
         return (dmat_t * g[..., None, :]).sum(axis=-1)
 
     def pose_hess(g: IA, h: IA) -> IA:
-        """d2 g(delta(pose)) / d pose2 (B, n, 6, 6)."""
+        """Pose Hessian ``d2 g(delta(pose)) / d pose2`` (B, n, 6, 6)."""
         hd = (h[..., :, :, None] * dmat[..., None, :, :]).sum(axis=-2)  # (B, n, 3, 6)
         out = (dmat_t[..., :, :, None] * hd[..., None, :, :]).sum(axis=-2)
         rr = (g[..., :, None, None] * d2rb).sum(axis=-3)                # (B, n, 3, 3)
@@ -394,7 +398,8 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
 def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
                   qvars: list[tuple[str, int]], tau: np.ndarray | None = None) -> IA:
     """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot;
-    with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`)."""
+    with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`).
+    """
     if ires.robot.planar:
         return planar_slope_hessian(ires, v, l0, e, qvars, tau)
     return spatial_slope_hessian(ires, v, l0, e, qvars, tau)

@@ -22,7 +22,7 @@ __all__ = ["Certifier", "CertificationStats", "ContinuationResult", "Continuatio
            "Segments", "certify_segments", "continue_batch"]
 
 class Certifier(Protocol):
-    """Proves continuation steps (see :class:`cdpr_accuracy.certify.enclosure.BranchCertifier`).
+    """Proves continuation steps (see :class:`cdpr_accuracy.certify.branch_certifier.BranchCertifier`).
 
     ``pieces``: into how many sub-steps :func:`certify_segments` first cuts a step.
     """

@@ -1,44 +1,28 @@
-"""Step 2 over a box of nominal rest lengths (MODEL.md section 6).
+"""Step 2 over a box of nominal rest lengths (docs/method.md §9).
 
-The commanded rest lengths ``l`` range over a box ``[l_lo, l_hi]`` (for example a
-motion segment), the real ones are ``l + d`` with ``|d_i| <= tol_i``, and the moduli
-are uncertain. The nominal pose is ``X_n(l)`` (moduli at their nominal values) and
-the real pose ``X_r(l + d, E)``, both on the branch through the nominal solution at
-the centre of the box. For every pose component the verifier bounds
-
-    f(l, d, E) = X_r,k(l + d, E) - X_n,k(l)
-
-over the whole box (the error over the region of the workspace the box reaches), and
-every cable tension of the real robot, to accuracy alpha, with the machinery of
-:mod:`cdpr_accuracy.uncertainty.verify`.
-
-The branch is one function ``Y(L0, E)`` of all rest lengths and the uncertain moduli
-(the *full* parameter space). A box of the *extended* parameters ``(l, d, E)`` maps to
-two boxes of it, ``(l + d, E)`` (outward-rounded sums) and ``(l, E_n)``; both get
-affine enclosures (linked to the one branch like all others), and
-
-    df/dl = dX_r/dL0 - dX_n/dL0,   df/dd = dX_r/dL0,   df/dkappa = dX_r/dkappa.
-
-Points of the extended box are proven at the exact ``l`` (nominal) and at the tiny
-rest-length box around ``l + d`` (real), which is not a float. The branch starts at
-the Krawczyk-proven nominal solution at the centre of the box; there is no step 1
-(the candidates come from the boxes' own proven points).
+The commanded rest lengths ``l`` (m) range over a box ``[l_lo, l_hi]``, the real ones
+are ``l + d`` with ``|d_i| <= tol_i``, and the moduli ``E`` (Pa) are uncertain. For
+every pose component the verifier bounds ``X_r,k(l + d, E) - X_n,k(l)`` (m, rad) over
+the whole box, and every real cable tension (N), to accuracy alpha, with the
+branch-and-bound of :mod:`cdpr_accuracy.uncertainty.verify` (§8): a box of the
+*extended* parameters ``(l, d, E)`` maps to two boxes of the full space ``(L0, E)``,
+``(l + d, E)`` and ``(l, E_n)``, both enclosed on the one branch. Output: a
+:class:`~cdpr_accuracy.uncertainty.verify.VerificationResult`.
 """
 
 from __future__ import annotations
 
-
 import numpy as np
 
-from ..model.robot import RobotModel, UncertaintyModel
-from ..model.parameters import ParameterSpace, UncertainParameter
-from ..certify.enclosure import box_centres, q_box
 from ..certify.interval import IntervalArray as IA
 from ..certify.interval import round_down, round_up
-from .verify import (CHUNK, Budget, Objective, VerificationResult, _objective_gradient,
-                     _objective_value, _Verifier, objectives_for)
+from ..model.parameters import ParameterSpace, UncertainParameter
+from ..model.robot import RobotModel, UncertaintyModel
+from .objectives import Objective, objective_gradient, objective_value, objectives_for
+from .paving import WorkItems
+from .verify import BranchAndBound, Budget, VerificationResult
 
-__all__ = ["verify_length_box"]
+__all__ = ["LengthBoxVerifier", "verify_length_box"]
 
 
 def _extended_space(robot: RobotModel, full: ParameterSpace, l_lo, l_hi, tol):
@@ -63,9 +47,17 @@ def _extended_space(robot: RobotModel, full: ParameterSpace, l_lo, l_hi, tol):
     return ext
 
 
-class _LengthBoxVerifier(_Verifier):
-    def __init__(self, robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_hi,
-                 nominal_y: np.ndarray, alpha: float, budget: Budget,
+class LengthBoxVerifier(BranchAndBound):
+    """The branch-and-bound over boxes of the extended parameters ``(l, d, E)``: two
+    enclosures per work item (real and nominal boxes of the full space), the branch
+    through ``nominal_y`` at the centre of the length box, no step-1 candidates."""
+
+    links = 2
+    new_items_first = True
+    no_point_reason = "length box"
+
+    def __init__(self, robot: RobotModel, uncertainty: UncertaintyModel, l_lo: np.ndarray,
+                 l_hi: np.ndarray, nominal_y: np.ndarray, alpha: float, budget: Budget,
                  objectives: list[Objective]):
         n = robot.n_cables
         self.l_lo, self.l_hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
@@ -78,9 +70,8 @@ class _LengthBoxVerifier(_Verifier):
                                                       half), centre, robot.young_moduli)
         self.ext = _extended_space(robot, full, self.l_lo, self.l_hi, tol)
         self.e_nominal = np.asarray(robot.young_moduli, float)
-        super().__init__(full, nominal_y[:robot.dof], np.zeros((1 << 0, len(nominal_y))),
-                         np.zeros(1, bool), alpha, budget, objectives)
         self.nominal_y = np.asarray(nominal_y, float)
+        super().__init__(full, self.ext, nominal_y[:robot.dof], alpha, budget, objectives)
         self.centre = centre
         self.n_cables = n
         # index maps: ext dimension -> full column
@@ -107,8 +98,10 @@ class _LengthBoxVerifier(_Verifier):
                 d_lo[:, p.cable], d_hi[:, p.cable] = lo[:, j], hi[:, j]
         return l_lo, l_hi, d_lo, d_hi
 
-    def full_boxes(self, lo, hi):
-        """(real_lo, real_hi, nominal_lo, nominal_hi) full-space boxes (K, m_full)."""
+    def full_boxes(self, lo: np.ndarray, hi: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(real_lo, real_hi, nominal_lo, nominal_hi) full-space boxes (K, m_full) of
+        extended boxes ``[lo, hi]`` (K, m)."""
         l_lo, l_hi, d_lo, d_hi = self._lengths(lo, hi)
         k = len(lo)
         fm = self.space.m
@@ -126,83 +119,60 @@ class _LengthBoxVerifier(_Verifier):
                 n_lo[:, jf] = n_hi[:, jf] = self.e_nominal[p.cable]
         return r_lo, r_hi, n_lo, n_hi
 
-    def _start_point(self):
-        top = self.centre_full()
-        _, okp, t = self.prove(self.nominal_y[None], top[None])
-        return top, t, bool(okp[0]), "the nominal solution at the centre of the length box"
-
     def centre_full(self) -> np.ndarray:
+        """The full-space point (m_full,) of the centre of the length box, nominal E."""
         out = np.empty(self.space.m)
         for jf, p in enumerate(self.space.parameters):
             out[jf] = self.centre[p.cable] if p.kind == "L0" else self.e_nominal[p.cable]
         return out
 
-    def _nearest_vertex_guess(self, p):
+    # -- hooks ---------------------------------------------------------------------
+    def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
+        """The nominal solution at the centre of the length box."""
+        top = self.centre_full()
+        _, okp, t = self.paving.prove(self.nominal_y[None], top[None])
+        return top, t, bool(okp[0]), "the nominal solution at the centre of the length box"
+
+    def root_guess(self, p: np.ndarray) -> np.ndarray:
+        """The nominal solution at the centre (the only step-free guess)."""
         return self.nominal_y.copy()
 
-    # -- main loop ---------------------------------------------------------------
-    def run(self) -> VerificationResult:
-        ext = self.ext
-        n_obj = len(self.objs)
-        best = np.full((n_obj, 2), -np.inf)
-        best_pt: list[list] = [[None, None] for _ in range(n_obj)]
-        items = [(oi, si, ext.lower.copy(), ext.upper.copy(), -1, -1)
-                 for oi in range(n_obj) for si in range(2)]
-        ub_max = np.full((n_obj, 2), -np.inf)
-        open_count = np.zeros((n_obj, 2), dtype=int)
-        boxes_side = np.zeros((n_obj, 2), dtype=int)
-        reason = ""
-        rounds = 0
-        while items:
-            reason = self.over_budget()
-            if reason:
-                break
-            rounds += 1
-            batch, items = items[:CHUNK], items[CHUNK:]
-            lo = np.array([b[2] for b in batch])
-            hi = np.array([b[3] for b in batch])
-            r_lo, r_hi, n_lo, n_hi = self.full_boxes(lo, hi)
-            e1 = self.enclose(r_lo, r_hi, np.array([b[4] for b in batch]))
-            e2 = self.enclose(n_lo, n_hi, np.array([b[5] for b in batch]))
-            for b in batch:
-                boxes_side[b[0], b[1]] += 1
-            failed = (e1 < 0) | (e2 < 0)
-            nxt = []
-            for k in np.flatnonzero(failed):
-                halves = self._split_widest(lo[k], hi[k], 2, self.ext.upper - self.ext.lower)
-                if len(halves) < 2:               # a point whose enclosure failed
-                    self.stuck.append((batch[k][0], batch[k][1]))
-                    continue
-                for clo, chi in halves:
-                    nxt.append((batch[k][0], batch[k][1], clo, chi, batch[k][4], batch[k][5]))
-            okk = np.flatnonzero(~failed)
-            if okk.size:
-                nxt += self._bound(batch, okk, lo, hi, e1, e2, best, best_pt, ub_max)
-            items = nxt + items
-        for b in items:
-            open_count[b[0], b[1]] += 1
-        return self._result(best, best_pt, ub_max, open_count, boxes_side, reason, rounds,
-                            {}, "length box", {"parameters": [p.name for p in ext.parameters]})
+    def parameter_names(self) -> list[str]:
+        """The extended parameters: ``l_<cable>``, ``d_<cable>``, ``E_<cable>``."""
+        return [p.name for p in self.ext.parameters]
 
-    def _points(self, pe):
-        """Full-space real point boxes [lo, hi] and exact nominal points of extended
-        points pe (K, m)."""
-        r_lo, r_hi, n_lo, _ = self.full_boxes(pe, pe)
-        return r_lo, r_hi, n_lo
+    def initial_items(self) -> tuple[WorkItems, str]:
+        """The whole extended box, for every side."""
+        ext, n_obj = self.ext, len(self.objs)
+        pairs = [(oi, si) for oi in range(n_obj) for si in range(2)]
+        return WorkItems.build([a for a, _ in pairs], [b for _, b in pairs],
+                               [ext.lower.copy() for _ in pairs],
+                               [ext.upper.copy() for _ in pairs],
+                               [(-1, -1) for _ in pairs], ext.m, self.links), ""
 
-    def _bound(self, batch, okk, lo_all, hi_all, e1, e2, best, best_pt, ub_max) -> list:
-        ext, m = self.ext, self.ext.m
+    def enclose_items(self, items: WorkItems) -> np.ndarray:
+        """The enclosures of the real box ``(l + d, E)`` and of the nominal box
+        ``(l, E_n)`` of every item (K, 2)."""
+        r_lo, r_hi, n_lo, n_hi = self.full_boxes(items.lo, items.hi)
+        e1 = self.paving.enclose(r_lo, r_hi, items.parent[:, 0])
+        e2 = self.paving.enclose(n_lo, n_hi, items.parent[:, 1])
+        return np.stack([e1, e2], axis=1)
+
+    def bound_items(self, items: WorkItems, eids: np.ndarray) -> WorkItems:
+        """The mean-value bound with ``df/dl = G1 - G2``, ``df/dd = G1``, ``df/dE =
+        dX_r/dE`` (G1, G2: the gradients at the real and at the nominal box); points
+        proven at the exact ``l`` and on the tiny rest-length box around ``l + d``."""
+        m = self.ext.m
         dof, n = self.dof, self.n
         sides = np.array([-1.0, 1.0])
-        k_n = len(okk)
-        lo, hi = lo_all[okk], hi_all[okk]
-        objs_k = np.array([batch[k][0] for k in okk])
-        side_k = np.array([batch[k][1] for k in okk])
-        sign_k = sides[side_k]
-        ids1, ids2 = e1[okk], e2[okk]
-        y1, d1 = self.hulls(ids1)
-        y2, d2 = self.hulls(ids2)
-        r_lo, r_hi, n_lo, n_hi = self.full_boxes(lo, hi)
+        k_n = len(items)
+        lo, hi = items.lo, items.hi
+        objs_k = items.obj
+        sign_k = sides[items.side]
+        ids1, ids2 = eids[:, 0], eids[:, 1]
+        y1, d1 = self.paving.hulls(ids1)
+        y2, d2 = self.paving.hulls(ids2)
+        r_lo, r_hi, _, _ = self.full_boxes(lo, hi)
         l0_lo, _ = self.space.cable_parameters(r_lo)
         l0_hi, _ = self.space.cable_parameters(r_hi)
         l0_real = IA(np.minimum(l0_lo, l0_hi), np.maximum(l0_lo, l0_hi))
@@ -210,8 +180,8 @@ class _LengthBoxVerifier(_Verifier):
         for oi in np.unique(objs_k):
             sel = np.flatnonzero(objs_k == oi)
             obj = self.objs[oi]
-            gf = _objective_gradient(obj, self.space, y1[sel], d1[sel], l0_real[sel],
-                                     self.ires.weight, dof, n)          # (K, m_full)
+            gf = objective_gradient(obj, self.space, y1[sel], d1[sel], l0_real[sel],
+                                    self.ires.weight, dof, n)          # (K, m_full)
             cols = []
             for role, jf in self.ext_role:
                 c = gf[:, jf]
@@ -221,27 +191,16 @@ class _LengthBoxVerifier(_Verifier):
             g = IA(np.stack([c.lo for c in cols], -1), np.stack([c.hi for c in cols], -1))
             g = g * sign_k[sel][:, None]
             g_lo[sel], g_hi[sel] = g.lo, g.hi
-        pos, neg = g_lo > 0, g_hi < 0
-        is_e = np.array([p.kind == "E" for p in ext.parameters])
-        up_p = np.where(is_e, ~pos, pos)
-        fixed = pos | neg | (lo == hi)
-        qb = q_box(ext, lo, hi)
-        pe = box_centres(ext, lo, hi)
-        pe = np.clip(np.where(pos | neg, np.where(up_p, hi, lo), pe), lo, hi)
-        qe = q_box(ext, pe, pe)
-        dist = np.maximum(round_up(qb.hi - qe.lo), round_up(qe.hi - qb.lo))
-        mag = np.maximum(np.abs(g_lo), np.abs(g_hi))
-        slack = np.where(fixed, 0.0, round_up(mag * dist))
-        slack_sum = round_up(np.sum(slack, axis=1) * (1.0 + 4.0 * m * 2.0 ** -52))
+        mvb = self.mean_value_bound(g_lo, g_hi, lo, hi)
         # proofs at the real point (tiny rest-length box) and at the nominal point
-        pr_lo, pr_hi, pn = self._points(pe)
-        guess1 = self.predict(ids1, pr_lo)
-        guess2 = self.predict(ids2, pn)
-        _, ok1, t1 = self.prove(guess1, pr_lo, pr_hi)
-        _, ok2, t2 = self.prove(guess2, pn)
-        linked = (ok1 & self.in_tube(ids1, t1, pr_lo, pr_hi) & ok2
-                  & self.in_tube(ids2, t2, pn))
-        self.boxes += k_n
+        pr_lo, pr_hi, pn, _ = self.full_boxes(mvb.point, mvb.point)
+        guess1 = self.paving.predict(ids1, pr_lo)
+        guess2 = self.paving.predict(ids2, pn)
+        _, ok1, t1 = self.paving.prove(guess1, pr_lo, pr_hi)
+        _, ok2, t2 = self.paving.prove(guess2, pn)
+        linked = (ok1 & self.paving.in_tube(ids1, t1, pr_lo, pr_hi) & ok2
+                  & self.paving.in_tube(ids2, t2, pn))
+        self.bounded += k_n
         l0p_lo, _ = self.space.cable_parameters(pr_lo)
         l0p_hi, _ = self.space.cable_parameters(pr_hi)
         l0_pt = IA(np.minimum(l0p_lo, l0p_hi), np.maximum(l0p_lo, l0p_hi))
@@ -254,27 +213,13 @@ class _LengthBoxVerifier(_Verifier):
                 v = t1[sel][:, obj.index] - t2[sel][:, obj.index]
                 vh = y1[sel][:, obj.index] - y2[sel][:, obj.index]
             else:
-                v = _objective_value(obj, t1[sel], l0_pt[sel], self.ires.weight, zero, dof, n)
-                vh = _objective_value(obj, y1[sel], l0_real[sel], self.ires.weight, zero,
-                                      dof, n)
+                v = objective_value(obj, t1[sel], l0_pt[sel], self.ires.weight, zero, dof, n)
+                vh = objective_value(obj, y1[sel], l0_real[sel], self.ires.weight, zero,
+                                     dof, n)
             v = v * sign_k[sel]
             vh = vh * sign_k[sel]
             pv_lo[sel], pv_hi[sel], hv_hi[sel] = v.lo, v.hi, vh.hi
-        ub_pt = round_up(pv_hi + slack_sum)
-        out = []
-        for j, k in enumerate(okk):
-            oi, si = objs_k[j], side_k[j]
-            if linked[j]:
-                ub = min(float(ub_pt[j]), float(hv_hi[j]))
-                if pv_lo[j] > best[oi, si]:
-                    best[oi, si], best_pt[oi][si] = float(pv_lo[j]), pe[j].tolist()
-            else:
-                ub = float(hv_hi[j])
-            for a, b in self._close_or_split(oi, si, ub, bool(linked[j]), fixed[j],
-                                             pos[j] | neg[j], lo[j], hi[j], pe[j], slack[j],
-                                             best, ub_max, ext.upper - ext.lower):
-                out.append((oi, si, a, b, ids1[j], ids2[j]))
-        return out
+        return self.settle(items, eids, mvb, linked, pv_lo, pv_hi, hv_hi)[0]
 
 
 def verify_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_hi,
@@ -292,8 +237,8 @@ def verify_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_
     l_lo, l_hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
     if np.any(l_lo > l_hi):
         raise ValueError("length box: need l_lo <= l_hi")
-    ver = _LengthBoxVerifier(robot, uncertainty, l_lo, l_hi, np.asarray(nominal_y, float),
-                             alpha, budget or Budget(), objectives or objectives_for(robot))
+    ver = LengthBoxVerifier(robot, uncertainty, l_lo, l_hi, np.asarray(nominal_y, float),
+                            alpha, budget or Budget(), objectives or objectives_for(robot))
     if ver.ext.m == 0:
         raise ValueError("length box: no uncertain parameter and no box width")
     return ver.run()

@@ -3,7 +3,7 @@
 import numpy as np
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.enclosure import BranchCertifier
+from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.certify.krawczyk import krawczyk_test
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics

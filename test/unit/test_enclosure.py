@@ -5,17 +5,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cdpr_accuracy.certify.enclosure import (box_centres, enclose_branch, prove_points,
-                                             q_box, q_to_p)
+from cdpr_accuracy.certify.enclosure import enclose_branch
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_residual import force_coordinates, IntervalResidual, slope_coordinates, slope_jacobian
+from cdpr_accuracy.certify.interval_residual import (
+    IntervalResidual,
+    force_coordinates,
+    slope_coordinates,
+    slope_jacobian,
+)
+from cdpr_accuracy.certify.parameter_boxes import box_centres, q_box, q_to_p
+from cdpr_accuracy.certify.point_proofs import prove_points
 from cdpr_accuracy.certify.slope_hessian import planar_slope_hessian, spatial_slope_hessian
+from cdpr_accuracy.kinematics.newton import newton_batch
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
-from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.kinematics.newton import newton_batch
-from cdpr_accuracy.uncertainty.continuation import continue_batch
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import load_scenario
+from cdpr_accuracy.uncertainty.continuation import continue_batch
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -273,8 +279,8 @@ def test_chunked_threaded_batches_equal_their_chunks_alone(case, monkeypatch):
 
 
 def _cogiro(tolerance: float):
-    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
     from cdpr_accuracy.analysis import nominal_state
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 
     d = parse_yaml((CONFIG / "cogiro.yaml").read_text())
     d["uncertainty"]["length_tolerance"] = tolerance

@@ -26,6 +26,7 @@ from flint import arb, ctx  # noqa: E402
 
 from cdpr_accuracy.certify import interval as iv  # noqa: E402
 from cdpr_accuracy.certify.interval import IntervalArray as IA  # noqa: E402
+from cdpr_accuracy.certify.interval import rounding as ivr  # noqa: E402
 
 ctx.prec = 200
 
@@ -203,12 +204,12 @@ def rounding_path(request, monkeypatch):
     """Both implementations of round_down/round_up: np.nextafter (small arrays) and
     the branch-free formula (large arrays)."""
     if request.param == "formula":
-        monkeypatch.setattr(iv, "_NEXTAFTER_MAX_SIZE", -1)
+        monkeypatch.setattr(ivr, "NEXTAFTER_MAX_SIZE", -1)
     return request.param
 
 
 def test_round_path_switches_on_size():
-    x = np.full(iv._NEXTAFTER_MAX_SIZE + 1, 1.0)
+    x = np.full(ivr.NEXTAFTER_MAX_SIZE + 1, 1.0)
     # the formula may step two ulps in nearest; nextafter steps exactly one
     assert iv.round_up(x[:1])[0] == np.nextafter(1.0, INF)
     assert np.all(iv.round_up(x) >= np.nextafter(1.0, INF))
@@ -223,11 +224,11 @@ def test_outward_fast_path_is_the_formula(mode):
                         [0.0, -0.0, ETA, -ETA, TINY, -TINY, 1e308, -1e308]])
     with np.errstate(all="ignore"), rounding(mode):
         d, u = iv.round_down(x), iv.round_up(x)
-        e_d = np.abs(x) * iv._PHI + 2.0 * ETA
+        e_d = np.abs(x) * ivr.PHI + 2.0 * ETA
         ref_d = x - e_d
-        e_u = np.abs(x) * iv._PHI + 2.0 * ETA
+        e_u = np.abs(x) * ivr.PHI + 2.0 * ETA
         ref_u = x + e_u
-    assert x.size > iv._NEXTAFTER_MAX_SIZE
+    assert x.size > ivr.NEXTAFTER_MAX_SIZE
     assert np.array_equal(d, ref_d) and np.array_equal(u, ref_u)
     assert np.all(d <= np.nextafter(x, -INF)) and np.all(u >= np.nextafter(x, INF))
     # one special value anywhere sends the whole array through the clamped path
@@ -275,10 +276,10 @@ def test_round_down_up_vs_nextafter(mode, rounding_path):
        st.booleans())
 def test_round_down_up_random(xs, mode, formula):
     x = np.array(xs)
-    limit = -1 if formula else iv._NEXTAFTER_MAX_SIZE
+    limit = -1 if formula else ivr.NEXTAFTER_MAX_SIZE
     with rounding(mode), np.errstate(over="ignore"), \
             pytest.MonkeyPatch.context() as mp:
-        mp.setattr(iv, "_NEXTAFTER_MAX_SIZE", limit)
+        mp.setattr(ivr, "NEXTAFTER_MAX_SIZE", limit)
         d, u = iv.round_down(x), iv.round_up(x)
     np.seterr  # noqa: B018
     with np.errstate(over="ignore"):
@@ -303,7 +304,7 @@ def test_widen_exact(xs, k, mode):
     with rounding(mode):
         d = iv.widen_down(x, k)
         u = iv.widen_up(x, k)
-    for xi, di, ui in zip(x, d, u):
+    for xi, di, ui in zip(x, d, u, strict=True):
         e = k * (Fraction(2) ** -52 * abs(Fraction(xi)) + Fraction(ETA))
         assert Fraction(di) <= Fraction(xi) - e
         assert Fraction(ui) >= Fraction(xi) + e
@@ -402,12 +403,12 @@ def test_add_sub_contain(b1, b2, mode):
     y, py = unpack(b2[:n])
     with rounding(mode), np.errstate(over="ignore"):
         r = [x + y, x - y, -x, +x, x + py, py - x, x - 3.5]
-    check_enclosure(r[0], [F(a) + F(b) for a, b in zip(px, py)], "add")
-    check_enclosure(r[1], [F(a) - F(b) for a, b in zip(px, py)], "sub")
+    check_enclosure(r[0], [F(a) + F(b) for a, b in zip(px, py, strict=True)], "add")
+    check_enclosure(r[1], [F(a) - F(b) for a, b in zip(px, py, strict=True)], "sub")
     check_enclosure(r[2], [-F(a) for a in px], "neg")
     check_enclosure(r[3], [F(a) for a in px], "pos")
-    check_enclosure(r[4], [F(a) + F(b) for a, b in zip(px, py)], "add pt")
-    check_enclosure(r[5], [F(b) - F(a) for a, b in zip(px, py)], "rsub pt")
+    check_enclosure(r[4], [F(a) + F(b) for a, b in zip(px, py, strict=True)], "add pt")
+    check_enclosure(r[5], [F(b) - F(a) for a, b in zip(px, py, strict=True)], "rsub pt")
     check_enclosure(r[6], [F(a) - 3.5 for a in px], "sub scalar")
 
 
@@ -419,9 +420,9 @@ def test_mul_contains(b1, b2, mode):
     y, py = unpack(b2[:n])
     with rounding(mode), np.errstate(over="ignore", under="ignore"):
         r = [x * y, x * py, py * x, x * -3]
-    check_enclosure(r[0], [F(a) * F(b) for a, b in zip(px, py)], "mul")
-    check_enclosure(r[1], [F(a) * F(b) for a, b in zip(px, py)], "mul pt")
-    check_enclosure(r[2], [F(a) * F(b) for a, b in zip(px, py)], "rmul pt")
+    check_enclosure(r[0], [F(a) * F(b) for a, b in zip(px, py, strict=True)], "mul")
+    check_enclosure(r[1], [F(a) * F(b) for a, b in zip(px, py, strict=True)], "mul pt")
+    check_enclosure(r[2], [F(a) * F(b) for a, b in zip(px, py, strict=True)], "rmul pt")
     check_enclosure(r[3], [F(a) * -3 for a in px], "mul int")
 
 
@@ -439,17 +440,17 @@ def _div_body(b1, b2):
     q = x / y
     zero = (y.lo <= 0) & (y.hi >= 0)
     assert np.all(q.lo[zero] == -INF) and np.all(q.hi[zero] == INF)
-    ex = [None if z or b == 0 else F(a) / F(b) for a, b, z in zip(px, py, zero)]
+    ex = [None if z or b == 0 else F(a) / F(b) for a, b, z in zip(px, py, zero, strict=True)]
     check_enclosure(q, ex, "div")
     r = y.recip()
-    check_enclosure(r, [None if z else 1 / F(b) for b, z in zip(py, zero)], "recip")
+    check_enclosure(r, [None if z else 1 / F(b) for b, z in zip(py, zero, strict=True)], "recip")
     assert np.all(r.lo[zero] == -INF) and np.all(r.hi[zero] == INF)
     q2 = px / y  # point / interval
-    check_enclosure(q2, [None if z else F(a) / F(b) for a, b, z in zip(px, py, zero)],
+    check_enclosure(q2, [None if z else F(a) / F(b) for a, b, z in zip(px, py, zero, strict=True)],
                     "rdiv pt")
     nz = py != 0
     q3 = x / np.where(nz, py, 1.0)
-    check_enclosure(q3, [F(a) / F(b) if b != 0 else F(a) for a, b in zip(px, py)],
+    check_enclosure(q3, [F(a) / F(b) if b != 0 else F(a) for a, b in zip(px, py, strict=True)],
                     "div pt")
 
 
@@ -490,7 +491,7 @@ def _sqr_body(b):
 def test_inflate_minmax_hull_intersect(b, rel, ab):
     x, px = unpack(b)
     y = x.inflate(rel, ab)
-    for lo_, h, l2, h2 in zip(x.lo, x.hi, y.lo, y.hi):
+    for lo_, h, l2, h2 in zip(x.lo, x.hi, y.lo, y.hi, strict=True):
         dl = Fraction(rel) * abs(Fraction(lo_)) + Fraction(ab)
         dh = Fraction(rel) * abs(Fraction(h)) + Fraction(ab)
         assert Fraction(l2) <= Fraction(lo_) - dl and Fraction(h2) >= Fraction(h) + dh
@@ -503,8 +504,8 @@ def test_inflate_minmax_hull_intersect(b, rel, ab):
     for i, a in enumerate(px):
         assert mx.lo[i] <= max(a, mx.hi[i]) and mx.hi[i] >= a
         assert mn.lo[i] <= a
-    check_enclosure(mx, [max(F(a), p) for a, p in zip(px, pz)], "max")
-    check_enclosure(mn, [min(F(a), p) for a, p in zip(px, pz)], "min")
+    check_enclosure(mx, [max(F(a), p) for a, p in zip(px, pz, strict=True)], "max")
+    check_enclosure(mn, [min(F(a), p) for a, p in zip(px, pz, strict=True)], "min")
     h = x.hull(z)
     assert np.all(h.contains(x)) and np.all(h.contains(z))
     it = x.intersect(z)
@@ -625,7 +626,7 @@ def _np_error_ulps(fname: str, pts: np.ndarray, mode: str = "nearest") -> float:
     with np.errstate(all="ignore"), rounding(mode):
         c = NP_FUNCS[fname](pts)
     worst = 0.0
-    for a, ci in zip(pts, c):
+    for a, ci in zip(pts, c, strict=True):
         if not np.isfinite(ci):
             continue
         y = _exact(fname, float(a))
@@ -867,7 +868,7 @@ def test_mid_rad_width(b):
     r = x.rad()
     w = x.width()
     assert np.all(np.isfinite(m)) and np.all((x.lo <= m) & (m <= x.hi))
-    for lo_, h, mi, ri, wi in zip(x.lo, x.hi, m, r, w):
+    for lo_, h, mi, ri, wi in zip(x.lo, x.hi, m, r, w, strict=True):
         L, H, M = Fraction(lo_), Fraction(h), Fraction(mi)
         if ri < INF:
             R = Fraction(ri)
@@ -941,8 +942,6 @@ def test_sum_cancellation_and_axes():
             L = sum(Fraction(a) for a in x.lo[i, :, k])
             H = sum(Fraction(a) for a in x.hi[i, :, k])
             assert encloses(s.lo[i, k], s.hi[i, k], L) and encloses(s.lo[i, k], s.hi[i, k], H)
-    d = iv.dot(x, lo)
-    assert d.shape == (3, 4)
 
 
 def _frac_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -1127,7 +1126,7 @@ def test_agrees_with_codac(name, b1, b2):
 def test_round_to_nearest_probe(mode):
     """``matmul(method="auto")`` uses the BLAS product only when the probe sees
     round-to-nearest (the mode ``import codac`` leaves behind is FE_UPWARD)."""
-    from cdpr_accuracy.certify.interval import _round_to_nearest
+    from cdpr_accuracy.certify.interval.linalg import _round_to_nearest
 
     with rounding(mode):
         assert _round_to_nearest() is (mode == "nearest")

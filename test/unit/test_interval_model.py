@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
-from cdpr_accuracy.certify.interval_cable import interval_cable, interval_cable_with_partials, PI
+from cdpr_accuracy.certify.interval_cable import PI, interval_cable, interval_cable_with_partials
 from cdpr_accuracy.model.cable import evaluate_cable
 
 flint.ctx.prec = 200
@@ -43,12 +43,12 @@ def test_cable_enclosures_contain_arb_values(width):
         c = np.array([10 ** rng.uniform(-0.5, 2), rng.uniform(-60, 60), rng.uniform(0.3, 4),
                       10 ** rng.uniform(5.5, 10)])
         r = width * np.abs(c)
-        box = [IA(v - rv, v + rv) for v, rv in zip(c, r)]
+        box = [IA(v - rv, v + rv) for v, rv in zip(c, r, strict=True)]
         nat, partials = interval_cable_with_partials(*box, area, w)
         encl = [nat.x, nat.z] + partials
         for _ in range(5):
             p = c + r * rng.uniform(-1, 1, 4)
-            for ball, iv in zip(arb_cable(*p), encl):
+            for ball, iv in zip(arb_cable(*p), encl, strict=True):
                 assert inside(ball, iv.lo, iv.hi), (p, ball, iv)
 
 
@@ -98,11 +98,11 @@ def test_monotone_vertex_enclosure_is_exact_and_sound():
         fzc = half + side * rng.uniform(3.0, 40.0)
         c = np.array([10 ** rng.uniform(0, 1.5), fzc, l0c, 10 ** rng.uniform(6, 9)])
         r = np.array([0.05, 0.02, 0.01, 0.1]) * np.abs(c) * rng.uniform(0.1, 1.0, 4)
-        box = [IA(v - rv, v + rv) for v, rv in zip(c, r)]
+        box = [IA(v - rv, v + rv) for v, rv in zip(c, r, strict=True)]
         x, z = interval_cable_position(*box, area, w)
         nat = interval_cable(*box, area, w)
         assert x.lo >= nat.x.lo and x.hi <= nat.x.hi
-        grid = [np.linspace(v - rv, v + rv, 5) for v, rv in zip(c, r)]
+        grid = [np.linspace(v - rv, v + rv, 5) for v, rv in zip(c, r, strict=True)]
         pts = np.stack(np.meshgrid(*grid, indexing="ij"), -1).reshape(-1, 4)
         s = evaluate_cable(pts[:, 0], pts[:, 1], pts[:, 2], pts[:, 3], s_area, s_w)
         tol_x = 1e-12 * np.abs(s.x).max()

@@ -1,21 +1,20 @@
-"""Step 2 over a box of nominal rest lengths (MODEL.md section 6)."""
+"""Step 2 over a box of nominal rest lengths (docs/method.md §9)."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
+from certified_checks import assert_inside
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from certified_checks import assert_inside
-
+from cdpr_accuracy.analysis import analyze, analyze_length_box, analyze_scenario
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.robot import UncertaintyModel
 from cdpr_accuracy.model.scenario import ScenarioError, load_scenario, scenario_from_dict
-from cdpr_accuracy.analysis import analyze, analyze_length_box, analyze_scenario
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.model.parameters import ParameterSpace
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -144,3 +143,5 @@ def test_cli_json_of_a_length_box(capsys):
     assert j["certified"] is True and j["status"] == "ok"
     assert len(j["lengths_box"]) == 4 and j["lower_codes"] == [] and j["codes_total"] == 0
     assert j["certificates"]["x"]["max"]["certified"]
+    assert list(j["verification_stats"])[-2:] == ["parameters", "elapsed"]
+    assert j["verification_stats"]["parameters"] == j["parameter_names"]

@@ -7,8 +7,12 @@ import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.interval_residual import IntervalResidual
-from cdpr_accuracy.kinematics.residual import (Residual, left_jacobian_so3, rotation_log,
-                                               rotation_matrix)
+from cdpr_accuracy.kinematics.residual import (
+    Residual,
+    left_jacobian_so3,
+    rotation_log,
+    rotation_matrix,
+)
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
 from cdpr_accuracy.model.robot import CableSpec, RobotModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
@@ -65,16 +69,18 @@ def test_jacobians_against_finite_differences(robot_fn):
         e = rng.uniform(1e6, 5e9, res.n)
         ev = res.evaluate(y[None], l0[None], e[None], parameter_jacobian=True)
 
-        def h_of_y(v):
+        def h_of_y(v, l0=l0, e=e):
             return res.evaluate(v[None], l0[None], e[None], jacobian=False).h[0]
 
         num = fd_jacobian(h_of_y, y)
         scale = np.abs(num).max()
         np.testing.assert_allclose(ev.jac[0], num, atol=1e-7 * scale)
-        num_l0 = fd_jacobian(lambda v: res.evaluate(y[None], v[None], e[None], False).h[0], l0)
+        num_l0 = fd_jacobian(
+            lambda v, y=y, e=e: res.evaluate(y[None], v[None], e[None], False).h[0], l0)
         np.testing.assert_allclose(ev.jac_l0[0], num_l0, atol=1e-7 * np.abs(num_l0).max())
-        num_e = fd_jacobian(lambda v: res.evaluate(y[None], l0[None], v[None], False).h[0], e,
-                            h=1e-4)
+        num_e = fd_jacobian(
+            lambda v, y=y, l0=l0: res.evaluate(y[None], l0[None], v[None], False).h[0], e,
+            h=1e-4)
         np.testing.assert_allclose(ev.jac_e[0], num_e, atol=1e-6 * np.abs(num_e).max())
 
 

@@ -78,7 +78,7 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     assert "not certified separately" in rep.format_table()
     n_sides = sum(len(s) for s in rep.certificates.values())
     assert n_sides == 44
-    assert rep.verification_stats["roots"] == 1         # one enclosure, the whole box
+    assert rep.verification_stats.roots == 1         # one enclosure, the whole box
     # every proven value of a side is attained on the branch at a parameter point, and
     # the certified bound is within alpha of it
     for sides in rep.certificates.values():
@@ -102,7 +102,7 @@ def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
     assert f"of {2 ** 16} codes visited" in rep.format_table()     # the predicted walk
     assert rep.continuation_stats.certificates_skipped
     assert sum(len(s) for s in rep.certificates.values()) == 44
-    assert rep.verification_stats["roots"] > 1          # the cover path was taken
+    assert rep.verification_stats.roots > 1          # the cover path was taken
     for sides in rep.certificates.values():
         for c in sides.values():
             assert c.certified and abs(c.bound - c.best) <= rep.alpha

@@ -4,17 +4,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from certified_checks import assert_inside, check_certified_against_step1
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdpr_accuracy.uncertainty.verify import Budget
-from certified_checks import assert_inside, check_certified_against_step1
+from cdpr_accuracy.analysis import analyze, analyze_scenario, nominal_state
 from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.robot import CableSpec, RobotModel, UncertaintyModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
-from cdpr_accuracy.analysis import analyze, analyze_scenario, nominal_state
 from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.uncertainty.verify import Budget
 from cdpr_accuracy.uncertainty.walk import pose_error
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -260,3 +260,37 @@ def test_spatial_soundness_with_rotated_nominal(spatial_dict, rot, seed):
     np.testing.assert_allclose(rep.nominal_pose[3:], rot, rtol=0, atol=1e-12)
     _check_sound(sc.robot, sc.uncertainty, np.array(sc.nominal.pose), sc.nominal.redundancy,
                  np.random.default_rng(seed), samples=8, rep=rep)
+
+
+# -- the work items and the statistics --------------------------------------------------------
+def test_work_items_select_and_concatenate_keep_rows_in_order():
+    from cdpr_accuracy.uncertainty.paving import WorkItems
+
+    items = WorkItems.build([0, 1, 2], [1, 0, 1], [np.zeros(2), np.ones(2), 2 * np.ones(2)],
+                            [np.ones(2), 2 * np.ones(2), 3 * np.ones(2)], [5, -1, 7], 2)
+    assert len(items) == 3 and items.parent.shape == (3, 1) and not items.reuse.any()
+    picked = items.select(np.array([True, False, True]))
+    assert picked.obj.tolist() == [0, 2] and picked.parent[:, 0].tolist() == [5, 7]
+    both = WorkItems.concatenate([items.select(slice(2, None)), WorkItems.empty(2),
+                                  items.select(slice(None, 2))])
+    assert both.obj.tolist() == [2, 0, 1] and both.lo.shape == (3, 2)
+    assert both.obj.dtype.kind == "i" and both.reuse.dtype == bool
+    assert len(WorkItems.empty(4, links=2).parent[0:0].T) == 2
+
+
+def test_verification_stats_in_the_report_json(published):
+    from cdpr_accuracy.uncertainty.verify import VerificationStats
+
+    sc, _ = published
+    rep = analyze_scenario(sc)
+    st_ = rep.verification_stats
+    assert isinstance(st_, VerificationStats) and st_.roots >= 1
+    d = rep.to_dict()["verification_stats"]
+    assert list(d) == ["boxes", "enclosures", "rounds", "roots", "link_pairs", "cover_boxes",
+                       "elapsed"]
+    assert d["boxes"] == st_.boxes and d["elapsed"] == st_.elapsed
+    lengths = list(VerificationStats(parameters=["l_a"]).to_dict())
+    assert lengths[-1] == "parameters"
+    step1 = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
+                    redundancy=sc.nominal.redundancy, certify=False)
+    assert step1.verification_stats is None and step1.to_dict()["verification_stats"] == {}

@@ -1,0 +1,75 @@
+"""Parameter boxes in the coordinates q of the certificates (docs/method.md §5).
+
+The certificates work in ``q``: the compliance ``kappa = 1/E`` (1/Pa) for a modulus
+(the residual is linear in it) and the rest length ``L0`` (m) itself. A box
+``[p_lo, p_hi]`` of parameters (Pa, m), rows (B, m) in ``ParameterSpace`` order,
+maps to the outward-rounded box of q (the upper end in q is the lower end in E);
+the centre of a box is its midpoint in q. Also the per-cable boxes of rest lengths
+and moduli of a q box, and the columns dH/dq of the residual's parameter Jacobian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.parameters import ParameterSpace
+from .interval import IntervalArray as IA
+
+__all__ = ["box_centres", "cable_boxes", "q_box", "q_columns", "q_to_p"]
+
+
+def q_box(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> IA:
+    """Outward-rounded boxes (B, m) of ``q`` (1/Pa for moduli, m for rest lengths)
+    for parameter boxes ``[p_lo, p_hi]`` (B, m) (Pa, m).
+    """
+    p_lo, p_hi = np.atleast_2d(p_lo), np.atleast_2d(p_hi)
+    is_e = np.array([par.kind == "E" for par in space.parameters], dtype=bool)
+    inv_lo = (1.0 / IA(p_hi)).lo                  # 1 / E_hi, rounded down
+    inv_hi = (1.0 / IA(p_lo)).hi
+    return IA(np.where(is_e, inv_lo, p_lo), np.where(is_e, inv_hi, p_hi))
+
+
+def cable_boxes(space: ParameterSpace, q: IA) -> tuple[IA, IA]:
+    """Rest-length and modulus boxes (B, n) (m, Pa) for boxes ``q`` (B, m)."""
+    batch = q.shape[0]
+    n = space.robot.n_cables
+    l0_lo = np.tile(space.l0_nominal, (batch, 1))
+    l0_hi = l0_lo.copy()
+    e_lo = np.tile(space.e_nominal, (batch, 1))
+    e_hi = e_lo.copy()
+    for j, par in enumerate(space.parameters):
+        if par.kind == "E":
+            inv = 1.0 / q[:, j]
+            e_lo[:, par.cable], e_hi[:, par.cable] = inv.lo, inv.hi
+        else:
+            l0_lo[:, par.cable], l0_hi[:, par.cable] = q.lo[:, j], q.hi[:, j]
+    assert l0_lo.shape[1] == n
+    return IA(l0_lo, l0_hi), IA(e_lo, e_hi)
+
+
+def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray | IA
+              ) -> np.ndarray | IA:
+    """dH/dq (..., N, m) from the per-cable columns dH/dL0 and dH/dkappa (..., N, n),
+    floats or intervals (the type of ``jac_l0``).
+    """
+    if isinstance(jac_l0, IA):
+        lo = np.stack([(jac_k if p.kind == "E" else jac_l0).lo[..., :, p.cable]
+                       for p in space.parameters], axis=-1)
+        hi = np.stack([(jac_k if p.kind == "E" else jac_l0).hi[..., :, p.cable]
+                       for p in space.parameters], axis=-1)
+        return IA(lo, hi)
+    return np.stack([(jac_k if p.kind == "E" else jac_l0)[..., :, p.cable]
+                     for p in space.parameters], axis=-1)
+
+
+def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:
+    """Float parameter vectors (Pa, m) of float q vectors (B, m)."""
+    q = np.atleast_2d(q)
+    is_e = np.array([par.kind == "E" for par in space.parameters], dtype=bool)
+    with np.errstate(divide="ignore"):
+        return np.where(is_e, 1.0 / q, q)
+
+
+def box_centres(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
+    """Float parameter vectors (Pa, m) at the q-centres of the boxes."""
+    return q_to_p(space, q_box(space, p_lo, p_hi).mid())

@@ -1,0 +1,372 @@
+"""The paving of the parameter box by enclosed sub-boxes (docs/method.md §8.2, §8.4).
+
+:class:`Paving` keeps every affine enclosure of the solution branch computed in step 2
+(one per parameter sub-box, Pa and m; :func:`~cdpr_accuracy.certify.enclosure.
+enclose_branch`), each linked to its nearest enclosed ancestor by a point proof, and
+the point proofs themselves (cached). It builds the cover of the parameter box (the
+*roots*: failed boxes bisected until every enclosure succeeds) and links the roots to
+each other and to the start of the branch, so that all enclosures carry one branch.
+:class:`WorkItems` are the open boxes of the branch-and-bound, as arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..certify.enclosure import ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, enclose_branch
+from ..certify.interval import IntervalArray as IA
+from ..certify.interval_residual import IntervalResidual
+from ..certify.parameter_boxes import box_centres, q_box
+from ..certify.point_proofs import prove_points
+from ..kinematics.newton import newton_batch
+from ..kinematics.residual import Residual
+from ..model.parameters import ParameterSpace
+
+# at most this many dimensions are bisected at once when the enclosure of the full
+# parameter box fails (2^ROOT_SPLIT children)
+ROOT_SPLIT = 8
+
+__all__ = ["ROOT_SPLIT", "Paving", "WorkItems", "bisect", "bisect_dims", "split_widest"]
+
+
+@dataclass(frozen=True, slots=True)
+class WorkItems:
+    """Open boxes of the branch-and-bound, one row each: ``obj`` (K,) the objective
+    index, ``side`` (K,) 0 for the min, 1 for the max, ``lo``/``hi`` (K, m) the box
+    (in the coordinates of the verifier's work items), ``parent`` (K, P) the enclosure
+    ids of the nearest enclosed ancestor (-1: none), one column per enclosure an item
+    needs, and ``reuse`` (K,): the box lies in its parent's box and is bounded with the
+    parent's enclosure (valid on every sub-box)."""
+
+    obj: np.ndarray
+    side: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    parent: np.ndarray
+    reuse: np.ndarray
+
+    @classmethod
+    def empty(cls, m: int, links: int = 1) -> WorkItems:
+        """No items, boxes of ``m`` dimensions, ``links`` enclosures per item."""
+        return cls(np.zeros(0, int), np.zeros(0, int), np.zeros((0, m)), np.zeros((0, m)),
+                   np.zeros((0, links), int), np.zeros(0, bool))
+
+    @classmethod
+    def build(cls, obj: Sequence, side: Sequence, lo: Sequence, hi: Sequence,
+              parent: Sequence, m: int, links: int = 1) -> WorkItems:
+        """Items from per-row sequences (``parent`` rows of ``links`` ids); not reused."""
+        if not len(obj):
+            return cls.empty(m, links)
+        return cls(np.array(obj), np.array(side), np.array(lo), np.array(hi),
+                   np.array(parent).reshape(len(obj), links), np.zeros(len(obj), bool))
+
+    def __len__(self) -> int:
+        return len(self.obj)
+
+    def select(self, index: np.ndarray | slice) -> WorkItems:
+        """The items at ``index`` (a mask, indices or a slice), in that order."""
+        return WorkItems(self.obj[index], self.side[index], self.lo[index], self.hi[index],
+                         self.parent[index], self.reuse[index])
+
+    @staticmethod
+    def concatenate(parts: Sequence[WorkItems]) -> WorkItems:
+        """The items of ``parts`` one after the other."""
+        return WorkItems(*(np.concatenate([getattr(p, f) for p in parts])
+                           for f in ("obj", "side", "lo", "hi", "parent", "reuse")))
+
+
+def bisect(lo: np.ndarray, hi: np.ndarray, dim: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The two halves of the box ``[lo, hi]`` cut at the midpoint of dimension ``dim``."""
+    mid = 0.5 * (lo[dim] + hi[dim])
+    a_hi, b_lo = hi.copy(), lo.copy()
+    a_hi[dim] = mid
+    b_lo[dim] = mid
+    return [(lo.copy(), a_hi), (b_lo, hi.copy())]
+
+
+def bisect_dims(lo: np.ndarray, hi: np.ndarray, dims: list[int]
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 2^len(dims) boxes of bisecting ``[lo, hi]`` in each of ``dims``."""
+    boxes = [(lo.copy(), hi.copy())]
+    for d in dims:
+        boxes = [half for b in boxes for half in bisect(b[0], b[1], d)]
+    return boxes
+
+
+def split_widest(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray, dims: int = 2
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Bisect the (up to ``dims``) widest dimensions relative to ``scale`` (the
+    parameter ranges) at once: a box whose enclosure failed is usually far too wide,
+    and one split per level would spend an enclosure attempt on every intermediate
+    box. A point gives itself back (one box)."""
+    rel = (hi - lo) / np.maximum(scale, 1e-300)
+    order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
+    return bisect_dims(lo, hi, order)
+
+
+class Paving:
+    """The enclosures of the branch over sub-boxes of ``space`` (one id each, in the
+    order computed), their links to the branch, and cached point proofs.
+
+    ``root_guess(p)`` gives a float solution (N,) near the branch at the centre ``p``
+    (m,) of a box without an enclosed ancestor (Newton refines it). ``enclosures``
+    counts the enclosures computed (each is one sub-box evaluation of the budget).
+    """
+
+    def __init__(self, space: ParameterSpace, res: Residual, ires: IntervalResidual,
+                 root_guess: Callable[[np.ndarray], np.ndarray]):
+        self.space = space
+        self.res = res
+        self.ires = ires
+        self.root_guess = root_guess
+        self._keys: dict[bytes, int] = {}
+        self._encs: list[tuple[AffineEnclosure, int]] = []
+        self._ok: list[bool] = []
+        self._parent: list[int] = []
+        self._box: list[tuple[np.ndarray, np.ndarray]] = []
+        self._proofs: dict[bytes, tuple] = {}    # point proofs by (p, p_hi, guess)
+        #: pairs of intersecting roots checked by :meth:`link_roots`
+        self.link_pairs = 0
+        #: enclosures spent on the cover (0 when it is incomplete or not built)
+        self.cover_boxes = 0
+
+    @property
+    def enclosures(self) -> int:
+        """Number of enclosures computed so far."""
+        return len(self._encs)
+
+    def roots(self) -> list[int]:
+        """Ids of the proven enclosures without an enclosed ancestor."""
+        return [i for i, p in enumerate(self._parent) if p < 0 and self._ok[i]]
+
+    # -- points of the branch ------------------------------------------------------
+    def prove(self, y_guess: np.ndarray, p: np.ndarray, p_hi: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, IA]:
+        """Newton-refine and prove solutions at exact parameter points p (B, m) (or for
+        all parameters of the tiny boxes ``[p, p_hi]``) from ``y_guess`` (B, N): the
+        refined solutions (B, N), whether each proof holds (B,) and the proven boxes
+        (B, N). Each distinct point is solved and proven once."""
+        p = np.atleast_2d(p)
+        key = p if p_hi is None else np.hstack([p, np.atleast_2d(p_hi)])
+        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        # a point already proven from the same guess (the start vertex, revisited
+        # points) is taken from the cache: the same computation, done once
+        keys = [key[i].tobytes() + y_guess[i].tobytes() for i in first]
+        new = [j for j, k in enumerate(keys) if k not in self._proofs]
+        if new:
+            rows = first[new]
+            # Newton to float accuracy (the proof, not a convergence test, decides:
+            # with stiff cables the force updates stay at rounding level ~1e-10 N)
+            y, _, _ = newton_batch(self.res, self.space, y_guess[rows].copy(), p[rows],
+                                   1e-15, 8)
+            pr = prove_points(self.space, y, p[rows], res=self.res, ires=self.ires,
+                              p_hi=None if p_hi is None else np.atleast_2d(p_hi)[rows])
+            for j, r in enumerate(new):
+                self._proofs[keys[r]] = (y[j], bool(pr.ok[j]), pr.t.lo[j], pr.t.hi[j])
+        got = [self._proofs[k] for k in keys]
+        y = np.array([g[0] for g in got])
+        ok = np.array([g[1] for g in got], dtype=bool)
+        t = IA(np.array([g[2] for g in got]), np.array([g[3] for g in got]))
+        return y[inverse], ok[inverse], t[inverse]
+
+    def predict(self, enc_ids: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Float predictions ``y_c + S (q - q_c)`` (K, N) of the enclosures at points p."""
+        out = np.empty((len(enc_ids), self.res.size))
+        q = np.atleast_2d(q_box(self.space, p, p).mid())
+        for k, eid in enumerate(enc_ids):
+            enc, row = self._encs[eid]
+            out[k] = enc.predict(q[k:k + 1], np.array([row]))[0]
+        return out
+
+    def hulls(self, enc_ids: Sequence[int]) -> tuple[IA, IA]:
+        """The hulls ``y`` (K, N) and ``dy/dq`` (K, N, m) of the enclosures ``enc_ids``."""
+        rows = [self._encs[e] for e in enc_ids]
+        y = IA(np.stack([e.y.lo[r] for e, r in rows]), np.stack([e.y.hi[r] for e, r in rows]))
+        d = IA(np.stack([e.dy_dq.lo[r] for e, r in rows]),
+               np.stack([e.dy_dq.hi[r] for e, r in rows]))
+        return y, d
+
+    def boxes_of(self, enc_ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter boxes ``(lo, hi)`` (K, m) of the enclosures ``enc_ids``."""
+        return (np.array([self._box[e][0] for e in enc_ids]),
+                np.array([self._box[e][1] for e in enc_ids]))
+
+    def in_tube(self, enc_ids: np.ndarray, t: IA, p: np.ndarray,
+                p_hi: np.ndarray | None = None) -> np.ndarray:
+        """The proven point boxes ``t`` (K, N) lie in the tubes of ``enc_ids`` at p (or
+        over ``[p, p_hi]``), (K,) (one batched :meth:`AffineEnclosure.contains_solution`
+        over the gathered rows); false for a failed or missing (-1) enclosure."""
+        enc_ids = np.asarray(enc_ids)
+        valid = np.array([eid >= 0 and self._ok[eid] for eid in enc_ids], dtype=bool)
+        ok = np.zeros(len(enc_ids), dtype=bool)
+        if not valid.any():
+            return ok
+        sel = np.flatnonzero(valid)
+        gathered = AffineEnclosure.gather([self._encs[enc_ids[k]] for k in sel])
+        ph = p if p_hi is None else p_hi
+        qp = q_box(self.space, np.minimum(p[sel], ph[sel]), np.maximum(p[sel], ph[sel]))
+        ok[sel] = gathered.contains_solution(t[sel], qp)
+        return ok
+
+    # -- enclosures ----------------------------------------------------------------
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, parent: np.ndarray,
+                reuse: np.ndarray | None = None) -> np.ndarray:
+        """Enclosure ids (K,) for boxes (K, m) (cached); -1 where the proof failed or
+        the link to the enclosed ancestor ``parent`` (K,) (-1: none) could not be
+        proven. Where ``reuse`` is set, the box lies in its parent's box and the
+        parent's enclosure (valid on every sub-box) is returned instead of a new one."""
+        ids = np.full(len(lo), -2)
+        new_rows, new_keys = [], []
+        for k in range(len(lo)):
+            if reuse is not None and reuse[k] and parent[k] >= 0:
+                ids[k] = parent[k]
+                continue
+            key = np.concatenate([lo[k], hi[k]]).tobytes()
+            if key in self._keys:
+                ids[k] = self._keys[key]
+            elif key in new_keys:
+                ids[k] = -3 - new_keys.index(key)
+            else:
+                new_keys.append(key)
+                new_rows.append(k)
+                ids[k] = -3 - (len(new_keys) - 1)
+        if new_rows:
+            rows = np.array(new_rows)
+            blo, bhi = lo[rows], hi[rows]
+            pc = box_centres(self.space, blo, bhi)
+            guess = np.empty((len(rows), self.res.size))
+            for j, r in enumerate(rows):
+                if parent[r] >= 0:
+                    guess[j] = self.predict(np.array([parent[r]]), pc[j:j + 1])[0]
+                else:
+                    guess[j] = self.root_guess(pc[j])
+            yc, _, _ = newton_batch(self.res, self.space, guess, pc, 1e-15, 10)
+            conv = np.all(np.isfinite(yc), axis=1)
+            enc = enclose_branch(self.space, yc, blo, bhi, res=self.res, ires=self.ires)
+            okb = enc.ok & conv & enc.sens_ok
+            base = len(self._encs)
+            for j, r in enumerate(rows):
+                self._keys[new_keys[j]] = base + j
+                self._encs.append((enc, j))
+                self._ok.append(bool(okb[j]))
+                self._parent.append(int(parent[r]))
+                self._box.append((blo[j].copy(), bhi[j].copy()))
+            # link to the enclosed ancestor: a point proof at the centre in both tubes
+            child = base + np.arange(len(rows))
+            par = np.array([self._parent[c] for c in child])
+            need = okb & (par >= 0)
+            if need.any():
+                sel = np.flatnonzero(need)
+                _, pok, t = self.prove(yc[sel], pc[sel])
+                linked = (pok & self.in_tube(child[sel], t, pc[sel])
+                          & self.in_tube(par[sel], t, pc[sel]))
+                for j, lk in zip(sel, linked, strict=True):
+                    self._ok[base + j] = bool(lk)
+            for k in range(len(lo)):
+                if ids[k] <= -3:
+                    ids[k] = base + (-3 - ids[k])
+        return np.array([i if self._ok[i] else -1 for i in ids])
+
+    def cover(self, over_budget: Callable[[], str]) -> tuple[list[int], str]:
+        """Partition the parameter box into boxes whose enclosures succeed (the roots,
+        shared by every side; no enclosed ancestor, so :meth:`link_roots` links them).
+        A failed box is bisected in its widest dimensions: the full box in up to
+        ``ROOT_SPLIT`` of them at once (a failure there usually means that every width
+        must shrink), later boxes in two. ``over_budget()`` ('' or the reason) is
+        checked between calls of ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS`` boxes. Returns
+        the root ids and '' or the reason why the cover is incomplete (budget; a point
+        that cannot be enclosed)."""
+        sp = self.space
+        lo, hi = sp.lower[None].copy(), sp.upper[None].copy()
+        roots: list[int] = []
+        first = True
+        while len(lo):
+            reason = over_budget()
+            if reason:
+                return roots, reason
+            # a few enclosure chunks per call: the budget is checked between calls (an
+            # enclosure of a 16-dimensional box takes ~15 ms)
+            step = ENCLOSURE_CHUNK * ENCLOSURE_THREADS
+            blo, bhi, lo, hi = lo[:step], hi[:step], lo[step:], hi[step:]
+            eids = self.enclose(blo, bhi, np.full(len(blo), -1))
+            roots += [int(e) for e in eids if e >= 0]
+            split = []
+            for k in np.flatnonzero(eids < 0):
+                halves = split_widest(blo[k], bhi[k], sp.upper - sp.lower,
+                                      ROOT_SPLIT if first else 2)
+                if len(halves) < 2:
+                    return roots, "a parameter point could not be enclosed on the branch"
+                split += halves
+            first = False
+            if split:
+                lo = np.concatenate([np.array([a for a, _ in split]), lo])
+                hi = np.concatenate([np.array([b for _, b in split]), hi])
+        self.cover_boxes = self.enclosures
+        return roots, ""
+
+    # -- one branch ----------------------------------------------------------------
+    def link_roots(self, roots: list[int], start: np.ndarray, t: IA, start_ok: bool,
+                   what: str) -> str:
+        """Link the root enclosures ``roots`` to each other and to the start of the
+        branch: the parameter point ``start`` (m,), the proven enclosure ``t`` (1, N) of
+        the solution there (``start_ok``: that proof holds), described by ``what``.
+        Returns '' on success, else the reason."""
+        lo, hi = self.boxes_of(roots)
+        r = len(roots)
+        # start: the root containing the start point of the branch
+        s_in = [k for k in range(r) if np.all(lo[k] <= start) and np.all(start <= hi[k])]
+        if not s_in or not start_ok:
+            return f"the enclosures could not be linked to {what}"
+        s0 = s_in[0]
+        if not self.in_tube(np.array([roots[s0]]), t, start[None])[0]:
+            return f"{what} is not in its enclosure"
+        # every pair of root boxes that intersect (closed boxes: faces, edges, corners)
+        # must carry the same solution at a common point; then the sections agree on
+        # the whole (convex) intersection, and together they form one continuous
+        # branch over the parameter box through the start (a spanning tree
+        # alone would leave non-tree neighbours free to follow different branches)
+        inter_lo = np.maximum(lo[:, None, :], lo[None, :, :])
+        inter_hi = np.minimum(hi[:, None, :], hi[None, :, :])
+        adj = np.triu(np.all(inter_lo <= inter_hi, axis=-1), k=1)
+        ea, eb = np.nonzero(adj)
+        rid = np.array(roots)
+        # the common point of a pair: the point of its intersection nearest to the
+        # centre of the parameter box (any common point serves); boxes of one
+        # bisection share their corners, so most pairs share a point
+        hub = 0.5 * (self.space.lower + self.space.upper)
+        pts = np.clip(hub, inter_lo[ea, eb], inter_hi[ea, eb])
+        # each distinct point is proven once, and each (root, point) containment is
+        # checked once (the roots of one bisection all share the hub)
+        upts, first, p_of = np.unique(pts, axis=0, return_index=True, return_inverse=True)
+        p_of = p_of.reshape(-1)
+        _, okp, tp = self.prove(self.predict(rid[ea[first]], upts), upts)
+        # (root, point) of both ends of every pair: rows [0, P) side a, [P, 2P) side b
+        pairs = np.concatenate([np.stack([ea, p_of], 1), np.stack([eb, p_of], 1)])
+        checks, which = np.unique(pairs, axis=0, return_inverse=True)
+        inside = np.empty(len(checks), dtype=bool)
+        for c0 in range(0, len(checks), 4096):
+            root, pt = checks[c0:c0 + 4096, 0], checks[c0:c0 + 4096, 1]
+            inside[c0:c0 + 4096] = okp[pt] & self.in_tube(rid[root], tp[pt], upts[pt])
+        which = which.reshape(-1)
+        bad_pairs = int((~(inside[which[:len(ea)]] & inside[which[len(ea):]])).sum())
+        self.link_pairs = len(ea)
+        if bad_pairs:
+            return (f"{bad_pairs} of {len(ea)} pairs of neighbouring enclosures could not be "
+                    "proven to follow the same solution branch")
+        # connected: every root reachable from the start through intersecting boxes
+        reached = np.zeros(r, dtype=bool)
+        reached[s0] = True
+        sym = adj | adj.T
+        frontier = np.array([s0])
+        while frontier.size:
+            nxt = np.flatnonzero(sym[frontier].any(axis=0) & ~reached)
+            reached[nxt] = True
+            frontier = nxt
+        if not reached.all():
+            return (f"{int((~reached).sum())} of {r} root enclosures are not connected to "
+                    "the branch of the nominal solution")
+        return ""
