@@ -49,7 +49,8 @@ def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
                   lengths: ArrayLike | None = None,
                   redundancy: Redundancy | None = None) -> KinematicsResult:
     """Nominal state at the robot's nominal moduli: IK at ``pose`` with ``redundancy``,
-    or DK at rest ``lengths`` (started from ``pose`` when given)."""
+    or DK at rest ``lengths`` (started from ``pose`` when given).
+    """
     if lengths is not None:
         return solve_direct_kinematics(robot, lengths, initial_pose=pose)
     if pose is None or redundancy is None:
@@ -67,8 +68,8 @@ def identity_nominal(robot: RobotModel, nom: KinematicsResult
     ``log(R R_n^T)`` is ``s`` itself (positions, forces, lengths and tensions are
     unchanged). ``R_n b_i`` is known only to rounding: the attachments are its float
     values, and ``attachment_radius`` covers an interval enclosure of the exact ones
-    (interval Rodrigues), so every certificate holds for the original robot."""
-
+    (interval Rodrigues), so every certificate holds for the original robot.
+    """
     r_n = np.asarray(nom.pose[3:6], dtype=float)
     b = np.asarray(robot.attachments, dtype=float)
     b_rot = b @ rotation_matrix(r_n).T
@@ -190,7 +191,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             walk: WalkResult, alpha: float, budget) -> list[str]:
     """Step 2 into the report: certified bounds replace the candidates side by side."""
-
     vertex_y, vertex_ok = walk.vertex_arrays()
     vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
     rep.certificates = {name: {"min": lo, "max": hi} for name, (lo, hi) in vr.sides.items()}
@@ -259,12 +259,12 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
     nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (docs/method.md §9), the length
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
     nominal moduli; the branch is the one through the DK at the centre of the box.
-    Planar robots."""
-
+    Planar robots.
+    """
     t0 = time.perf_counter()
     base = AnalysisReport.failed("", robot, alpha=alpha)
     lo, hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
-    base.lengths_box = [[float(a), float(b)] for a, b in zip(lo, hi)]
+    base.lengths_box = [[float(a), float(b)] for a, b in zip(lo, hi, strict=False)]
     if not (np.isfinite(alpha) and alpha > 0):
         base.message = f"alpha must be a positive number, got {alpha!r}"
         return base

@@ -237,6 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``cdpr-accuracy`` with ``argv`` (default: the process arguments); the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     return args.func(args)

@@ -297,7 +297,7 @@ def _csv_row(index: int, log_time: int, stamp, rep: AnalysisReport, fields: dict
            "stamp_nanosec": stamp[1], "status": _STATUS_NAMES[fields["status"]],
            "certified": fields["certified"], "alpha": fields["alpha"],
            "compute_time": f"{fields['compute_time']:.6f}", "message": fields["message"]}
-    for name, v in zip(fields["cable_names"], fields["lengths"]):
+    for name, v in zip(fields["cable_names"], fields["lengths"], strict=False):
         row[f"L0_{name}"] = repr(v)
     for k, name in enumerate(fields["dof_names"]):
         if k < len(fields["lower"]):

@@ -49,7 +49,8 @@ def format_code(code: list[int]) -> str:
 @dataclass
 class TensionReport:
     """Tensions (N) per cable at the winch end A and the platform end B: at the
-    nominal state, and min/max over the analysed parameter box."""
+    nominal state, and min/max over the analysed parameter box.
+    """
 
     cable_names: list[str]
     winch_nominal: list[float]
@@ -61,7 +62,8 @@ class TensionReport:
 
     def to_dict(self) -> dict:
         """The JSON form: ``cable_names``, ``winch`` and ``platform`` with
-        ``nominal``, ``min``, ``max``."""
+        ``nominal``, ``min``, ``max``.
+        """
         return {"cable_names": self.cable_names,
                 "winch": {"nominal": self.winch_nominal, "min": self.winch_min,
                           "max": self.winch_max},
@@ -73,7 +75,8 @@ class TensionReport:
 class CodeResult:
     """One status code of step 1: ``code`` signs (+1 upper bound), ``solved``,
     ``certified_path`` (its continuation is certified), the pose ``error``
-    ``X_r - X_n`` (m, rad) and the tensions ``winch`` (at A) / ``platform`` (at B), N."""
+    ``X_r - X_n`` (m, rad) and the tensions ``winch`` (at A) / ``platform`` (at B), N.
+    """
 
     code: list[int]
     solved: bool
@@ -136,7 +139,8 @@ class AnalysisReport:
     def failed(cls, message: str, robot: RobotModel | None = None,
                alpha: float = math.nan, lengths: Sequence[float] = ()) -> AnalysisReport:
         """A report with status ``failed`` and ``message``; the robot's names when given,
-        the rest lengths (m) the analysis was asked for."""
+        the rest lengths (m) the analysis was asked for.
+        """
         return cls(False, Status.FAILED, message, robot=robot.name if robot else "",
                    dof_names=list(robot.dof_names) if robot else [],
                    cable_names=list(robot.cable_names) if robot else [],
@@ -174,13 +178,13 @@ class AnalysisReport:
         lines.append(f"nominal pose ({', '.join(self.dof_names)}) = "
                      f"({', '.join(f'{v:.10g}' for v in self.nominal_pose)})")
         lines.append("rest lengths L0 = " + ", ".join(
-            f"{n}: {v:.9f} m" for n, v in zip(self.cable_names, self.lengths)))
+            f"{n}: {v:.9f} m" for n, v in zip(self.cable_names, self.lengths, strict=False)))
         if self.redundancy_resolution:
             lines.append(f"IK redundancy resolution: {self.redundancy_resolution}")
         if self.lengths_box:
             lines.append("box of nominal rest lengths: " + ", ".join(
                 f"{n}: [{a:.9f}, {b:.9f}] m" for n, (a, b) in zip(self.cable_names,
-                                                                  self.lengths_box)))
+                                                                  self.lengths_box, strict=False)))
             lines.append(f"parameters ({len(self.parameter_names)}; l: nominal length, "
                          "d: tolerance, E: modulus): " + ", ".join(self.parameter_names))
         else:

@@ -1,4 +1,4 @@
-"""Interval extension of the cable model (docs/method.md §2.5, §11).
+"""Interval extension of the cable model (docs/method.md §2, §11).
 
 The formulas of :mod:`cdpr_accuracy.model.cable`, evaluated in outward-rounded
 interval arithmetic (:mod:`cdpr_accuracy.certify.interval`) on boxes of forces
@@ -161,7 +161,7 @@ def interval_cable(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> IntervalCa
 
 def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> tuple[IA, IA]:
     """Enclosures of the cable-plane coordinates (x, z) of B over boxes, exact (up to
-    rounding) where the monotonicity facts of docs/method.md §2.3 apply.
+    rounding) where the monotonicity facts of docs/method.md §2 apply.
 
     On a box whose Fz range lies entirely below ``w L0 / 2`` (or entirely above),
     every partial derivative of x and z has a constant sign: dx/dFx > 0, dz/dFz > 0,

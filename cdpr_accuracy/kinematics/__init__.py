@@ -1,0 +1,1 @@
+"""Statics and kinematics: the residual H, batched Newton, DK and IK."""

@@ -134,6 +134,7 @@ class Residual:
         return y[..., :d], y[..., d:d + n], y[..., d + n:d + 2 * n]
 
     def pack(self, pose, fx, fz) -> np.ndarray:
+        """The unknowns ``y = (X, Fx, Fz)`` from their parts (the inverse of ``split``)."""
         return np.concatenate([np.asarray(pose, float), np.asarray(fx, float),
                                np.asarray(fz, float)], axis=-1)
 

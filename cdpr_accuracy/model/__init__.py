@@ -1,0 +1,1 @@
+"""The robot description: cable model, robot and uncertainty, parameters, scenarios."""

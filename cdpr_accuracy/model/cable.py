@@ -121,6 +121,7 @@ class CableState:
 
     @property
     def dz_dfx(self) -> np.ndarray:
+        """``dz/dFx`` (m/N), equal to ``dx/dFz`` (the cable is conservative)."""
         return self.dx_dfz
 
 

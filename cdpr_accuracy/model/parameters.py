@@ -57,18 +57,22 @@ class ParameterSpace:
 
     @property
     def m(self) -> int:
+        """Number of uncertain parameters."""
         return len(self.parameters)
 
     @property
     def names(self) -> list[str]:
+        """Parameter names, in code order (``E_<cable>`` first, then ``L0_<cable>``)."""
         return [p.name for p in self.parameters]
 
     @property
     def lower(self) -> np.ndarray:
+        """Lower bounds (m,) (Pa, m)."""
         return np.array([p.lower for p in self.parameters])
 
     @property
     def upper(self) -> np.ndarray:
+        """Upper bounds (m,) (Pa, m)."""
         return np.array([p.upper for p in self.parameters])
 
     def signs(self, codes) -> np.ndarray:

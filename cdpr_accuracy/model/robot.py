@@ -93,18 +93,22 @@ class RobotModel:
 
     @property
     def n_cables(self) -> int:
+        """Number of cables n."""
         return len(self.cables)
 
     @property
     def dof(self) -> int:
+        """Degrees of freedom: 3 planar, 6 spatial."""
         return 3 if self.planar else 6
 
     @property
     def dof_names(self) -> tuple[str, ...]:
+        """Pose components: ``x, z, theta`` or ``x, y, z, rx, ry, rz``."""
         return PLANAR_DOF_NAMES if self.planar else SPATIAL_DOF_NAMES
 
     @property
     def cable_names(self) -> tuple[str, ...]:
+        """Cable names, in cable order."""
         return tuple(c.name for c in self.cables)
 
     def cable_index(self, name: str) -> int:
@@ -119,7 +123,7 @@ class RobotModel:
         """Copy with other nominal moduli (Pa), one per cable."""
         e = np.asarray(young_moduli, dtype=float)
         cables = [CableSpec(c.name, c.anchor, c.attachment, c.diameter, c.linear_density,
-                            float(ei)) for c, ei in zip(self.cables, e)]
+                            float(ei)) for c, ei in zip(self.cables, e, strict=False)]
         out = RobotModel.build(self.name, self.planar, self.gravity, self.mass, cables)
         return replace(out, attachment_radius=self.attachment_radius)
 
@@ -131,7 +135,7 @@ class RobotModel:
         """
         cables = [CableSpec(c.name, c.anchor, np.array(b, dtype=float), c.diameter,
                             c.linear_density, c.young_modulus)
-                  for c, b in zip(self.cables, np.asarray(attachments, dtype=float))]
+                  for c, b in zip(self.cables, np.asarray(attachments, dtype=float), strict=False)]
         out = RobotModel.build(self.name, self.planar, self.gravity, self.mass, cables)
         return replace(out, attachment_radius=_frozen(radius))
 
@@ -150,11 +154,13 @@ class UncertaintyModel:
 
     @property
     def uncertain_moduli(self) -> np.ndarray:
+        """Indices of the cables whose modulus range is not a point."""
         b = self.young_modulus_bounds
         return np.flatnonzero(b[:, 1] > b[:, 0])
 
     @property
     def uncertain_lengths(self) -> np.ndarray:
+        """Indices of the cables with a positive rest-length tolerance."""
         return np.flatnonzero(self.length_tolerance > 0.0)
 
     def parameter_names(self, robot: RobotModel) -> list[str]:
@@ -165,4 +171,5 @@ class UncertaintyModel:
 
     @property
     def n_parameters(self) -> int:
+        """Number of uncertain parameters (moduli, then rest lengths)."""
         return len(self.uncertain_moduli) + len(self.uncertain_lengths)

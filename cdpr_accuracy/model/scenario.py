@@ -66,9 +66,10 @@ class Redundancy:
     min_tension: float = 0.0
 
     def describe(self) -> str:
+        """The resolution as text, e.g. ``fixed_vertical_force(cable_1=-20, cable_2=-20)``."""
         if self.kind == "min_tension_norm":
             return f"min_tension_norm(min_tension={self.min_tension:g} N)"
-        pairs = ", ".join(f"{c}={v:g}" for c, v in zip(self.cables, self.values))
+        pairs = ", ".join(f"{c}={v:g}" for c, v in zip(self.cables, self.values, strict=False))
         return f"{self.kind}({pairs})"
 
 
@@ -106,6 +107,10 @@ class AnalysisSpec:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A validated scenario file: the robot, its uncertainty, the nominal state and the
+    analysis options; ``source`` names the file (or ``<dict>``).
+    """
+
     robot: RobotModel
     uncertainty: UncertaintyModel
     nominal: NominalSpec
@@ -233,7 +238,7 @@ def _robot_from_dict(d: dict) -> RobotModel:
         seen.add(cname)
         anchor = _vector(_get(c, "anchor", p), dim, f"{p}.anchor")
         att = _vector(_get(c, "attachment", p), dim, f"{p}.attachment")
-        att = [a - o for a, o in zip(att, com)]
+        att = [a - o for a, o in zip(att, com, strict=False)]
         if planar:
             anchor = [anchor[0], 0.0, anchor[1]]
             att = [att[0], 0.0, att[1]]

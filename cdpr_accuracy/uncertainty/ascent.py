@@ -23,7 +23,8 @@ __all__ = ["GradientAscent"]
 
 class GradientAscent:
     """Float values and gradients of side-signed objectives on the branch over
-    ``space``; the pose errors are taken w.r.t. ``nominal``."""
+    ``space``; the pose errors are taken w.r.t. ``nominal``.
+    """
 
     def __init__(self, res: Residual, space: ParameterSpace, objectives: list[Objective],
                  nominal: np.ndarray):
@@ -38,7 +39,8 @@ class GradientAscent:
     def values(self, objs: np.ndarray, sgn: np.ndarray, y: np.ndarray, p: np.ndarray
                ) -> np.ndarray:
         """``s f`` (K,) at solutions y (K, N) for parameters p (K, m), with objective
-        indices ``objs`` and signs ``sgn`` (K,)."""
+        indices ``objs`` and signs ``sgn`` (K,).
+        """
         l0, _ = self.space.cable_parameters(p)
         out = np.empty(len(objs))
         for r in range(len(objs)):
@@ -66,7 +68,8 @@ class GradientAscent:
                lo: np.ndarray, hi: np.ndarray, steps: int = 25
                ) -> tuple[np.ndarray, np.ndarray]:
         """Points p (K, m) and solutions y (K, N) after ``steps`` projected ascent steps
-        in the boxes ``[lo, hi]`` from ``(p, y)`` (updated in place)."""
+        in the boxes ``[lo, hi]`` from ``(p, y)`` (updated in place).
+        """
         step = 0.25 * (hi - lo)
         fval = self.values(objs, sgn, y, p)
         for _ in range(steps):

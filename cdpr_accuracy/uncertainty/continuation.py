@@ -22,7 +22,8 @@ __all__ = ["Certifier", "CertificationStats", "ContinuationResult", "Continuatio
            "Segments", "certify_segments", "continue_batch"]
 
 class Certifier(Protocol):
-    """Proves continuation steps (see :class:`cdpr_accuracy.certify.branch_certifier.BranchCertifier`).
+    """Proves continuation steps (e.g. :class:`~cdpr_accuracy.certify.branch_certifier.
+    BranchCertifier`).
 
     ``pieces``: into how many sub-steps :func:`certify_segments` first cuts a step.
     """
@@ -125,6 +126,7 @@ class Segments:
 
     @staticmethod
     def concatenate(parts: list[Segments]) -> Segments:
+        """The steps of ``parts``, one after the other."""
         return Segments(*[np.concatenate([getattr(p, f) for p in parts])
                           for f in ("owner", "y_a", "y_b", "p_a", "p_b")])
 

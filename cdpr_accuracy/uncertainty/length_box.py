@@ -27,7 +27,8 @@ __all__ = ["LengthBoxVerifier", "verify_length_box"]
 
 def _extended_space(robot: RobotModel, full: ParameterSpace, l_lo, l_hi, tol):
     """A ParameterSpace-like object over ``(l, d, E)``: rest-length boxes, length
-    tolerances and the uncertain moduli (the ``kind`` sets the q coordinate)."""
+    tolerances and the uncertain moduli (the ``kind`` sets the q coordinate).
+    """
     names = robot.cable_names
     params = []
     for i in range(robot.n_cables):
@@ -50,7 +51,8 @@ def _extended_space(robot: RobotModel, full: ParameterSpace, l_lo, l_hi, tol):
 class LengthBoxVerifier(BranchAndBound):
     """The branch-and-bound over boxes of the extended parameters ``(l, d, E)``: two
     enclosures per work item (real and nominal boxes of the full space), the branch
-    through ``nominal_y`` at the centre of the length box, no step-1 candidates."""
+    through ``nominal_y`` at the centre of the length box, no step-1 candidates.
+    """
 
     links = 2
     new_items_first = True
@@ -101,7 +103,8 @@ class LengthBoxVerifier(BranchAndBound):
     def full_boxes(self, lo: np.ndarray, hi: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(real_lo, real_hi, nominal_lo, nominal_hi) full-space boxes (K, m_full) of
-        extended boxes ``[lo, hi]`` (K, m)."""
+        extended boxes ``[lo, hi]`` (K, m).
+        """
         l_lo, l_hi, d_lo, d_hi = self._lengths(lo, hi)
         k = len(lo)
         fm = self.space.m
@@ -152,7 +155,8 @@ class LengthBoxVerifier(BranchAndBound):
 
     def enclose_items(self, items: WorkItems) -> np.ndarray:
         """The enclosures of the real box ``(l + d, E)`` and of the nominal box
-        ``(l, E_n)`` of every item (K, 2)."""
+        ``(l, E_n)`` of every item (K, 2).
+        """
         r_lo, r_hi, n_lo, n_hi = self.full_boxes(items.lo, items.hi)
         e1 = self.paving.enclose(r_lo, r_hi, items.parent[:, 0])
         e2 = self.paving.enclose(n_lo, n_hi, items.parent[:, 1])
@@ -161,7 +165,8 @@ class LengthBoxVerifier(BranchAndBound):
     def bound_items(self, items: WorkItems, eids: np.ndarray) -> WorkItems:
         """The mean-value bound with ``df/dl = G1 - G2``, ``df/dd = G1``, ``df/dE =
         dX_r/dE`` (G1, G2: the gradients at the real and at the nominal box); points
-        proven at the exact ``l`` and on the tiny rest-length box around ``l + d``."""
+        proven at the exact ``l`` and on the tiny rest-length box around ``l + d``.
+        """
         m = self.ext.m
         dof, n = self.dof, self.n
         sides = np.array([-1.0, 1.0])
@@ -228,7 +233,8 @@ def verify_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the real tensions over the
     box of nominal rest lengths ``[l_lo, l_hi]`` (n,) (m), the length tolerances and
     moduli of ``uncertainty``; ``nominal_y`` a solution at the centre of the box with
-    the nominal moduli (the branch)."""
+    the nominal moduli (the branch).
+    """
     if not (np.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha must be a positive number, got {alpha!r}")
     if not robot.planar:

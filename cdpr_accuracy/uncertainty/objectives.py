@@ -27,7 +27,8 @@ __all__ = ["Objective", "objectives_for", "objective_value", "objective_gradient
 class Objective:
     """``kind``: ``"pose"`` (dof ``index``, error w.r.t. the nominal pose), ``"winch"``
     or ``"platform"`` (tension of cable ``index`` at A / at B); ``name`` as in the
-    report (the dof name, ``winch_<cable>``, ``platform_<cable>``)."""
+    report (the dof name, ``winch_<cable>``, ``platform_<cable>``).
+    """
 
     kind: str
     index: int
@@ -39,7 +40,8 @@ def objectives_for(robot: RobotModel) -> list[Objective]:
     spatial robot, the rotation vector of ``R_r R_n^T``, is verified when the nominal
     orientation is the identity (it is then the rotation vector ``r`` of the pose
     itself, for ``|r| < pi``); otherwise it has no interval enclosure yet and is
-    reported as not certified."""
+    reported as not certified.
+    """
     objs = [Objective("pose", k, robot.dof_names[k]) for k in range(robot.dof)]
     objs += [Objective("winch", i, f"winch_{c}") for i, c in enumerate(robot.cable_names)]
     objs += [Objective("platform", i, f"platform_{c}") for i, c in enumerate(robot.cable_names)]
@@ -50,7 +52,8 @@ def objective_value(obj: Objective, t: IA, l0: IA, w: IA, nominal: np.ndarray,
                     dof: int, n: int) -> IA:
     """Enclosure (B,) of the objective at the solutions enclosed by ``t`` (B, N), with
     rest lengths ``l0`` (B, n) (m), cable weights per length ``w`` (n,) (N/m) and the
-    nominal pose ``nominal`` (the reference of the pose error)."""
+    nominal pose ``nominal`` (the reference of the pose error).
+    """
     if obj.kind == "pose":
         val = t[:, obj.index] - float(nominal[obj.index])
         if dof == 6 and obj.index >= 3:
@@ -67,7 +70,8 @@ def objective_value(obj: Objective, t: IA, l0: IA, w: IA, nominal: np.ndarray,
 
 def rotation_magnitude(y: IA) -> np.ndarray:
     """Upper bound (B,) of |r| (rad) over boxes of spatial unknowns (rotation vector
-    ``y[:, 3:6]``)."""
+    ``y[:, 3:6]``).
+    """
     mag = y[:, 3:6].mag()
     return round_up(np.sqrt(round_up(np.sum(round_up(mag * mag), axis=1))))
 
@@ -76,7 +80,8 @@ def objective_gradient(obj: Objective, space: ParameterSpace, y: IA, dy: IA, l0:
                        w: IA, dof: int, n: int) -> IA:
     """Enclosure (B, m) of ``df/dq`` over boxes: ``y`` (B, N) the hull of the
     solutions, ``dy`` (B, N, m) of ``dy/dq``, ``l0`` (B, n) the rest lengths (m),
-    ``w`` (n,) the cable weights per length (N/m)."""
+    ``w`` (n,) the cable weights per length (N/m).
+    """
     if obj.kind == "pose":
         return dy[:, obj.index, :]
     i = obj.index
@@ -94,7 +99,8 @@ def objective_gradient(obj: Objective, space: ParameterSpace, y: IA, dy: IA, l0:
 def objective_float(obj: Objective, y: np.ndarray, l0: np.ndarray, w: np.ndarray,
                     nominal: np.ndarray, dof: int, n: int) -> float:
     """The objective (float, no rounding control) at one solution ``y`` (N,) with rest
-    lengths ``l0`` (n,) (m) and cable weights per length ``w`` (n,) (N/m)."""
+    lengths ``l0`` (n,) (m) and cable weights per length ``w`` (n,) (N/m).
+    """
     if obj.kind == "pose":
         return y[obj.index] - nominal[obj.index]
     fx = y[dof + obj.index]

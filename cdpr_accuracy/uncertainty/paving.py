@@ -39,7 +39,8 @@ class WorkItems:
     (in the coordinates of the verifier's work items), ``parent`` (K, P) the enclosure
     ids of the nearest enclosed ancestor (-1: none), one column per enclosure an item
     needs, and ``reuse`` (K,): the box lies in its parent's box and is bounded with the
-    parent's enclosure (valid on every sub-box)."""
+    parent's enclosure (valid on every sub-box).
+    """
 
     obj: np.ndarray
     side: np.ndarray
@@ -101,7 +102,8 @@ def split_widest(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray, dims: int = 
     """Bisect the (up to ``dims``) widest dimensions relative to ``scale`` (the
     parameter ranges) at once: a box whose enclosure failed is usually far too wide,
     and one split per level would spend an enclosure attempt on every intermediate
-    box. A point gives itself back (one box)."""
+    box. A point gives itself back (one box).
+    """
     rel = (hi - lo) / np.maximum(scale, 1e-300)
     order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
     return bisect_dims(lo, hi, order)
@@ -148,7 +150,8 @@ class Paving:
         """Newton-refine and prove solutions at exact parameter points p (B, m) (or for
         all parameters of the tiny boxes ``[p, p_hi]``) from ``y_guess`` (B, N): the
         refined solutions (B, N), whether each proof holds (B,) and the proven boxes
-        (B, N). Each distinct point is solved and proven once."""
+        (B, N). Each distinct point is solved and proven once.
+        """
         p = np.atleast_2d(p)
         key = p if p_hi is None else np.hstack([p, np.atleast_2d(p_hi)])
         _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
@@ -182,15 +185,22 @@ class Paving:
             out[k] = enc.predict(q[k:k + 1], np.array([row]))[0]
         return out
 
-    def hulls(self, enc_ids: Sequence[int]) -> tuple[IA, IA]:
+    def hulls(self, enc_ids: Sequence[int] | np.ndarray) -> tuple[IA, IA]:
         """The hulls ``y`` (K, N) and ``dy/dq`` (K, N, m) of the enclosures ``enc_ids``."""
-        rows = [self._encs[e] for e in enc_ids]
-        y = IA(np.stack([e.y.lo[r] for e, r in rows]), np.stack([e.y.hi[r] for e, r in rows]))
-        d = IA(np.stack([e.dy_dq.lo[r] for e, r in rows]),
-               np.stack([e.dy_dq.hi[r] for e, r in rows]))
+        y_lo, y_hi, d_lo, d_hi = [], [], [], []
+        for e in enc_ids:
+            enc, r = self._encs[e]
+            if enc.y is None or enc.dy_dq is None:      # only proven enclosures are kept
+                raise ValueError(f"enclosure {e} holds no proof")
+            y_lo.append(enc.y.lo[r])
+            y_hi.append(enc.y.hi[r])
+            d_lo.append(enc.dy_dq.lo[r])
+            d_hi.append(enc.dy_dq.hi[r])
+        y = IA(np.stack(y_lo), np.stack(y_hi))
+        d = IA(np.stack(d_lo), np.stack(d_hi))
         return y, d
 
-    def boxes_of(self, enc_ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    def boxes_of(self, enc_ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The parameter boxes ``(lo, hi)`` (K, m) of the enclosures ``enc_ids``."""
         return (np.array([self._box[e][0] for e in enc_ids]),
                 np.array([self._box[e][1] for e in enc_ids]))
@@ -199,7 +209,8 @@ class Paving:
                 p_hi: np.ndarray | None = None) -> np.ndarray:
         """The proven point boxes ``t`` (K, N) lie in the tubes of ``enc_ids`` at p (or
         over ``[p, p_hi]``), (K,) (one batched :meth:`AffineEnclosure.contains_solution`
-        over the gathered rows); false for a failed or missing (-1) enclosure."""
+        over the gathered rows); false for a failed or missing (-1) enclosure.
+        """
         enc_ids = np.asarray(enc_ids)
         valid = np.array([eid >= 0 and self._ok[eid] for eid in enc_ids], dtype=bool)
         ok = np.zeros(len(enc_ids), dtype=bool)
@@ -218,9 +229,11 @@ class Paving:
         """Enclosure ids (K,) for boxes (K, m) (cached); -1 where the proof failed or
         the link to the enclosed ancestor ``parent`` (K,) (-1: none) could not be
         proven. Where ``reuse`` is set, the box lies in its parent's box and the
-        parent's enclosure (valid on every sub-box) is returned instead of a new one."""
+        parent's enclosure (valid on every sub-box) is returned instead of a new one.
+        """
         ids = np.full(len(lo), -2)
-        new_rows, new_keys = [], []
+        new_rows: list[int] = []
+        new_keys: list[bytes] = []
         for k in range(len(lo)):
             if reuse is not None and reuse[k] and parent[k] >= 0:
                 ids[k] = parent[k]
@@ -264,8 +277,8 @@ class Paving:
                 _, pok, t = self.prove(yc[sel], pc[sel])
                 linked = (pok & self.in_tube(child[sel], t, pc[sel])
                           & self.in_tube(par[sel], t, pc[sel]))
-                for j, lk in zip(sel, linked, strict=True):
-                    self._ok[base + j] = bool(lk)
+                for s_j, lk in zip(sel, linked, strict=True):
+                    self._ok[base + int(s_j)] = bool(lk)
             for k in range(len(lo)):
                 if ids[k] <= -3:
                     ids[k] = base + (-3 - ids[k])
@@ -279,7 +292,8 @@ class Paving:
         must shrink), later boxes in two. ``over_budget()`` ('' or the reason) is
         checked between calls of ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS`` boxes. Returns
         the root ids and '' or the reason why the cover is incomplete (budget; a point
-        that cannot be enclosed)."""
+        that cannot be enclosed).
+        """
         sp = self.space
         lo, hi = sp.lower[None].copy(), sp.upper[None].copy()
         roots: list[int] = []
@@ -314,7 +328,8 @@ class Paving:
         """Link the root enclosures ``roots`` to each other and to the start of the
         branch: the parameter point ``start`` (m,), the proven enclosure ``t`` (1, N) of
         the solution there (``start_ok``: that proof holds), described by ``what``.
-        Returns '' on success, else the reason."""
+        Returns '' on success, else the reason.
+        """
         lo, hi = self.boxes_of(roots)
         r = len(roots)
         # start: the root containing the start point of the branch

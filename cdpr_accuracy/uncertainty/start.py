@@ -24,7 +24,8 @@ __all__ = ["in_end_box", "vertex_candidates", "face_items"]
 def in_end_box(t: IA, y_walk: np.ndarray) -> np.ndarray:
     """The proven boxes ``t`` (K, N) lie in the step-1 end boxes around ``y_walk``
     (K, N) (in which the certified walk proved its solution unique): then they hold
-    that solution."""
+    that solution.
+    """
     r = END_RADIUS * (1.0 + np.abs(y_walk)) * (1.0 - 1e-6)
     return np.all((t.lo >= y_walk - r) & (t.hi <= y_walk + r), axis=1)
 
@@ -38,7 +39,8 @@ def vertex_candidates(paving: Paving, objectives: list[Objective],
     (2^m, N) (``vertex_ok``: certified walk): each is proven at its vertex, and it is
     on the branch if it lies in the tube of a root containing the vertex (the roots
     are linked into one branch at the end) or in the step-1 end box of a certified
-    walk. ``value(obj, t, p)`` encloses an objective at proven solutions."""
+    walk. ``value(obj, t, p)`` encloses an objective at proven solutions.
+    """
     sp, n_obj = paving.space, len(objectives)
     best = np.full((n_obj, 2), -np.inf)
     best_pt: list[list] = [[None, None] for _ in range(n_obj)]
@@ -76,7 +78,8 @@ def face_items(paving: Paving, objectives: list[Objective], roots: list[int],
     in that dimension over the whole box (the roots cover it and carry one continuous
     branch; on each root the branch is differentiable with that sign), so its maximum
     lies on the face at the maximising end. The items are the roots cut by that face,
-    each bounded first with its root's enclosure (``reuse``)."""
+    each bounded first with its root's enclosure (``reuse``).
+    """
     sp = paving.space
     dof, n = sp.robot.dof, sp.robot.n_cables
     rid = np.array(roots)

@@ -48,7 +48,8 @@ __all__ = ["Objective", "SideCertificate", "VerificationResult", "VerificationSt
 class Budget:
     """Limits of one verification: ``max_boxes`` sub-box evaluations (enclosures and
     bound evaluations) and ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
-    analyze` gives step 1 the same time budget of its own)."""
+    analyze` gives step 1 the same time budget of its own).
+    """
 
     max_boxes: int = defaults.MAX_BOXES
     max_time: float = defaults.MAX_TIME
@@ -61,7 +62,8 @@ class SideCertificate:
     branch (within rounding), at parameters ``best_point``; ``certified``: ``bound``
     is within ``alpha`` of the true extremum; ``boxes``: sub-boxes evaluated for this
     side; ``time`` (s) since the start of the verification; ``reason`` why not
-    certified."""
+    certified.
+    """
 
     objective: str
     side: str
@@ -86,7 +88,8 @@ class VerificationStats:
     bounds), ``enclosures`` computed, ``rounds`` of the branch-and-bound, ``roots`` of
     the cover, ``link_pairs`` of intersecting roots linked, ``cover_boxes`` spent on
     the cover, ``parameters`` the names of the work items' dimensions (boxes of rest
-    lengths only, else None), and ``elapsed`` (s) the time of the verification."""
+    lengths only, else None), and ``elapsed`` (s) the time of the verification.
+    """
 
     boxes: int = 0
     enclosures: int = 0
@@ -99,10 +102,11 @@ class VerificationStats:
 
     def to_dict(self) -> dict:
         """The counters as a dict (``parameters`` only when set; without ``elapsed``,
-        which the report appends)."""
-        d = {"boxes": self.boxes, "enclosures": self.enclosures, "rounds": self.rounds,
-             "roots": self.roots, "link_pairs": self.link_pairs,
-             "cover_boxes": self.cover_boxes}
+        which the report appends).
+        """
+        d: dict[str, int | list[str]] = {
+            "boxes": self.boxes, "enclosures": self.enclosures, "rounds": self.rounds,
+            "roots": self.roots, "link_pairs": self.link_pairs, "cover_boxes": self.cover_boxes}
         if self.parameters is not None:
             d["parameters"] = list(self.parameters)
         return d
@@ -111,7 +115,8 @@ class VerificationStats:
 @dataclass
 class VerificationResult:
     """Per objective ``name``: ``sides[name] = (min certificate, max certificate)``;
-    ``certified``: every side is; ``message`` says why not."""
+    ``certified``: every side is; ``message`` says why not.
+    """
 
     certified: bool
     message: str
@@ -130,7 +135,8 @@ class MeanValueBound:
     where the gradient has a constant sign, ``fixed`` those and the degenerate ones,
     ``point`` e (the maximising end of the monotone dimensions, the centre elsewhere),
     ``slack`` (K, m) the bounds of ``|G_j| max|q_j - e_j|`` (0 where fixed) and
-    ``slack_sum`` (K,) their sum, rounded up."""
+    ``slack_sum`` (K,) their sum, rounded up.
+    """
 
     mono: np.ndarray
     fixed: np.ndarray
@@ -190,7 +196,8 @@ class BranchAndBound:
     # -- hooks -----------------------------------------------------------------------
     def initial_items(self) -> tuple[WorkItems, str]:
         """The first work items, and '' or the reason why none can be bounded (the
-        hook may set the sides' state, e.g. ``best`` and ``open_count``)."""
+        hook may set the sides' state, e.g. ``best`` and ``open_count``).
+        """
         raise NotImplementedError
 
     def enclose_items(self, items: WorkItems) -> np.ndarray:
@@ -199,18 +206,21 @@ class BranchAndBound:
 
     def bound_items(self, items: WorkItems, eids: np.ndarray) -> WorkItems:
         """Bound the enclosed ``items`` (ids ``eids``), update the sides' state and
-        return the children of the boxes not closed (:meth:`settle`)."""
+        return the children of the boxes not closed (:meth:`settle`).
+        """
         raise NotImplementedError
 
     def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
         """The parameter point (m,) of ``space`` where the branch starts, a proven
         enclosure (1, N) of its solution there, whether that proof holds, and a
-        description (for the reason of a failed link)."""
+        description (for the reason of a failed link).
+        """
         raise NotImplementedError
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
         """A float solution (N,) near the branch at ``p`` (m,), the centre of a box
-        without an enclosed ancestor."""
+        without an enclosed ancestor.
+        """
         raise NotImplementedError
 
     def unsupported(self) -> dict[int, str]:
@@ -250,17 +260,18 @@ class BranchAndBound:
             eids = self.enclose_items(batch)
             np.add.at(self.boxes_side, (batch.obj, batch.side), 1)
             failed = np.any(eids < 0, axis=1)
-            new = [self.split_failed(batch.select(failed))]
+            parts = [self.split_failed(batch.select(failed))]
             if not failed.all():
-                new.append(self.bound_items(batch.select(~failed), eids[~failed]))
-            new = WorkItems.concatenate(new)
+                parts.append(self.bound_items(batch.select(~failed), eids[~failed]))
+            new = WorkItems.concatenate(parts)
             items = WorkItems.concatenate([new, rest] if self.new_items_first else [rest, new])
         np.add.at(self.open_count, (items.obj, items.side), 1)
         return self.result(reason, rounds)
 
     def split_failed(self, items: WorkItems) -> WorkItems:
         """Items whose enclosure failed, bisected in their two widest dimensions (the
-        parent stays the nearest enclosed ancestor); a point stays open (``stuck``)."""
+        parent stays the nearest enclosed ancestor); a point stays open (``stuck``).
+        """
         scale = self.item_space.upper - self.item_space.lower
         obj, side, lo, hi, par = [], [], [], [], []
         for k in range(len(items)):
@@ -279,7 +290,8 @@ class BranchAndBound:
     def mean_value_bound(self, g_lo: np.ndarray, g_hi: np.ndarray, lo: np.ndarray,
                          hi: np.ndarray) -> MeanValueBound:
         """The first-order terms of boxes ``[lo, hi]`` (K, m) of ``item_space`` with the
-        side-signed gradient enclosure ``[g_lo, g_hi]`` (K, m) in q."""
+        side-signed gradient enclosure ``[g_lo, g_hi]`` (K, m) in q.
+        """
         isp = self.item_space
         m = isp.m
         pos, neg = g_lo > 0, g_hi < 0
@@ -305,7 +317,8 @@ class BranchAndBound:
         branch, ``[pv_lo, pv_hi]`` the side-signed value there, ``hv_hi`` the upper
         bound over the hull of the enclosure. Raises ``best`` with the proven values;
         returns the children (parents ``eids``) and the rows whose value exceeds the
-        former ``best`` by more than alpha/2 in a box not fixed everywhere."""
+        former ``best`` by more than alpha/2 in a box not fixed everywhere.
+        """
         scale = self.item_space.upper - self.item_space.lower
         ub_pt = round_up(pv_hi + mvb.slack_sum)
         best, best_pt = self.best, self.best_pt
@@ -343,7 +356,8 @@ class BranchAndBound:
         constant gradient sign (``mono``) collapse to the face at ``pe``, and the free
         dimension contributing most to the bound (``slack``; else the widest relative
         to ``scale``) is bisected. A parameter point that could not be bounded stays
-        open (``stuck``), never dropped."""
+        open (``stuck``), never dropped.
+        """
         if (fixed.all() and linked) or ub <= float(round_down(self.best[oi, si] + self.alpha)):
             self.ub_max[oi, si] = max(self.ub_max[oi, si], ub)
             return []
@@ -362,7 +376,8 @@ class BranchAndBound:
     def result(self, reason: str, rounds: int) -> VerificationResult:
         """Per-side certificates from the state (after linking the roots). A side is
         certified only with no open box, every link proven and a proven point of the
-        branch."""
+        branch.
+        """
         open_count, best, ub_max = self.open_count, self.best, self.ub_max
         for oi, si in self.stuck:
             open_count[oi, si] += 1
@@ -412,7 +427,8 @@ class BranchAndBound:
 class ExtremaVerifier(BranchAndBound):
     """Step 2 over the parameter box of ``space``: the cover, the step-1 vertex
     solutions as the first candidates, the faces of global monotonicity as the first
-    items, and gradient ascent where a box shows a value above the best (§8.3)."""
+    items, and gradient ascent where a box shows a value above the best (§8.3).
+    """
 
     no_point_reason = "step-1 vertices uncertified"
 
@@ -443,7 +459,8 @@ class ExtremaVerifier(BranchAndBound):
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
         """The step-1 solution at the vertex nearest to p (else at "all +1" or the
-        nominal solution)."""
+        nominal solution).
+        """
         sp = self.space
         code = int(sum(1 << j for j in range(sp.m) if p[j] >= 0.5 * (sp.lower[j] + sp.upper[j])))
         y = self.vertex_y[code]
@@ -454,7 +471,8 @@ class ExtremaVerifier(BranchAndBound):
     def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
         """The nominal solution at the nominal parameters when given (and inside the
         box), else the step-1 solution at the vertex "all +1" (inside the walk's proven
-        end box)."""
+        end box).
+        """
         sp = self.space
         if self.nominal_y is not None:
             p0 = sp.nominal_vector()
@@ -469,7 +487,8 @@ class ExtremaVerifier(BranchAndBound):
 
     def initial_items(self) -> tuple[WorkItems, str]:
         """The cover (roots shared by every side), the vertex candidates, then per side
-        the roots cut by the faces of global monotonicity."""
+        the roots cut by the faces of global monotonicity.
+        """
         roots, reason = self.paving.cover(self.over_budget)
         self.best, self.best_pt = vertex_candidates(self.paving, self.objs, self.value,
                                                     self.vertex_y, self.vertex_ok, roots)
@@ -485,7 +504,8 @@ class ExtremaVerifier(BranchAndBound):
 
     def bound_items(self, items: WorkItems, eids: np.ndarray) -> WorkItems:
         """The mean-value bound at the point e proven inside the box's enclosure, or the
-        hull of the enclosure; then close or split, and refine improved candidates."""
+        hull of the enclosure; then close or split, and refine improved candidates.
+        """
         sp, m = self.space, self.space.m
         dof, n = self.dof, self.n
         sides = np.array([-1.0, 1.0])
@@ -536,7 +556,8 @@ class ExtremaVerifier(BranchAndBound):
                ye: np.ndarray) -> None:
         """Gradient ascent (:mod:`.ascent`) inside the boxes of rows ``js`` of ``items``
         (enclosures ``enc``, solutions ``ye`` at the points e), then proofs of the
-        points reached; raises ``best``."""
+        points reached; raises ``best``.
+        """
         sides = np.array([-1.0, 1.0])
         blo, bhi = items.lo[js], items.hi[js]
         p, y = self.ascent.ascend(items.obj[js], sides[items.side[js]], ye[js].copy(),
