@@ -101,3 +101,70 @@ def test_nothing_refers_outside_the_repository():
 
 def test_readme_is_short():
     assert len((REPO / "README.md").read_text().splitlines()) <= 300
+
+
+# -- the node's parameter tables ----------------------------------------------------------
+
+ROS_TYPES = {"string": str, "double": float, "bool": bool, "int": int}
+
+
+def _table_rows(text: str, heading: str) -> list[list[str]]:
+    """The cells of the Markdown table that follows ``heading``."""
+    part = text.split(heading, 1)[1]
+    rows = []
+    for line in part.splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        if line.startswith("|") and not line.startswith("|---"):
+            rows.append([c.strip() for c in line.strip("|").split("|")])
+    return rows[1:]                             # without the header row
+
+
+def _value(text: str) -> object:
+    t = text.strip().strip("`").replace(" ", "")
+    if t in ("true", "false"):
+        return t == "true"
+    if t.startswith("'") and t.endswith("'"):
+        return t[1:-1]
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        return t
+
+
+def _spec_table():
+    from cdpr_accuracy.ros.config import PARAMETERS
+    return PARAMETERS
+
+
+def test_docs_ros_parameter_table_is_the_code_table():
+    params = _spec_table()
+    rows = _table_rows((REPO / "docs" / "ros.md").read_text(), "## Parameters")
+    names = [r[0].strip("`") for r in rows]
+    assert set(names) - {"use_sim_time"} == set(params), names
+    for name, typ, default, *_ in rows:
+        name = name.strip("`")
+        if name == "use_sim_time":
+            continue
+        spec = params[name]
+        assert ROS_TYPES[typ] is spec.type, name
+        assert _value(default.split("(")[0]) == spec.default, (name, default, spec.default)
+
+
+def test_readme_parameter_table_is_the_code_table():
+    params = _spec_table()
+    rows = _table_rows((REPO / "README.md").read_text(), "#### Parameters")
+    names = [r[0].strip("`") for r in rows]
+    assert set(names) - {"use_sim_time"} == set(params), names
+    for name, typ, text in rows:
+        name = name.strip("`")
+        if name == "use_sim_time":
+            continue
+        assert ROS_TYPES[typ] is params[name].type, name
+        m = re.search(r"default `?([^;:,`)]+)`?", text)
+        if m:
+            assert _value(m.group(1).split(" ")[0]) == params[name].default, (name, text)

@@ -50,12 +50,7 @@ def failed_report(robot: RobotModel | None, message: str, alpha: float = float("
     """A report with status ``failed`` and ``message`` (for input that never reached the
     analysis: bad sample, no description, worker error); ``lengths`` (m) as given.
     """
-    rep = AnalysisReport(False, Status.FAILED, message, robot=robot.name if robot else "",
-                         dof_names=list(robot.dof_names) if robot else [],
-                         cable_names=list(robot.cable_names) if robot else [],
-                         alpha=float(alpha))
-    rep.lengths = [float(v) for v in lengths]
-    return rep
+    return AnalysisReport.failed(message, robot, alpha=alpha, lengths=lengths)
 
 
 def _codes(codes: list[list[int]] | None) -> list[int]:

@@ -114,11 +114,8 @@ def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
                       budget=Budget(max_time=max_time, max_boxes=scenario.analysis.max_boxes),
                       walk=scenario.analysis.walk)
     except Exception as exc:  # noqa: BLE001 - a cell never takes the run down
-        rep = AnalysisReport(False, Status.FAILED,
-                             f"internal error: {type(exc).__name__}: {exc}",
-                             robot=scenario.robot.name,
-                             dof_names=list(scenario.robot.dof_names),
-                             cable_names=list(scenario.robot.cable_names))
+        rep = AnalysisReport.failed(f"internal error: {type(exc).__name__}: {exc}",
+                                    scenario.robot)
     return cell_from_report(index, pose, rep, time.perf_counter() - t0)
 
 
