@@ -41,9 +41,9 @@ ROBOTS = {"published": ("merlet2019_planar_node.yaml", "merlet2019_planar.yaml",
 
 
 def library_baseline(samples: int, scenario: str, max_time: float):
-    from cdpr_accuracy.uncertainty.verify import Budget
-    from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.analysis import analyze, analyze_scenario
+    from cdpr_accuracy.model.scenario import load_scenario
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     sc = load_scenario(REPO / "config" / scenario)
     lengths = np.array(analyze_scenario(sc, certify=False).lengths)
@@ -52,8 +52,8 @@ def library_baseline(samples: int, scenario: str, max_time: float):
         t0 = time.perf_counter()
         seen = []
         analyze(sc.robot, sc.uncertainty, lengths=lengths, alpha=1e-5,
-                budget=Budget(max_time=max_time), on_estimate=lambda e: seen.append(
-                    time.perf_counter() - t0))
+                budget=Budget(max_time=max_time),
+                on_estimate=lambda e, seen=seen, t0=t0: seen.append(time.perf_counter() - t0))
         res.append(time.perf_counter() - t0)
         est.append(seen[0])
     return sc, lengths, est, res
@@ -62,10 +62,9 @@ def library_baseline(samples: int, scenario: str, max_time: float):
 class Probe:
     def __init__(self):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
         from cdpr_accuracy_msgs.msg import PoseErrorBounds
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
 
         rclpy.init()
@@ -157,8 +156,9 @@ def main() -> None:
             key = (1000 + k, 0)
             t0 = time.perf_counter()
             probe.send(names, lengths, *key)
-            done = probe.wait(lambda: any(s == 0 for _, s in probe.bounds.get(key, [])),
-                              4 * max_time)
+            done = probe.wait(
+                lambda key=key: any(s == 0 for _, s in probe.bounds.get(key, [])),
+                4 * max_time)
             assert done, f"no result for {key}; log: {log.name}"
             with probe.lock:
                 got = probe.bounds[key]
@@ -166,7 +166,7 @@ def main() -> None:
                 est.append(next(t for t, s in got if s == 1) - t0)
                 res.append(next(t for t, s in got if s == 0) - t0)
                 # the worker's own compute time of this sample (diagnostics, ~1 Hz)
-                probe.wait(lambda: probe.diag.get("samples_analysed") == str(k + 1), 5)
+                probe.wait(lambda k=k: probe.diag.get("samples_analysed") == str(k + 1), 5)
                 with probe.lock:
                     inner.append(float(probe.diag.get("last_result_time", "nan")))
         med = statistics.median
@@ -213,7 +213,7 @@ def main() -> None:
             with probe.lock:
                 d1 = dict(probe.diag)
 
-            def delta(key):
+            def delta(key, d0=d0, d1=d1):
                 return int(d1.get(key, 0)) - int(d0.get(key, 0))
             received, analysed, replaced = (delta("samples_received"),
                                             delta("samples_analysed"),

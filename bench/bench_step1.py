@@ -24,8 +24,8 @@ from scipy.optimize import fsolve
 from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
-from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -38,7 +38,7 @@ def baseline(space: ParameterSpace, nominal) -> np.ndarray:
     l0, e = space.cable_parameters(space.values_at_codes(codes))
     poses = []
     for k in codes:
-        sol = fsolve(lambda y: res.evaluate(y[None], l0[k][None], e[k][None], False).h[0],
+        sol = fsolve(lambda y, k=k: res.evaluate(y[None], l0[k][None], e[k][None], False).h[0],
                      nominal.y, xtol=1e-13)
         poses.append(sol[:res.dof])
     return np.array(poses)
@@ -65,10 +65,12 @@ def main() -> None:
         space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.nominal_moduli)
         # warm up imports and caches once
         ExtremalWalk(space, nom, BranchCertifier(space)).run()
-        t_base, poses = timed(lambda: baseline(space, nom), args.repeat)
-        t_float, wf = timed(lambda: ExtremalWalk(space, nom).run(), args.repeat)
-        t_cert, wc = timed(lambda: ExtremalWalk(space, nom, BranchCertifier(space)).run(),
-                           args.repeat)
+        t_base, poses = timed(lambda space=space, nom=nom: baseline(space, nom), args.repeat)
+        t_float, wf = timed(lambda space=space, nom=nom: ExtremalWalk(space, nom).run(),
+                            args.repeat)
+        t_cert, wc = timed(
+            lambda space=space, nom=nom: ExtremalWalk(space, nom, BranchCertifier(space)).run(),
+            args.repeat)
         assert wc.certified_path, wc.message
         # the baseline solves the same problem: same poses (it has no branch guarantee)
         agree = float(np.max(np.abs(poses - wc.pose)))
@@ -77,8 +79,9 @@ def main() -> None:
               f" {t_cert * 1e3:>12.1f} ms {t_float / t_base:>11.3f} {t_cert / t_base:>10.3f}"
               f"   max |pose difference| {agree:.1e}")
         st = wc.stats
-        print(f"{'':<34} certified walk: {st.steps} steps, {st.certification.certificates} Krawczyk "
-              f"certificates in {st.certification.certifier_calls} batched call(s)")
+        print(f"{'':<34} certified walk: {st.steps} steps, "
+              f"{st.certification.certificates} Krawczyk certificates in "
+              f"{st.certification.certifier_calls} batched call(s)")
 
 
 if __name__ == "__main__":

@@ -26,15 +26,14 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from bench_step1 import timed
 
 import cdpr_accuracy.uncertainty.walk as walk_mod
-from cdpr_accuracy.certify.branch_certifier import BranchCertifier
-from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
+from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk
-
-from bench_step1 import timed  # noqa: E402 - the sibling script (bench/ is on sys.path)
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 EXTREMA = ("lower", "upper", "lower_code", "upper_code",

@@ -72,12 +72,7 @@ def collect(root: pathlib.Path, package: str = PACKAGE) -> tuple[set[str], list[
                 imports += [Import(mod, a.name, node.lineno, (), typing_only)
                             for a in node.names]
             elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
-                    base = base[:len(base) - node.level + 1]
-                    target = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    target = node.module or ""
+                target = _from_target(node, mod, is_pkg)
                 names = tuple(a.name for a in node.names)
                 # `from pkg import submodule` imports the submodule
                 subs = [n for n in names if f"{target}.{n}" in modules]
@@ -87,6 +82,15 @@ def collect(root: pathlib.Path, package: str = PACKAGE) -> tuple[set[str], list[
                 if rest or not subs:
                     imports.append(Import(mod, target, node.lineno, rest, typing_only))
     return modules, imports
+
+
+def _from_target(node: ast.ImportFrom, mod: str, is_pkg: bool) -> str:
+    """The absolute module a ``from ... import`` in module ``mod`` reads from."""
+    if not node.level:
+        return node.module or ""
+    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+    base = base[:len(base) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -174,12 +178,7 @@ def _module_aliases(tree: ast.AST, mod: str, modules: set[str], is_pkg: bool
     out: dict[str, str] = {}
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = mod.split(".") if is_pkg else mod.split(".")[:-1]
-                base = base[:len(base) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
+            target = _from_target(node, mod, is_pkg)
             for a in node.names:
                 if f"{target}.{a.name}" in modules:
                     out[a.asname or a.name] = f"{target}.{a.name}"

@@ -164,7 +164,9 @@ class Probe:
         while not self._stop:
             try:
                 self.executor.spin_once(timeout_sec=0.05)
-            except Exception:   # context shut down at teardown
+            # context shut down at teardown: rclpy raises several types then
+            # (ExternalShutdownException, RCLError, InvalidHandle...); the thread just ends
+            except Exception:  # noqa: BLE001 - deliberate catch-all of the spin thread
                 return
 
     def collect(self, msg_type, topic, depth=100):

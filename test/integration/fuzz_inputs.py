@@ -232,7 +232,7 @@ def dk_check(robot, young_bounds, tolerances, lengths, nominal_pose, lower, uppe
     for fr in fracs:
         e = young_bounds[:, 1].copy()
         lo = lengths.copy()
-        for (kind, i), t in zip(axes, fr):
+        for (kind, i), t in zip(axes, fr, strict=True):
             if kind == 'E':
                 e[i] = young_bounds[i, 0] + t * (young_bounds[i, 1] - young_bounds[i, 0])
             else:

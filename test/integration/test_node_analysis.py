@@ -25,9 +25,9 @@ RESULT = 120.0        # s: one certified analysis on a slow CI machine
 def library():
     """Published lengths (IK at the nominal pose) and the library's certified report at
     those lengths with the node's budget (alpha 1e-5, max_time 30 s)."""
-    from cdpr_accuracy.uncertainty.verify import Budget
-    from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.analysis import analyze, analyze_scenario
+    from cdpr_accuracy.model.scenario import load_scenario
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     sc = load_scenario(SCENARIO)
     lengths = np.array(analyze_scenario(sc, certify=False).lengths)
@@ -243,9 +243,9 @@ def test_bad_input_fails_with_a_reason_and_the_node_keeps_answering(
 
     sc, lengths, rep, _ = library
     node, nut = started(start_node, probe, 'certify:=false')
-    for k, (names, pos, text) in enumerate(BAD_SAMPLES):
+    for k, (names, pos, _text) in enumerate(BAD_SAMPLES):
         nut.send(joint_state(names, pos, sec=1000 + k))
-    for k, (names, pos, text) in enumerate(BAD_SAMPLES):
+    for k, (_names, _pos, text) in enumerate(BAD_SAMPLES):
         msg = nut.wait_result((1000 + k, 0))
         assert msg.status == PoseErrorBounds.FAILED and not msg.certified
         assert text in msg.message, (k, msg.message)
@@ -336,8 +336,8 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
     assert res[0].successful, res[0].reason
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=12))
     msg = nut.wait_result((12, 0))
-    from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.model.scenario import load_scenario
 
     stiff = load_scenario(REPO / 'config' / 'merlet2019_planar_stiff.yaml')
     want = analyze(stiff.robot, stiff.uncertainty, lengths=lengths, certify=False)
@@ -347,9 +347,10 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
 
 
 def test_robot_parameters_replace_the_description(start_node, probe, library):
+    from cdpr_accuracy_msgs.msg import RobotParameters
+
     from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy_msgs.msg import RobotParameters
 
     sc, lengths, rep, budget = library
     node, nut = started(start_node, probe)

@@ -9,14 +9,13 @@ CDPR_ACCURACY_FAULT_INJECTION (cdpr_accuracy/ros/faults.py), read once at node s
 
 import os
 import signal
+import subprocess
 import time
 
 import numpy as np
 import pytest
-
 import test_node_analysis
-from test_node_analysis import (RESULT, START, analyze_request, joint_state, started,
-                                stamp_of)
+from test_node_analysis import RESULT, START, analyze_request, joint_state, stamp_of, started
 
 pytestmark = pytest.mark.ros
 
@@ -126,9 +125,10 @@ def test_description_and_parameter_changes_during_a_computation_do_not_mix(
     """Sample 730 is held 3 s in the worker after its snapshot was taken; meanwhile a
     new robot description and a new alpha arrive. Every message of 730 (estimate and
     result) is of the old description, every message of 731 of the new one."""
-    from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
+
+    from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.model.robot import UncertaintyModel
 
     sc, lengths, rep, budget = library
     faults('hold@730:3')
@@ -167,7 +167,7 @@ def _exit_time_after(node, sig):
     node.proc.send_signal(sig)
     try:
         code = node.proc.wait(30.0)
-    except Exception:
+    except subprocess.TimeoutExpired:
         node.proc.kill()
         pytest.fail(f'node ignored {sig.name} for 30 s:\n{node.output()}')
     return time.monotonic() - t0, code

@@ -19,12 +19,11 @@ import os
 import time
 import types
 
+import fuzz_inputs as fz
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-
-import fuzz_inputs as fz
 import test_node_analysis
+from hypothesis import HealthCheck, given, settings
 from test_node_analysis import START, joint_state, stamp_of
 
 pytestmark = pytest.mark.ros
@@ -138,10 +137,11 @@ def _check_result_meaningful(msg, what):
 
 def run_campaign(h, sc, lengths, counts, slow_values, seed_note):
     """Run the four phases; returns the summary dict (counts per type and status)."""
-    from cdpr_accuracy import messages as mf
-    from cdpr_accuracy.model.robot import UncertaintyModel
-    from cdpr_accuracy.analysis import nominal_state
     from cdpr_accuracy_msgs.srv import AnalyzePose
+
+    from cdpr_accuracy import messages as mf
+    from cdpr_accuracy.analysis import nominal_state
+    from cdpr_accuracy.model.robot import UncertaintyModel
 
     robot = sc.robot
     summary = {'seed': seed_note, 'JointState': {}, 'RobotParameters': {},
@@ -286,8 +286,8 @@ def run_campaign(h, sc, lengths, counts, slow_values, seed_note):
         version = h.diag_int('description_version')
         h.rp_pub.publish(_rp_message(fields, 300000 + part))
         desc = mf.scenario_from_robot_parameters(types.SimpleNamespace(**fields), sc)
-        h.probe.wait_for(lambda: h.diag_int('description_version') > version, 30.0,
-                         'the description of the certify phase')
+        h.probe.wait_for(lambda version=version: h.diag_int('description_version') > version,
+                         30.0, 'the description of the certify phase')
         k_part = counts['cert'] // 2 if part == 0 else counts['cert'] - counts['cert'] // 2
         # the IK lengths of this description at the example pose (stiff cables stretch
         # little: their samples vary by 1e-4 relative, the soft ones' by 2 %)
@@ -309,8 +309,8 @@ def run_campaign(h, sc, lengths, counts, slow_values, seed_note):
                 summary.setdefault('certify_phase_failures', []).append(got.message[:200])
             if got.certified:
                 tens = h.probe.wait_for(
-                    lambda: [m for m in h.probe.messages(h.tensions)
-                             if stamp_of(m) == (sec, 0) and m.status == OK], 10.0,
+                    lambda sec=sec: [m for m in h.probe.messages(h.tensions)
+                                     if stamp_of(m) == (sec, 0) and m.status == OK], 10.0,
                     'the certified tension ranges')
                 _dk_assert(dk, desc.robot, UncertaintyModel(
                     desc.uncertainty.young_modulus_bounds, desc.uncertainty.length_tolerance),

@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-
 import test_node_analysis
 from test_node_analysis import START, joint_state, stamp_of
 from test_node_fuzz import ESTIMATE, FAILED, Harness

@@ -101,8 +101,8 @@ def test_messages_round_trip_through_rclpy_serialization(index):
 
 def test_custom_type_publish_subscribe_in_process(ros_context):
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
+    from rclpy.executors import SingleThreadedExecutor
 
     node = rclpy.create_node('cdpr_accuracy_pubsub_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)

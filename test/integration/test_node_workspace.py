@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 import pytest
-
 from test_node_analysis import joint_state, started
 
 pytestmark = pytest.mark.ros
@@ -148,8 +147,9 @@ def test_cancel_stops_after_the_running_cell_and_one_goal_runs_at_a_time(start_n
     not run marked canceled, and a new goal is accepted."""
     from action_msgs.msg import GoalStatus
     from cdpr_accuracy_msgs.action import AnalyzeWorkspace
-    from cdpr_accuracy.model.scenario import load_scenario
+
     from cdpr_accuracy.analysis import analyze_scenario
+    from cdpr_accuracy.model.scenario import load_scenario
 
     node, nut, client = start(start_node, probe)
     run = Run(probe, client, goal(['x', 'z'], [-0.1, -0.25], [0.1, -0.15], [20, 20]))
@@ -263,9 +263,10 @@ def test_stopping_the_node_ends_its_workspace_pool(start_node, probe, sig):
 
 def test_message_constants_match_the_generated_interfaces():
     """The ROS-free constants of cdpr_accuracy.messages are those of the .srv/.action."""
-    from cdpr_accuracy import messages as mf
     from cdpr_accuracy_msgs.action import AnalyzeWorkspace
     from cdpr_accuracy_msgs.srv import AnalyzePose
+
+    from cdpr_accuracy import messages as mf
 
     for holder in (AnalyzePose.Request, AnalyzeWorkspace.Goal):
         assert (holder.CERTIFY_DEFAULT, holder.CERTIFY_YES, holder.CERTIFY_NO) == (

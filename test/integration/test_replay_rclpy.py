@@ -13,13 +13,13 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_replay_output_deserialises_with_rclpy_types(tmp_path):
+    from cdpr_accuracy_msgs.msg import PoseErrorBounds, TensionRanges
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
 
+    from cdpr_accuracy.analysis import analyze_scenario
     from cdpr_accuracy.model.scenario import load_scenario
     from cdpr_accuracy.replay import BOUNDS_TOPIC, TENSIONS_TOPIC, replay
-    from cdpr_accuracy.analysis import analyze_scenario
-    from cdpr_accuracy_msgs.msg import PoseErrorBounds, TensionRanges
 
     sys.path.insert(0, str(REPO / 'test' / 'unit'))
     from test_replay import sample_plan, write_input_bag
@@ -35,7 +35,7 @@ def test_replay_output_deserialises_with_rclpy_types(tmp_path):
         for conn, _, raw in reader.messages():
             got[conn.topic].append(deserialize_message(bytes(raw), types[conn.topic]))
     assert len(got[BOUNDS_TOPIC]) == len(got[TENSIONS_TOPIC]) == len(plan)
-    for (kind, *_), b in zip(plan, got[BOUNDS_TOPIC]):
+    for (kind, *_), b in zip(plan, got[BOUNDS_TOPIC], strict=True):
         if kind == 'ok':
             assert b.status == PoseErrorBounds.ESTIMATE and len(b.lower) == 3
             assert list(b.dof_names) == ['x', 'z', 'theta'] and b.alpha == 1e-5

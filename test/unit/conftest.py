@@ -1,4 +1,4 @@
-"""Shared fixtures of the unit tests (no ROS; nothing under /work/shared is read)."""
+"""Shared fixtures of the unit tests (no ROS; only the repository's own config/ is read)."""
 
 from __future__ import annotations
 

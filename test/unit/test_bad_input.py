@@ -8,11 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from cdpr_accuracy.kinematics.solvers import (solve_direct_kinematics,
-                                              solve_inverse_kinematics)
-from cdpr_accuracy.model.scenario import (Redundancy, ScenarioError, load_scenario,
-                                          parse_yaml, scenario_from_dict)
 from cdpr_accuracy.analysis import analyze
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.model.scenario import (
+    Redundancy,
+    ScenarioError,
+    load_scenario,
+    parse_yaml,
+    scenario_from_dict,
+)
 
 
 # -- helpers ------------------------------------------------------------------------------

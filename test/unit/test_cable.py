@@ -52,7 +52,7 @@ def test_means_against_quadrature():
         b = rng.normal() * 10 ** rng.uniform(-3, 2)
         a = b + 10 ** rng.uniform(-6, 1.5)
         got = means(a, b)
-        for f, g in zip(fns, got):
+        for f, g in zip(fns, got, strict=True):
             ref = quad(f, b, a, epsabs=0, epsrel=1e-13, limit=500)[0] / (a - b)
             assert float(g) == pytest.approx(ref, rel=1e-11, abs=1e-14)
 
@@ -122,15 +122,15 @@ def test_analytic_derivatives_against_finite_differences():
             args = {"fx": fx, "fz": fz, "l0": l0, "e": e}
             h = 1e-6 * max(1.0, abs(val))
 
-            def f(v, key=name):
+            def f(v, key=name, args=args):
                 a = dict(args)
                 a[key] = v
                 return evaluate_cable(a["fx"], a["fz"], a["l0"], a["e"], A0, W)
 
-            for out, an in zip(("x", "z", "tau_b", "tau_a"), attr):
+            for out, an in zip(("x", "z", "tau_b", "tau_a"), attr, strict=True):
                 if an is None:
                     continue
-                num = _fd(lambda v: getattr(f(v), out), val, h)
+                num = _fd(lambda v, out=out: getattr(f(v), out), val, h)
                 ana = getattr(s, an)
                 scale = abs(getattr(s, out)) / max(abs(val), 1e-12) + abs(ana)
                 assert abs(num - ana) <= 1e-6 * scale, (name, out, num, ana)

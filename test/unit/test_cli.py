@@ -19,11 +19,11 @@ import sys
 
 import numpy as np
 import pytest
+from certified_checks import check_certified_against_step1
 
 import cdpr_accuracy.analysis as analysis_module
 from cdpr_accuracy.cli import main
 from cdpr_accuracy.report import format_code
-from certified_checks import check_certified_against_step1
 
 REQUIRED_KEYS = {"dof_names", "nominal_pose", "lengths", "parameter_names", "lower", "upper",
                  "lower_codes", "upper_codes", "certified", "alpha", "status", "message",
@@ -107,7 +107,7 @@ def test_json_keys_and_shapes(planar_run):
     assert len(j["lengths"]) == 4 and all(v > 0 for v in j["lengths"])
     assert j["parameter_names"] == ["E_cable_1", "E_cable_2", "E_cable_3", "E_cable_4"]
     assert len(j["lower"]) == 3 and len(j["upper"]) == 3
-    for lo, hi in zip(j["lower"], j["upper"]):
+    for lo, hi in zip(j["lower"], j["upper"], strict=True):
         assert isinstance(lo, float) and isinstance(hi, float)
         # the nominal state (upper moduli) is one corner of the box: 0 is inside
         assert lo <= 0.0 <= hi
@@ -139,11 +139,12 @@ def test_json_tensions(planar_run):
         assert set(t[end]) >= {"nominal", "min", "max"}
         nom, lo, hi = t[end]["nominal"], t[end]["min"], t[end]["max"]
         assert len(nom) == len(lo) == len(hi) == 4
-        for n, a, b in zip(nom, lo, hi):
+        for n, a, b in zip(nom, lo, hi, strict=True):
             assert 0.0 < a <= b
             assert a - 1e-9 * abs(n) <= n <= b + 1e-9 * abs(n)
     # the winch end also carries the cable weight of the upper (rising) cables
-    assert all(w > p for w, p in zip(t["winch"]["nominal"][:2], t["platform"]["nominal"][:2]))
+    assert all(w > p for w, p in zip(t["winch"]["nominal"][:2], t["platform"]["nominal"][:2],
+                                     strict=True))
 
 
 def test_json_timings(planar_run):
@@ -213,7 +214,7 @@ def test_lengths_example_json(repo_root):
     assert j["parameter_names"] == ["L0_cable_1", "L0_cable_2", "L0_cable_3", "L0_cable_4"]
     assert j["status"] == "ok" and j["certified"] is True
     assert all(len(c) == 4 and set(c) <= {-1, 1} for c in j["lower_codes"] + j["upper_codes"])
-    assert all(lo <= hi for lo, hi in zip(j["lower"], j["upper"]))
+    assert all(lo <= hi for lo, hi in zip(j["lower"], j["upper"], strict=True))
 
 
 def test_format_code():

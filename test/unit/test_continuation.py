@@ -2,16 +2,15 @@
 
 import numpy as np
 
-from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.branch_certifier import BranchCertifier
+from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.krawczyk import krawczyk_test
+from cdpr_accuracy.kinematics.newton import newton_batch
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
-from cdpr_accuracy.model.robot import UncertaintyModel
-from cdpr_accuracy.kinematics.newton import newton_batch
-from cdpr_accuracy.uncertainty.continuation import (certify_segments,
-                                                    continue_batch)
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.robot import UncertaintyModel
+from cdpr_accuracy.uncertainty.continuation import certify_segments, continue_batch
 
 
 def wide_space(sc, ik, lo):
@@ -150,8 +149,8 @@ def test_continuation_stops_at_its_deadline(published):
     import time
 
     from cdpr_accuracy.kinematics.residual import Residual
-    from cdpr_accuracy.uncertainty.continuation import continue_batch
     from cdpr_accuracy.model.parameters import ParameterSpace
+    from cdpr_accuracy.uncertainty.continuation import continue_batch
 
     sc, ik = published
     space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.robot.young_moduli)
@@ -169,8 +168,8 @@ def test_continuation_stops_at_its_deadline(published):
 def test_step1_has_a_time_budget(published):
     """A valid but far-off sample (cable 1 at 1.5 times its length: near slack) whose
     walk cannot finish: with a small budget the analysis ends failed, saying why."""
-    from cdpr_accuracy.uncertainty.verify import Budget
     from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     sc, ik = published
     lengths = ik.lengths.copy()

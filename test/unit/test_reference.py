@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cdpr_accuracy.analysis import analyze_scenario
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
 from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.analysis import analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -150,8 +150,8 @@ def test_step1_matches_independent_dk_at_every_code(modulus_scenario):
 
 def test_modulus_and_length_uncertainty_together(modulus_scenario):
     """E and L0 both uncertain: 2^8 codes; the extrema combine the two published ones."""
-    from cdpr_accuracy.model.robot import UncertaintyModel
     from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.model.robot import UncertaintyModel
 
     s = modulus_scenario
     unc = UncertaintyModel(s.uncertainty.young_modulus_bounds, np.full(4, 0.01))
@@ -162,8 +162,8 @@ def test_modulus_and_length_uncertainty_together(modulus_scenario):
     assert rep.parameter_names[4:] == [f"L0_cable_{i}" for i in range(1, 5)]
     only_e = analyze_scenario(s, certify=False)
     # more uncertainty can only widen the range
-    assert all(lo <= le + 1e-15 for lo, le in zip(rep.lower, only_e.lower))
-    assert all(hi >= he - 1e-15 for hi, he in zip(rep.upper, only_e.upper))
+    assert all(lo <= le + 1e-15 for lo, le in zip(rep.lower, only_e.lower, strict=True))
+    assert all(hi >= he - 1e-15 for hi, he in zip(rep.upper, only_e.upper, strict=True))
     # the x-minimiser combines the E code of the modulus case and the L0 code of the length case
     assert tuple(rep.lower_codes[0]) == (1, -1, -1, 1, -1, 1, 1, -1)
     # every code is listed with its pose error and both tensions

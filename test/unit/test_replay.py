@@ -8,11 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cdpr_accuracy.analysis import analyze, analyze_scenario
 from cdpr_accuracy.cli import main as cli_main
 from cdpr_accuracy.model.scenario import load_scenario
-from cdpr_accuracy.replay import (BOUNDS_TOPIC, BOUNDS_TYPE, TENSIONS_TOPIC, ReplayError,
-                                  replay, typestore)
-from cdpr_accuracy.analysis import analyze, analyze_scenario
+from cdpr_accuracy.replay import (
+    BOUNDS_TOPIC,
+    BOUNDS_TYPE,
+    TENSIONS_TOPIC,
+    ReplayError,
+    replay,
+    typestore,
+)
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SAMPLES = int(os.environ.get("CDPR_REPLAY_SAMPLES", "300"))
@@ -106,8 +112,8 @@ def test_replay_writes_one_result_per_input(tmp_path, scenario, published_length
     bounds, tensions = outputs[BOUNDS_TOPIC], outputs[TENSIONS_TOPIC]
     assert len(bounds) == len(tensions) == len(plan)
     expected = {}
-    for k, ((kind, names, pos, text), (t, b), (t2, tr)) in enumerate(zip(plan, bounds,
-                                                                         tensions)):
+    for k, ((kind, names, pos, text), (t, b), (t2, tr)) in enumerate(
+            zip(plan, bounds, tensions, strict=True)):
         assert t == t2 == 1_000_000_000 * (100 + k) + 5             # at the input's log time
         assert (b.header.stamp.sec, b.header.stamp.nanosec) == (100 + k, 5)
         if kind != "ok":
@@ -128,7 +134,7 @@ def test_replay_writes_one_result_per_input(tmp_path, scenario, published_length
     assert len(rows) == len(plan)
     assert [r["status"] for r in rows].count("FAILED") == n_bad
     assert all(r["index"] == str(k) for k, r in enumerate(rows))
-    ok_row = next(r for r, p in zip(rows, plan) if p[0] == "ok")
+    ok_row = next(r for r, p in zip(rows, plan, strict=True) if p[0] == "ok")
     assert float(ok_row["upper_x"]) > 0 and ok_row["certified"] == "True"
 
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cdpr_accuracy.analysis import analyze_scenario
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.replay import BOUNDS_TOPIC, BOUNDS_TYPE, TENSIONS_TOPIC, replay, typestore
-from cdpr_accuracy.analysis import analyze_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 CABLES = ["cable_1", "cable_2", "cable_3", "cable_4"]

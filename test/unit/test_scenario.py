@@ -9,8 +9,13 @@ import pytest
 
 from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.robot import PLANAR_DOF_NAMES, SPATIAL_DOF_NAMES
-from cdpr_accuracy.model.scenario import (Scenario, ScenarioError, load_scenario, parse_yaml,
-                                          scenario_from_dict)
+from cdpr_accuracy.model.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_yaml,
+    scenario_from_dict,
+)
 
 CABLES = ("cable_1", "cable_2", "cable_3", "cable_4")
 

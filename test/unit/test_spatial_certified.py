@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
-from cdpr_accuracy.uncertainty.continuation import continue_batch
+from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+from cdpr_accuracy.uncertainty.continuation import continue_batch
 from cdpr_accuracy.uncertainty.walk import pose_error
 
 
@@ -132,8 +132,8 @@ def test_dk_sample_certifies_the_orientation_too(config_dir):
     orientation is ~1e-15 rad, not exactly the identity. The platform frame is turned by
     it (attachments as interval boxes around R_n b): every side is certified, and the
     bounds equal those of the IK's nominal state."""
-    from cdpr_accuracy.uncertainty.verify import Budget
     from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     rng = [5.0e10, 6.6e10]
     sc = _cogiro(config_dir, {0: rng, 1: rng, 4: rng})
@@ -151,8 +151,8 @@ def test_rotated_nominal_pose_is_certified_and_sound(config_dir):
     """A nominal orientation of (0.03, -0.02, 0.05) rad: the orientation error
     log(R R_n^T) of interior samples, solved on the original robot, lies in the
     certified bounds."""
-    from cdpr_accuracy.uncertainty.verify import Budget
     from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.uncertainty.verify import Budget
 
     rng = [5.0e10, 6.6e10]
     sc = _cogiro(config_dir, {0: rng, 3: rng, 6: rng})

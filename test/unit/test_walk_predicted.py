@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cdpr_accuracy.model.scenario import ScenarioError, parse_yaml, scenario_from_dict
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
 from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import ScenarioError, parse_yaml, scenario_from_dict
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk, _ancestor_closure, _lowest_zero_bit
 
 EXTREMA = ("lower", "upper", "lower_code", "upper_code",
