@@ -22,8 +22,8 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from cdpr_accuracy.certify.branch_certifier import BranchCertifier
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.uncertainty.walk import ExtremalWalk

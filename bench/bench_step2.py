@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from cdpr_accuracy.certify.branch_certifier import BranchCertifier
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import load_scenario, parse_yaml, scenario_from_dict
 from cdpr_accuracy.uncertainty.continuation import continue_batch

@@ -20,8 +20,9 @@ from .certify.branch_certifier import BranchCertifier
 from .certify.interval import IntervalArray as IA
 from .certify.interval import round_up
 from .certify.interval_residual import IntervalResidual
+from .kinematics.inverse import solve_inverse_kinematics
 from .kinematics.residual import rotation_matrix
-from .kinematics.solvers import KinematicsResult, solve_direct_kinematics, solve_inverse_kinematics
+from .kinematics.solvers import KinematicsResult, solve_direct_kinematics
 from .model import defaults
 from .model.parameters import ParameterSpace
 from .model.robot import RobotModel, UncertaintyModel

@@ -21,7 +21,7 @@ _PLANAR_DICT = parse_yaml(PLANAR_YAML.read_text())
 def published():
     """The published planar scenario and its IK at the nominal pose: ``(scenario, ik)``
     (one per test module)."""
-    from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
+    from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
     from cdpr_accuracy.model.scenario import load_scenario
 
     sc = load_scenario(PLANAR_YAML)

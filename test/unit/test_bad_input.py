@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from cdpr_accuracy.analysis import analyze
-from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.scenario import (
     Redundancy,
     ScenarioError,

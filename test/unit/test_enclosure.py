@@ -16,9 +16,9 @@ from cdpr_accuracy.certify.interval_residual import (
 from cdpr_accuracy.certify.parameter_boxes import box_centres, q_box, q_to_p
 from cdpr_accuracy.certify.point_proofs import prove_points
 from cdpr_accuracy.certify.slope_hessian import planar_slope_hessian, spatial_slope_hessian
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.kinematics.newton import newton_batch
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
 from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.uncertainty.continuation import continue_batch

@@ -7,13 +7,14 @@ import pytest
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.interval_residual import IntervalResidual
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.kinematics.residual import (
     Residual,
     left_jacobian_so3,
     rotation_log,
     rotation_matrix,
 )
-from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import CableSpec, RobotModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cdpr_accuracy.kinematics.solvers import solve_inverse_kinematics
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.model.robot import PLANAR_DOF_NAMES, SPATIAL_DOF_NAMES
 from cdpr_accuracy.model.scenario import (
     Scenario,

@@ -30,7 +30,8 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
-from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics, solve_inverse_kinematics
+from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
+from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.robot import CableSpec, RobotModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
 
