@@ -1,4 +1,4 @@
-"""Command line tool ``cdpr-accuracy``.
+"""Command line tool ``cdpr-accuracy`` (README, "Command line").
 
 ``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A] [--max-time S]``
 ``cdpr-accuracy replay INPUT_BAG --output OUTPUT_BAG [--scenario SCENARIO.yaml] [--csv FILE]

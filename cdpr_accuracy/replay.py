@@ -1,4 +1,4 @@
-"""Offline replay of a rosbag2 bag of cable lengths (no ROS graph, no rclpy).
+"""Offline replay of a rosbag2 bag of cable lengths (no ROS graph, no rclpy; docs/ros.md).
 
 Reads every ``sensor_msgs/msg/JointState`` of one topic of a rosbag2 bag (storage
 MCAP or sqlite3, read with ``rosbags``), analyses each sample like the node does and

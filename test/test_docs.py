@@ -168,3 +168,17 @@ def test_readme_parameter_table_is_the_code_table():
         m = re.search(r"default `?([^;:,`)]+)`?", text)
         if m:
             assert _value(m.group(1).split(" ")[0]) == params[name].default, (name, text)
+
+
+def test_every_module_docstring_points_into_the_docs():
+    """Module docstrings say where the method or the interface is told (docs/ or the
+    README), and stay short (no measurement history)."""
+    import ast
+    bad = []
+    for p in sorted((REPO / "cdpr_accuracy").rglob("*.py")):
+        doc = ast.get_docstring(ast.parse(p.read_text())) or ""
+        if not doc or ("docs/" not in doc and "README" not in doc):
+            bad.append(f"{p.relative_to(REPO)}: no docs reference")
+        elif len(doc.splitlines()) > 20:
+            bad.append(f"{p.relative_to(REPO)}: {len(doc.splitlines())} lines")
+    assert bad == []
