@@ -1,3 +1,4 @@
-"""The robot description: cable model, robot and uncertainty, parameters, scenarios (docs/method.md §1,
-§2, §5; README, "Scenario file").
+"""The robot description: cable model, robot, uncertainty, parameters, scenarios.
+
+See docs/method.md §1, §2, §5 and the README, "Scenario file".
 """
