@@ -13,7 +13,7 @@ detached ``git worktree`` of REV, once with the code of the current working tree
 ``--current TREE``). Each run is ``python -c RUNNER`` with ``cwd=<tree>`` and
 ``PYTHONPATH=<tree>``; the runner removes setuptools' editable finders (``__editable__*``)
 from ``sys.meta_path``/``sys.path_hooks``/``sys.path`` so the venv's editable install of
-/work/main cannot supply a module, calls the tree's own console entry point (read from that
+the checkout cannot supply a module, calls the tree's own console entry point (read from that
 tree's ``setup.py``/``setup.cfg``, ``cdpr-accuracy = MODULE:FUNC``; default
 ``cdpr_accuracy.cli:main``) and afterwards checks that every imported ``cdpr_accuracy*``
 module file lies inside that tree. A probe subprocess checks ``cdpr_accuracy.__file__``
