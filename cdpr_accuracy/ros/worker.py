@@ -12,7 +12,7 @@ import collections
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 __all__ = ["Job", "Worker", "QUEUE_POLICIES"]
 
@@ -26,7 +26,6 @@ class Job:
     run: Callable[[], None]
     on_error: Callable[[BaseException], None] | None = None
     label: str = ""
-    submitted_at: float = field(default_factory=time.monotonic)
 
 
 class Worker:
