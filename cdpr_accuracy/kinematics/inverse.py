@@ -20,11 +20,10 @@ from .solvers import (
     MIN_FX,
     KinematicsResult,
     failed_result,
-    resolve_moduli,
     result_from_y,
     scaled_robot,
     straight_line_forces,
-    validate_vector,
+    validate_with_moduli,
 )
 
 __all__ = ["solve_inverse_kinematics"]
@@ -41,10 +40,7 @@ def solve_inverse_kinematics(robot: RobotModel, pose: ArrayLike, redundancy: Red
     residual of :class:`Residual` with columns for (L0, F).
     """
     n, dof = robot.n_cables, robot.dof
-    pose, why = validate_vector(pose, dof, "pose")
-    if why:
-        return failed_result("invalid_input", why)
-    young, why = resolve_moduli(robot, young_moduli)
+    pose, young, why = validate_with_moduli(robot, pose, dof, "pose", young_moduli)
     if why:
         return failed_result("invalid_input", why)
     res = Residual(robot)

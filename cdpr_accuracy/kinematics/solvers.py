@@ -19,9 +19,9 @@ from scipy.optimize import least_squares, nnls
 from ..model.robot import CableSpec, RobotModel
 from .residual import Residual
 
-__all__ = ["MIN_FX", "KinematicsResult", "check_taut", "failed_result", "resolve_moduli",
+__all__ = ["MIN_FX", "KinematicsResult", "check_taut", "failed_result",
            "result_from_y", "scaled_robot", "solve_direct_kinematics", "straight_line_forces",
-           "validate_vector"]
+           "validate_vector", "validate_with_moduli"]
 
 # Below this horizontal force (N) a cable counts as vertical or slack: the Irvine
 # model degenerates and the solution is reported, never used.
@@ -160,8 +160,6 @@ def result_from_y(res: Residual, y: np.ndarray, l0: np.ndarray, young: np.ndarra
                             redundancy=redundancy)
 
 
-
-
 def validate_vector(v: Any, size: int, what: str, positive: bool = False
                      ) -> tuple[np.ndarray, str]:
     """``v`` as a float vector of ``size`` values, and "" or why it is not one (the
@@ -183,11 +181,19 @@ def validate_vector(v: Any, size: int, what: str, positive: bool = False
     return arr, ""
 
 
-def resolve_moduli(robot: RobotModel, young_moduli: ArrayLike | None
-                   ) -> tuple[np.ndarray, str]:
-    """The moduli to use (Pa): the given ones, validated, or the robot's nominal ones."""
+def validate_with_moduli(robot: RobotModel, v: Any, size: int, what: str,
+                         young_moduli: ArrayLike | None, positive: bool = False
+                         ) -> tuple[np.ndarray, np.ndarray, str]:
+    """A solver's input vector ``v`` (:func:`validate_vector`) and the moduli to use
+    (Pa: ``young_moduli`` validated, or the robot's nominal ones), and "" or why either
+    is invalid (the vector's reason first).
+    """
+    arr, why = validate_vector(v, size, what, positive)
+    if why:
+        return arr, np.empty(0), why
     young = robot.young_moduli if young_moduli is None else young_moduli
-    return validate_vector(young, robot.n_cables, "young_moduli", positive=True)
+    young_arr, why = validate_vector(young, robot.n_cables, "young_moduli", positive=True)
+    return arr, young_arr, why
 
 
 def solve_direct_kinematics(robot: RobotModel, lengths: ArrayLike,
@@ -203,10 +209,8 @@ def solve_direct_kinematics(robot: RobotModel, lengths: ArrayLike,
     ``initial_forces`` ``(fx, fz)`` (default: straight-cable tension distribution).
     """
     n = robot.n_cables
-    l0, why = validate_vector(lengths, n, "lengths", positive=True)
-    if why:
-        return failed_result("invalid_input", why)
-    young, why = resolve_moduli(robot, young_moduli)
+    l0, young, why = validate_with_moduli(robot, lengths, n, "lengths", young_moduli,
+                                          positive=True)
     if why:
         return failed_result("invalid_input", why)
     res = Residual(robot)
