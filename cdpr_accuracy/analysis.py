@@ -105,8 +105,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     step 2 does not run or the robot has at most ``CERTIFY_WALK_MAX_PARAMETERS``
     uncertain parameters (the published method, cheap there); beyond, step 2 proves
     the branch through the nominal solution over the whole parameter box itself, and
-    the step-1 certificates would repeat that work (``continuation_stats
-    ["certificates"]`` says ``"skipped"``). ``False`` runs step 1 without certificates
+    the step-1 certificates would repeat that work
+    (``continuation_stats.certificates_skipped``; ``"certificates": "skipped"`` in the
+    JSON). ``False`` runs step 1 without certificates
     (the baseline of the benchmarks). ``on_estimate``, when
     given and step 2 is to run, receives a step-1 report (status ``estimate``,
     ``certified`` false, ``continuation_certified`` false) right after the float walk,
@@ -151,7 +152,6 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         certified_continuation = not skipped
     certifier = None
     if certified_continuation:
-
         certifier = BranchCertifier(space)
     t1 = time.perf_counter()
     def float_estimate(wf: WalkResult) -> None:
@@ -323,8 +323,6 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      max_time: float | None = None,
                      walk: str | None = None) -> AnalysisReport:
     """:func:`analyze` with everything taken from a scenario (overrides optional)."""
-    from .uncertainty.verify import Budget
-
     nom = scenario.nominal
     budget = Budget(max_boxes=scenario.analysis.max_boxes,
                     max_time=scenario.analysis.max_time if max_time is None else max_time)
