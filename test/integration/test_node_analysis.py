@@ -418,11 +418,24 @@ def test_simulated_time_stamps(start_node, probe, library):
         time.sleep(0.05)
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=4242, nanosec=7))
     assert stamp_of(nut.wait_result((4242, 7))) == (4242, 7)
-    # a sample without a stamp gets the simulated time
-    nut.send(joint_state(sc.robot.cable_names, lengths))
-    msg = probe.wait_for(lambda: [m for m in probe.messages(nut.bounds)
-                                  if m.header.stamp.sec == 5000], RESULT, 'a /clock stamp')
-    assert msg[-1].header.stamp.sec == 5000
+    # A sample without a stamp gets the simulated time. /clock is volatile (and best
+    # effort in the node's time source): a message sent before discovery completes in
+    # both directions is lost, so the clock and the unstamped sample are re-sent until
+    # the node has a simulated time; every result of an unstamped sample must carry
+    # either no time yet (0) or the simulated one, never the wall clock.
+    tries = []
+
+    def stamped_by_clock():
+        if not tries or time.monotonic() - tries[-1] > 0.5:
+            clock_pub.publish(clock)
+            nut.send(joint_state(sc.robot.cable_names, lengths))
+            tries.append(time.monotonic())
+        return [m for m in probe.messages(nut.bounds) if m.header.stamp.sec == 5000]
+
+    msg = probe.wait_for(stamped_by_clock, RESULT, 'a /clock stamp')
+    assert msg[-1].header.stamp.sec == 5000 and msg[-1].header.stamp.nanosec == 0
+    others = {m.header.stamp.sec for m in probe.messages(nut.bounds)}
+    assert others <= {0, 4242, 5000}, others
 
 
 @pytest.mark.parametrize('param,text', [
