@@ -101,14 +101,16 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` also bounds step 1
     (its own budget: a walk not done in time is incomplete, a report with status
     ``failed``). ``certified_continuation``: certify the step-1 continuation paths
-    (Krawczyk branch enclosures along the walk). ``None`` (default): certify them when
-    step 2 does not run or the robot has at most ``CERTIFY_WALK_MAX_PARAMETERS``
-    uncertain parameters (the published method, cheap there); beyond, step 2 proves
-    the branch through the nominal solution over the whole parameter box itself, and
-    the step-1 certificates would repeat that work
-    (``continuation_stats.certificates_skipped``; ``"certificates": "skipped"`` in the
-    JSON). ``False`` runs step 1 without certificates
-    (the baseline of the benchmarks). ``on_estimate``, when
+    (Krawczyk branch enclosures along the walk). ``None`` (default): certify them only
+    where step 2 relies on them, i.e. step 2 runs and the robot has at most
+    ``CERTIFY_WALK_MAX_PARAMETERS`` uncertain parameters (the published method: step 2
+    starts from the certified vertices). Beyond, step 2 proves the branch through the
+    nominal solution over the whole parameter box itself and the step-1 certificates
+    would repeat that work (``continuation_stats.certificates_skipped``;
+    ``"certificates": "skipped"`` in the JSON). Without step 2 (``certify=False``, the
+    estimate mode) step 1 is the float walk only, unless ``True`` asks for the
+    certificates. ``False`` runs step 1 without certificates (the baseline of the
+    benchmarks). ``on_estimate``, when
     given and step 2 is to run, receives a step-1 report (status ``estimate``,
     ``certified`` false, ``continuation_certified`` false) right after the float walk,
     before its continuation certificates. ``walk``: the step-1 strategy, ``"all"``
@@ -149,7 +151,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     skipped = (certified_continuation is None and certify
                and space.m > CERTIFY_WALK_MAX_PARAMETERS)
     if certified_continuation is None:
-        certified_continuation = not skipped
+        certified_continuation = certify and not skipped
     certifier = None
     if certified_continuation:
         certifier = BranchCertifier(space)

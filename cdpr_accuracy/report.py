@@ -195,6 +195,8 @@ class AnalysisReport:
                     if self.continuation_certified else "NOT certified")
             if self.continuation_stats and self.continuation_stats.certificates_skipped:
                 cont = "not certified separately (step 2 proves the branch over the box)"
+            elif self.continuation_stats and self.continuation_stats.certification is None:
+                cont = "not certified (float walk only)"
             visited = ("" if self.codes_total == 1 << m else
                        f" (predicted walk: {self.codes_total} of {1 << m} codes visited)")
             lines.append(f"step 1: {self.codes_solved}/{self.codes_total} codes solved"

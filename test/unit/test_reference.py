@@ -101,15 +101,32 @@ def _check_table(report, table, prefix):
 
 
 def test_modulus_uncertainty_table(modulus_scenario):
-    rep = analyze_scenario(modulus_scenario, certify=False)
+    rep = analyze_scenario(modulus_scenario, certify=False, certified_continuation=True)
     _check_table(rep, MODULUS_TABLE, "E")
     assert rep.continuation_certified
     # step 1 only: nothing may claim certification
     assert rep.certified is False and rep.status == "estimate" and rep.certificates == {}
 
 
+@pytest.mark.parametrize("which", ["modulus", "length"])
+def test_estimate_mode_is_the_float_walk_only(which, modulus_scenario, length_scenario):
+    """``certify=False`` without asking for the continuation certificates: the same
+    table from the float walk, no certificate computed, nothing claimed certified."""
+    sc = modulus_scenario if which == "modulus" else length_scenario
+    est = analyze_scenario(sc, certify=False)
+    _check_table(est, MODULUS_TABLE if which == "modulus" else LENGTH_TABLE,
+                 "E" if which == "modulus" else "L0")
+    assert not est.continuation_certified and not est.certified
+    assert est.continuation_stats.certification is None
+    assert "certifier_calls" not in est.continuation_stats.to_dict()
+    full = analyze_scenario(sc, certify=False, certified_continuation=True)
+    assert full.continuation_stats.certification.certificates > 0
+    np.testing.assert_array_equal(est.lower, full.lower)
+    np.testing.assert_array_equal(est.upper, full.upper)
+
+
 def test_length_uncertainty_table(length_scenario):
-    rep = analyze_scenario(length_scenario, certify=False)
+    rep = analyze_scenario(length_scenario, certify=False, certified_continuation=True)
     _check_table(rep, LENGTH_TABLE, "L0")
     assert rep.continuation_certified
     assert rep.certified is False
@@ -157,7 +174,7 @@ def test_modulus_and_length_uncertainty_together(modulus_scenario):
     s = modulus_scenario
     unc = UncertaintyModel(s.uncertainty.young_modulus_bounds, np.full(4, 0.01))
     rep = analyze(s.robot, unc, pose=s.nominal.pose, redundancy=s.nominal.redundancy,
-                  certify=False)
+                  certify=False, certified_continuation=True)
     assert rep.success and rep.codes_total == 256 and rep.continuation_certified
     assert rep.parameter_names[:4] == [f"E_cable_{i}" for i in range(1, 5)]
     assert rep.parameter_names[4:] == [f"L0_cable_{i}" for i in range(1, 5)]
