@@ -11,17 +11,40 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.parameters import ParameterSpace
+from . import compiled
 from .residual import Residual
 
-__all__ = ["newton_batch"]
+__all__ = ["NOISE_FLOOR_STEP", "newton_batch", "newton_batch_reference"]
+
+#: Newton has converged when the relative step ``max |dy| / (1 + |y|)`` is below the
+#: tolerance, or below this value and no longer shrinking (at least a quarter of the
+#: previous one): the iterate is at the rounding-noise floor, where a tolerance below
+#: that floor would turn convergence into a coin toss (docs/method.md §6.1).
+NOISE_FLOOR_STEP = compiled.NOISE_FLOOR_STEP
 
 
 def newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndarray,
                  tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Undamped Newton corrections on a batch; returns (y, converged mask, iterations).
-    ``y`` (B, N) is updated in place (pass a copy to keep it).
+    Converged: relative step below ``tol`` or at the noise floor
+    (:data:`NOISE_FLOOR_STEP`). ``y`` (B, N) is updated in place (pass a copy to keep
+    it). Runs the compiled
+    kernel (:func:`cdpr_accuracy.kinematics.compiled.newton`) when it models the
+    parameters of ``space``, else :func:`newton_batch_reference`.
+    """
+    if compiled.supports(space):
+        return compiled.newton(compiled.geometry(res.robot, space), y, p, tol, max_iter)
+    return newton_batch_reference(res, space, y, p, tol, max_iter)
+
+
+def newton_batch_reference(res: Residual, space: ParameterSpace, y: np.ndarray,
+                           p: np.ndarray, tol: float, max_iter: int
+                           ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The numpy implementation of :func:`newton_batch` (the tested reference of the
+    compiled kernel; same arguments and results).
     """
     l0, e = space.cable_parameters(p)
+    prev = np.full(len(y), np.inf)
     conv = np.zeros(len(y), dtype=bool)
     alive = np.ones(len(y), dtype=bool)
     its = 0
@@ -48,6 +71,8 @@ def newton_batch(res: Residual, space: ParameterSpace, y: np.ndarray, p: np.ndar
         alive[sel[~good]] = False
         sel, step = sel[good], step[good]
         y[sel] = y[sel] + step
-        small = np.max(np.abs(step) / (1.0 + np.abs(y[sel])), axis=1) < tol
+        rel = np.max(np.abs(step) / (1.0 + np.abs(y[sel])), axis=1)
+        small = (rel < tol) | ((rel < NOISE_FLOOR_STEP) & (rel >= 0.25 * prev[sel]))
+        prev[sel] = rel
         conv[sel[small]] = True
     return y, conv & alive, its

@@ -14,12 +14,13 @@ from typing import Protocol
 
 import numpy as np
 
+from ..kinematics import compiled
 from ..kinematics.newton import newton_batch
 from ..kinematics.residual import Residual
 from ..model.parameters import ParameterSpace
 
 __all__ = ["Certifier", "CertificationStats", "ContinuationResult", "ContinuationStats",
-           "Segments", "certify_segments", "continue_batch"]
+           "Segments", "certify_segments", "continue_batch", "continue_batch_reference"]
 
 class Certifier(Protocol):
     """Proves continuation steps (e.g. :class:`~cdpr_accuracy.certify.branch_certifier.
@@ -134,6 +135,10 @@ class Segments:
         return len(self.owner)
 
 
+#: rounds of the compiled continuation between two checks of the deadline
+COMPILED_ROUNDS = 8
+
+
 def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
                    p_from: np.ndarray, p_to: np.ndarray, certifier: Certifier | None,
                    min_step: float = 1.0 / 2 ** 20, tol: float = 1e-13,
@@ -142,9 +147,83 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
     """Continue solutions ``y0`` (B, N) at parameters ``p_from`` (B, m) to ``p_to``.
 
     With ``certifier=None`` steps are accepted on Newton convergence alone (the
-    uncertified baseline; results are then never called certified). After
-    ``max_rounds`` batched rounds, or at ``deadline`` (a ``time.perf_counter()``
-    value), the unfinished elements are reported as failed.
+    uncertified float walk; results are then never called certified), in the compiled
+    kernel (:func:`cdpr_accuracy.kinematics.compiled.continue_rounds`) when it models
+    the parameters. After ``max_rounds`` batched rounds, or at ``deadline`` (a
+    ``time.perf_counter()`` value), the unfinished elements are reported as failed.
+    """
+    if certifier is None and compiled.supports(space):
+        return _continue_compiled(res, space, y0, p_from, p_to, min_step, tol, max_newton,
+                                  max_rounds, deadline)
+    return continue_batch_reference(res, space, y0, p_from, p_to, certifier, min_step, tol,
+                                    max_newton, max_rounds, deadline)
+
+
+def _continue_compiled(res: Residual, space: ParameterSpace, y0: np.ndarray,
+                       p_from: np.ndarray, p_to: np.ndarray, min_step: float, tol: float,
+                       max_newton: int, max_rounds: int, deadline: float | None
+                       ) -> ContinuationResult:
+    """:func:`continue_batch` without certifier, rounds run by the compiled kernel
+    (:data:`COMPILED_ROUNDS` at a time; the same steps, in the same order).
+    """
+    y = np.array(np.atleast_2d(y0), dtype=np.float64, order="C")
+    batch = y.shape[0]
+    p_from = np.ascontiguousarray(np.broadcast_to(np.asarray(p_from, float), (batch, space.m)))
+    p_to = np.ascontiguousarray(np.broadcast_to(np.asarray(p_to, float), (batch, space.m)))
+    s = np.zeros(batch)
+    eps = np.ones(batch)
+    done = np.all(p_to - p_from == 0, axis=1)
+    failed = np.zeros(batch, dtype=bool)
+    geom = compiled.geometry(res.robot, space)
+    steps = halvings = newton_its = rounds = timed_out = 0
+    seg_parts = []
+    while True:
+        act = ~done & ~failed
+        if not act.any():
+            break
+        if rounds >= max_rounds:
+            failed[act] = True
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            failed[act] = True
+            timed_out = int(act.sum())
+            break
+        r = min(COMPILED_ROUNDS, max_rounds - rounds)
+        acc, (ya, yb, pa, pb), its = compiled.continue_rounds(
+            geom, (y, s, eps, done, failed), p_from, p_to, r, min_step, tol, max_newton)
+        rounds += r
+        newton_its += int(its.max(axis=0).sum())
+        steps += int((acc == 1).sum())
+        halvings += int((acc == -1).sum())
+        rnd, own = np.nonzero((acc == 1).T)             # round-major, as the numpy loop
+        if own.size:
+            seg_parts.append(Segments(own, ya[own, rnd], yb[own, rnd], pa[own, rnd],
+                                      pb[own, rnd]))
+    return _result(y, failed, steps, halvings, newton_its, 0, seg_parts, timed_out,
+                   min_step, space)
+
+
+def _result(y, failed, steps, halvings, newton_its, certified, seg_parts, timed_out,
+            min_step, space) -> ContinuationResult:
+    msg = "" if not failed.any() else (f"{int(failed.sum())} continuation(s) failed: step "
+                                       f"below {min_step:g} of the path")
+    if timed_out:
+        msg = (f"{timed_out} continuation(s) stopped: time budget exhausted"
+               + (f"; {msg}" if failed.sum() > timed_out else ""))
+    segs = (Segments.concatenate(seg_parts) if seg_parts else
+            Segments(np.zeros(0, int), np.zeros((0, y.shape[1])), np.zeros((0, y.shape[1])),
+                     np.zeros((0, space.m)), np.zeros((0, space.m))))
+    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs)
+
+
+def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarray,
+                             p_from: np.ndarray, p_to: np.ndarray,
+                             certifier: Certifier | None, min_step: float = 1.0 / 2 ** 20,
+                             tol: float = 1e-13, max_newton: int = 12,
+                             max_rounds: int = 100000, deadline: float | None = None
+                             ) -> ContinuationResult:
+    """The numpy implementation of :func:`continue_batch` (any certifier; the tested
+    reference of the compiled float walk).
     """
     y0 = np.atleast_2d(np.array(y0, dtype=float))
     batch = y0.shape[0]
@@ -208,15 +287,8 @@ def continue_batch(res: Residual, space: ParameterSpace, y0: np.ndarray,
         halvings += int((~ok).sum())
         eps[rej] *= 0.5
         failed[rej[eps[rej] < min_step]] = True
-    msg = "" if not failed.any() else (f"{int(failed.sum())} continuation(s) failed: step "
-                                       f"below {min_step:g} of the path")
-    if timed_out:
-        msg = (f"{timed_out} continuation(s) stopped: time budget exhausted"
-               + (f"; {msg}" if failed.sum() > timed_out else ""))
-    segs = (Segments.concatenate(seg_parts) if seg_parts else
-            Segments(np.zeros(0, int), np.zeros((0, y.shape[1])), np.zeros((0, y.shape[1])),
-                     np.zeros((0, space.m)), np.zeros((0, space.m))))
-    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs)
+    return _result(y, failed, steps, halvings, newton_its, certified, seg_parts, timed_out,
+                   min_step, space)
 
 
 def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):

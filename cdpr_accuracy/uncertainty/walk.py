@@ -260,7 +260,10 @@ class ExtremalWalk:
                 self._redo_certified(y, solved, certified, parent_of, stats, attempted,
                                      lowered)
             if solved.any() and not certified[solved].all():
-                why = (" (certification budget exhausted)" if cstats.budget_exhausted
+                out_of_time = (self._deadline is not None
+                               and time.perf_counter() >= self._deadline)
+                why = (" (time budget exhausted)" if out_of_time
+                       else " (certification budget exhausted)" if cstats.budget_exhausted
                        else "")
                 messages.append(f"{int((solved & ~certified).sum())} code(s) reached without "
                                 f"a continuation certificate{why}: their values may belong to "
