@@ -71,7 +71,7 @@ def _geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:
 
 
 # -- cable ----------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _means(a, b):
     """Means of 1/s, t/s, 1/s^3, t/s^3, t^2/s^3 over [b, a] (model.cable.means)."""
     d = a - b
@@ -110,7 +110,7 @@ def _means(a, b):
     return m0, m1, m2, m3, m0 - m2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cable(fx, fz, l0, e, area, w, out):
     """Irvine state into ``out`` (16,): x, z, tau_a, tau_b, dx_dfx, dx_dfz, dz_dfz,
     dx_dl0, dz_dl0, dx_de, dz_de, dtb_dfx, dtb_dfz, dta_dfx, dta_dfz, dta_dl0.
@@ -144,14 +144,14 @@ def _cable(fx, fz, l0, e, area, w, out):
 
 
 # -- residual -------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _skew(v, k):
     k[0, 0], k[0, 1], k[0, 2] = 0.0, -v[2], v[1]
     k[1, 0], k[1, 1], k[1, 2] = v[2], 0.0, -v[0]
     k[2, 0], k[2, 1], k[2, 2] = -v[1], v[0], 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _residual_one(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
     """H (N,), and when ``want_jac`` dH/dy (N, N), dH/dL0 and dH/dE (N, n), at one
     point; ``cs`` (n, 16) receives the cable states. Residual.evaluate's layout.
@@ -289,7 +289,7 @@ def _residual_one(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
         je[n + i, i] = cs[i, 10]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _residual_batch(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
     for b in range(y.shape[0]):
         _residual_one(y[b], l0[b], e[b], geom, want_jac, h[b], jac[b], jl0[b], je[b], cs[b])
@@ -315,7 +315,7 @@ def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
 
 
 # -- linear solve and Newton ----------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve(a, b, x):
     """x = a^-1 b by Gaussian elimination with partial pivoting (a, b are overwritten).
     False when a pivot is zero or the result is not finite.
@@ -351,7 +351,7 @@ def _solve(a, b, x):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cable_parameters(p, geom, l0, e):
     l0[:] = geom[6]
     e[:] = geom[7]
@@ -363,7 +363,7 @@ def _cable_parameters(p, geom, l0, e):
             l0[cable[j]] = p[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _newton_one(y, l0, e, geom, tol, max_iter, work):
     """Undamped Newton from ``y`` (updated in place); returns (converged, iterations)."""
     h, jac, jl0, je, cs, step, rhs = work
@@ -387,13 +387,13 @@ def _newton_one(y, l0, e, geom, tol, max_iter, work):
     return False, max_iter
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _work(size, n):
     return (np.empty(size), np.empty((size, size)), np.empty((size, n)),
             np.empty((size, n)), np.empty((n, 16)), np.empty(size), np.empty(size))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _newton_batch(y, p, geom, tol, max_iter, conv, its):
     n = geom[0].shape[0]
     work = _work(y.shape[1], n)
@@ -424,7 +424,7 @@ def newton(geom: Geometry, y: np.ndarray, p: np.ndarray, tol: float, max_iter: i
 
 
 # -- continuation ---------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _continue_rounds(y, s, eps, done, failed, p_from, p_to, rounds, min_step, tol,
                      max_newton, geom, acc, ya, yb, pa_out, pb_out, its):
     """Up to ``rounds`` rounds of continue_batch (certifier None) on every element not
