@@ -19,7 +19,9 @@ from ..kinematics.residual import PLANAR_EQ_ROWS, PLANAR_POSE_COLS, PLANAR_POSE_
 from ..model.robot import RobotModel
 from .interval import IntervalArray as IA
 from .interval import concatenate
-from .interval_cable import PI, interval_cable, interval_cable_with_partials
+from .compiled_cable import N_NATURAL
+from .compiled_cable import cable_with_partials as cable_bounds
+from .interval_cable import PI, IntervalCable, interval_cable, interval_cable_with_partials
 
 __all__ = ["IntervalResidual", "IntervalResidualEval", "force_coordinates",
            "force_derivatives", "rotate_rows", "skew", "slope_coordinates", "slope_jacobian",
@@ -161,8 +163,15 @@ class IntervalResidual:
     (same layout of unknowns and equations).
     """
 
-    def __init__(self, robot: RobotModel) -> None:
+    def __init__(self, robot: RobotModel, compiled: bool = True) -> None:
+        """``compiled``: enclose the cables with the compiled kernel
+        (:mod:`~cdpr_accuracy.certify.compiled_cable`, bit-identical to the numpy
+        functions of :mod:`~cdpr_accuracy.certify.interval_cable` in round-to-nearest,
+        tighter where those take the branch-free rounding of large arrays); ``False``
+        uses the numpy reference.
+        """
         self.robot = robot
+        self.compiled = compiled
         self.n = robot.n_cables
         self.dof = robot.dof
         self.size = 2 * self.n + self.dof
@@ -209,6 +218,16 @@ class IntervalResidual:
         with np.errstate(all="ignore"):
             return self._evaluate(y, l0, e, jacobian)
 
+    def _compiled_cable(self, fx: IA, fz: IA, l0: IA, e: IA, partials: bool
+                        ) -> tuple[IntervalCable, list[IA] | None]:
+        shape = fx.shape
+        out = cable_bounds(fx, fz, l0.broadcast_to(shape), e.broadcast_to(shape), self.area,
+                           self.weight, partials)
+        parts = [IA.from_bounds(np.ascontiguousarray(out[..., j, 0]),
+                                np.ascontiguousarray(out[..., j, 1]))
+                 for j in range(out.shape[-2])]
+        return IntervalCable(*parts[:N_NATURAL]), (parts[N_NATURAL:] if partials else None)
+
     def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool) -> IntervalResidualEval:
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
@@ -219,7 +238,9 @@ class IntervalResidual:
         dx, dy, dz = delta[..., 0], delta[..., 1], delta[..., 2]
         xh = (dx.sqr() + dy.sqr()).sqrt()
         u0, u1 = _horizontal_direction(dx, dy)
-        if jacobian:
+        if self.compiled:
+            cab, partials = self._compiled_cable(fx, fz, l0, e, jacobian)
+        elif jacobian:
             cab, partials = interval_cable_with_partials(fx, fz, l0, e, self.area, self.weight)
         else:
             cab, partials = interval_cable(fx, fz, l0, e, self.area, self.weight), None
