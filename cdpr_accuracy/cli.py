@@ -5,6 +5,7 @@
 [--topic /cable_lengths] [--storage mcap|sqlite3] [--no-certify] [--alpha A] [--max-time S]``
 ``cdpr-accuracy workspace SCENARIO.yaml --grid x=LO:HI:N,z=LO:HI:N --output DIR
 [--workers N | --scheduler ADDRESS] [--no-certify] [--alpha A] [--max-time S] [--quiet]``
+``cdpr-accuracy warmup`` (compile or load the compiled kernels; docs/method.md §12)
 
 Exit status: 0 analysis done (replay: every input has its output, FAILED ones
 included; workspace: every cell analysed), 1 analysis failed (the report says why;
@@ -168,6 +169,22 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    """Compile (first run after an install) or load every compiled kernel."""
+    import time
+
+    from .certify.compiled_cable import cache_directories
+    from .certify.warmup import warm_kernels
+
+    t0 = time.perf_counter()
+    times = warm_kernels()
+    for name, sec in times.items():
+        print(f"{name:16s} {sec:8.3f} s")
+    print(f"{'total':16s} {time.perf_counter() - t0:8.3f} s; cache: "
+          + ", ".join(sorted(cache_directories())))
+    return 0
+
+
 def _batch_options(p: argparse.ArgumentParser, unit: str) -> None:
     """--no-certify, --alpha, --max-time and --quiet of the commands that analyse many
     inputs (replay: per sample, workspace: per cell).
@@ -233,6 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "address (e.g. tcp://10.0.0.5:8786) instead of a local pool")
     _batch_options(w, "cell")
     w.set_defaults(func=_cmd_workspace)
+    k = sub.add_parser("warmup", help="compile (first run after an install, about 40 s) or "
+                                      "load the compiled kernels, and say where they are "
+                                      "cached")
+    k.set_defaults(func=_cmd_warmup)
     return parser
 
 

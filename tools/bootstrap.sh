@@ -212,6 +212,19 @@ try:
 finally:
     rclpy.shutdown(context=ctx)
 EOF
+fi
+# --- 7. the compiled kernels: compiled after an install or a change of the package's
+# sources (about 40 s) into numba's disk cache, which later processes load (about 1 s)
+mapfile -d '' PY_SOURCES < <(find "$ROOT/cdpr_accuracy" -name '*.py' -print0 | LC_ALL=C sort -z)
+KERNELS_HASH="$(printf '%s %s' "$DEPS_HASH" "$(hash_files "${PY_SOURCES[@]}")" \
+    | sha256sum | cut -d' ' -f1)"
+if ! stamp_ok kernels "$KERNELS_HASH"; then
+    log "compiling the kernels (cdpr-accuracy warmup)"
+    "$VENV/bin/cdpr-accuracy" warmup >/dev/null || die "kernel warm-up failed"
+    stamp_set kernels "$KERNELS_HASH"
+    CHANGED=1
+fi
+if [[ "$CHANGED" == 1 ]]; then
     log "ready: $VENV ($("$PY" --version 2>&1)) in $((SECONDS - START)) s"
 else
     log "up to date: $VENV ($((SECONDS - START)) s)"

@@ -17,7 +17,7 @@ from numba import njit
 
 from .interval import scalar as s
 
-__all__ = ["cable_with_partials", "natural_cable", "N_NATURAL", "N_PARTS"]
+__all__ = ["N_NATURAL", "N_PARTS", "cache_directories", "cable_with_partials"]
 
 _INF = math.inf
 _CRIT = 1.0 / np.sqrt(2.0)
@@ -28,7 +28,7 @@ N_NATURAL = 11
 N_PARTS = 14
 
 _J = {"cache": True, "error_model": "numpy"}
-_JI = {"cache": True, "error_model": "numpy", "inline": "always"}
+_JI = _J
 
 
 @njit(**_JI)
@@ -288,6 +288,15 @@ def _batch(fx, fz, l0, e, area, w, partials, out):
             else:
                 _store(_natural(args[0], args[1], args[2], args[3], args[4], args[5]),
                        out[b, i])
+
+
+def cache_directories() -> set[str]:
+    """Where numba caches the compiled kernels of the package (in the source tree when
+    it is writable, else the user cache directory).
+    """
+    from ..kinematics import compiled
+
+    return {str(_batch._cache._cache_path)} | compiled.cache_directories()
 
 
 def _stack(v) -> np.ndarray:

@@ -17,10 +17,10 @@ import numpy as np
 
 from ..kinematics.residual import PLANAR_EQ_ROWS, PLANAR_POSE_COLS, PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
-from .interval import IntervalArray as IA
-from .interval import concatenate
 from .compiled_cable import N_NATURAL
 from .compiled_cable import cable_with_partials as cable_bounds
+from .interval import IntervalArray as IA
+from .interval import concatenate
 from .interval_cable import PI, IntervalCable, interval_cable, interval_cable_with_partials
 
 __all__ = ["IntervalResidual", "IntervalResidualEval", "force_coordinates",

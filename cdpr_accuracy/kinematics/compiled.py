@@ -1,4 +1,4 @@
-"""Compiled float engine: cable model, residual, Jacobians, Newton, continuation (docs/method.md §12).
+"""Compiled float engine: cable, residual, Jacobians, Newton, continuation (docs/method.md §12).
 
 The same formulas as :mod:`cdpr_accuracy.model.cable` and
 :class:`~cdpr_accuracy.kinematics.residual.Residual` (which stay as the tested numpy
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -19,7 +20,8 @@ from numba import njit
 from ..model.parameters import ParameterSpace
 from ..model.robot import RobotModel
 
-__all__ = ["Geometry", "continue_rounds", "geometry", "newton", "residual", "supports"]
+__all__ = ["Geometry", "cache_directories", "continue_rounds", "geometry", "newton", "residual",
+           "supports"]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(12)
 _GL_T = 0.5 * (_GL_X + 1.0)
@@ -35,6 +37,14 @@ Geometry = tuple  # (anchors, attachments, areas, weights, mass * g, planar, l0,
 
 _KINDS = {"E": KIND_E, "L0": KIND_L0}
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def cache_directories() -> set[str]:
+    """Where numba caches the float kernels (next to this module when its directory is
+    writable, else the user cache directory).
+    """
+    kernels: list[Any] = [_newton_batch, _continue_rounds]
+    return {str(f._cache._cache_path) for f in kernels}
 
 
 def supports(space: ParameterSpace) -> bool:
@@ -58,15 +68,19 @@ def geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:
     return geom
 
 
+def arr(x, dtype=np.float64) -> np.ndarray:
+    """``x`` as a C-contiguous writable array: the one array type the kernels are
+    compiled for (a read-only or strided input would compile, and cache, a variant).
+    """
+    return np.require(x, dtype, ["C", "W"])
+
+
 def _geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:
-    l0 = np.ascontiguousarray(space.l0_nominal, dtype=np.float64)
-    e = np.ascontiguousarray(space.e_nominal, dtype=np.float64)
+    l0 = arr(space.l0_nominal)
+    e = arr(space.e_nominal)
     kind = np.array([_KINDS[p.kind] for p in space.parameters], dtype=np.int64)
     cable = np.array([p.cable for p in space.parameters], dtype=np.int64)
-    return (np.ascontiguousarray(robot.anchors, dtype=np.float64),
-            np.ascontiguousarray(robot.attachments, dtype=np.float64),
-            np.ascontiguousarray(robot.areas, dtype=np.float64),
-            np.ascontiguousarray(robot.weights, dtype=np.float64),
+    return (arr(robot.anchors), arr(robot.attachments), arr(robot.areas), arr(robot.weights),
             float(robot.mass * robot.gravity), bool(robot.planar), l0, e, kind, cable)
 
 
@@ -300,11 +314,11 @@ def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
     """Residual (B, N), dH/dy (B, N, N), dH/dL0 and dH/dE (B, N, n) and cable states
     (B, n, 16) at unknowns ``y`` (B, N), rest lengths ``l0`` and moduli ``e`` (B, n).
     """
-    y = np.ascontiguousarray(np.atleast_2d(y), dtype=np.float64)
+    y = arr(np.atleast_2d(y))
     bsz, size = y.shape
     n = geom[0].shape[0]
-    l0 = np.ascontiguousarray(np.broadcast_to(l0, (bsz, n)), dtype=np.float64)
-    e = np.ascontiguousarray(np.broadcast_to(e, (bsz, n)), dtype=np.float64)
+    l0 = arr(np.broadcast_to(l0, (bsz, n)))
+    e = arr(np.broadcast_to(e, (bsz, n)))
     h = np.empty((bsz, size))
     jac = np.zeros((bsz, size, size))
     jl0 = np.zeros((bsz, size, n))
@@ -317,7 +331,7 @@ def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
 # -- linear solve and Newton ----------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _solve(a, b, x):
-    """x = a^-1 b by Gaussian elimination with partial pivoting (a, b are overwritten).
+    """X = a^-1 b by Gaussian elimination with partial pivoting (a, b are overwritten).
     False when a pivot is zero or the result is not finite.
     """
     n = a.shape[0]
@@ -412,8 +426,8 @@ def newton(geom: Geometry, y: np.ndarray, p: np.ndarray, tol: float, max_iter: i
     updated in place when it is a C-contiguous float64 array, parameters ``p`` (B, m).
     Returns (y, converged (B,), batched iterations = the most any element used).
     """
-    yc = np.ascontiguousarray(y, dtype=np.float64)
-    pc = np.ascontiguousarray(np.atleast_2d(p), dtype=np.float64)
+    yc = arr(y)
+    pc = arr(np.atleast_2d(p))
     conv = np.zeros(len(yc), dtype=np.bool_)
     its = np.zeros(len(yc), dtype=np.int64)
     if len(yc):
@@ -500,6 +514,7 @@ def continue_rounds(geom: Geometry, state: tuple, p_from: np.ndarray, p_to: np.n
     ``(y_a, y_b, p_a, p_b)`` and the Newton iterations.
     """
     y, s, eps, done, failed = state
+    p_from, p_to = arr(p_from), arr(p_to)
     bsz, size = y.shape
     m = p_from.shape[1]
     acc = np.zeros((bsz, rounds), dtype=np.int64)

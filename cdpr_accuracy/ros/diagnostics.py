@@ -9,6 +9,7 @@ while an error is remembered, else OK).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -28,10 +29,16 @@ TIMES = ('estimate', 'result', 'service', 'workspace')
 
 def diagnostic_values(worker_state: Mapping[str, Any], counts: Mapping[str, int],
                       times: Mapping[str, float], last_error: str, workspace_state: str,
-                      cfg: NodeConfig) -> dict[str, Any]:
-    """The key-values of the status, in their published order (values not yet strings)."""
+                      cfg: NodeConfig, kernels: Mapping[str, Any] | None = None
+                      ) -> dict[str, Any]:
+    """The key-values of the status, in their published order (values not yet strings).
+    ``kernels``: ``{'state': 'warming' | 'ready' | 'failed: ...', 'time': s}`` of the
+    compiled kernels' warm-up (None: not started).
+    """
     st = worker_state
+    kernels = kernels or {'state': 'warming', 'time': math.nan}
     return {
+        'kernels': kernels['state'], 'kernels_warmup_time': f"{kernels['time']:.3f}",
         'worker_state': st['state'], 'running_for': f"{st['running_for']:.3f}",
         'queue_depth': st['waiting'], 'queue_policy': st['policy'],
         'samples_received': counts['samples_received'],
@@ -59,15 +66,23 @@ def diagnostic_values(worker_state: Mapping[str, Any], counts: Mapping[str, int]
 
 def diagnostic_status(node_name: str, worker_alive: bool, worker_state: Mapping[str, Any],
                       counts: Mapping[str, int], times: Mapping[str, float], last_error: str,
-                      workspace_state: str, cfg: NodeConfig) -> DiagnosticStatus:
-    """The status ``'<node_name>: analysis worker'`` of the robot (hardware_id)."""
-    values = diagnostic_values(worker_state, counts, times, last_error, workspace_state, cfg)
+                      workspace_state: str, cfg: NodeConfig,
+                      kernels: Mapping[str, Any] | None = None) -> DiagnosticStatus:
+    """The status ``'<node_name>: analysis worker'`` of the robot (hardware_id); the
+    message is ``warming kernels`` until the compiled kernels are loaded.
+    """
+    values = diagnostic_values(worker_state, counts, times, last_error, workspace_state, cfg,
+                               kernels)
     status = DiagnosticStatus(name=f'{node_name}: analysis worker',
                               hardware_id=cfg.scenario.robot.name)
     if not worker_alive:
         status.level, status.message = DiagnosticStatus.ERROR, 'worker thread stopped'
     elif last_error:
         status.level, status.message = DiagnosticStatus.WARN, last_error[:200]
+    elif values['kernels'] == 'warming':
+        status.level, status.message = DiagnosticStatus.OK, 'warming kernels'
+    elif values['kernels'] != 'ready':
+        status.level, status.message = DiagnosticStatus.WARN, str(values['kernels'])[:200]
     else:
         status.level, status.message = DiagnosticStatus.OK, worker_state['state']
     status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

@@ -42,6 +42,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from .. import messages as mf
+from ..certify.warmup import warm_kernels
 from .config import PARAMETERS, ConfigError, NodeConfig, ParameterSpec, build_config
 from .diagnostics import COUNTERS, TIMES, diagnostic_status
 from .faults import from_environment as faults_from_environment
@@ -109,6 +110,10 @@ class CdprAccuracyNode(Node):
         self._diag_timer = self.create_timer(values['diagnostics_period'],
                                              self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.kernels = {'state': 'warming', 'time': math.nan}
+        self._warmup = threading.Thread(target=self._warm_kernels, name='cdpr_accuracy_warmup',
+                                        daemon=True)
+        self._warmup.start()
         cfg = self._config
         if self.faults.active:
             self.get_logger().warning(f'TEST-ONLY fault injection active: {self.faults.spec}')
@@ -178,15 +183,34 @@ class CdprAccuracyNode(Node):
                                f"('{scenario.robot.name}', {scenario.robot.n_cables} cables, "
                                f'version {version})')
 
+    def _warm_kernels(self) -> None:
+        """Load (or, on the first run after an install, compile) the compiled kernels;
+        samples arriving meanwhile wait for them (docs/ros.md, "Start-up").
+        """
+        t0 = time.perf_counter()
+        try:
+            warm_kernels()
+            state = 'ready'
+        except Exception as exc:        # noqa: BLE001 - reported, the node goes on
+            state = f'failed: {type(exc).__name__}: {exc}'
+        elapsed = time.perf_counter() - t0
+        with self.lock:
+            self.kernels = {'state': state, 'time': elapsed}
+        if state == 'ready':
+            self.get_logger().info(f'ready: compiled kernels loaded in {elapsed:.2f} s')
+        else:
+            self.get_logger().error(f'compiled kernels: {state}')
+
     # -- diagnostics and shutdown -------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         cfg = self.config()
         st = self.worker.state()
         with self.lock:
             counts, last_error, times = dict(self.counts), self.last_error, dict(self.last_times)
+            kernels = dict(self.kernels)
         workspace_state = self.workspace_action.progress
         status = diagnostic_status(self.get_name(), self.worker.alive(), st, counts, times,
-                                   last_error, workspace_state, cfg)
+                                   last_error, workspace_state, cfg, kernels)
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)

@@ -168,8 +168,8 @@ def _continue_compiled(res: Residual, space: ParameterSpace, y0: np.ndarray,
     """
     y = np.array(np.atleast_2d(y0), dtype=np.float64, order="C")
     batch = y.shape[0]
-    p_from = np.ascontiguousarray(np.broadcast_to(np.asarray(p_from, float), (batch, space.m)))
-    p_to = np.ascontiguousarray(np.broadcast_to(np.asarray(p_to, float), (batch, space.m)))
+    p_from = compiled.arr(np.broadcast_to(np.asarray(p_from, float), (batch, space.m)))
+    p_to = compiled.arr(np.broadcast_to(np.asarray(p_to, float), (batch, space.m)))
     s = np.zeros(batch)
     eps = np.ones(batch)
     done = np.all(p_to - p_from == 0, axis=1)

@@ -438,6 +438,16 @@ def test_simulated_time_stamps(start_node, probe, library):
     assert others <= {0, 4242, 5000}, others
 
 
+def test_the_node_reports_its_kernels_ready(start_node, probe):
+    """The compiled kernels are loaded (or compiled) after start; diagnostics say when."""
+    node, nut = started(start_node, probe)
+    vals = probe.wait_for(lambda: (v := nut.diagnostics_values()).get('kernels') == 'ready'
+                          and v, RESULT, 'kernels ready in the diagnostics')
+    assert 0.0 < float(vals['kernels_warmup_time']) < RESULT
+    probe.wait_for(lambda: 'ready: compiled kernels loaded in' in node.output(), START,
+                   'the ready log line')
+
+
 @pytest.mark.parametrize('param,text', [
     ('scenario_file:=/nonexistent/robot.yaml', 'cannot read scenario file'),
     ("scenario_file:=''", 'scenario_file is empty'),

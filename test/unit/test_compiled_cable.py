@@ -8,7 +8,7 @@ from pathlib import Path
 import flint
 import numpy as np
 import pytest
-from test_interval_model import D, G, MU, arb_cable, inside
+from test_interval_model import MU, D, G, arb_cable, inside
 
 from cdpr_accuracy.analysis import nominal_state
 from cdpr_accuracy.certify import compiled_cable as cc

@@ -99,8 +99,9 @@ def encloses(lo, hi, thunk):
 def same(a, b, mode="nearest"):
     """Bit-identical bounds in round-to-nearest (NaN equals NaN, -0.0 equals 0.0).
 
-    In the directed modes the compiled bounds may differ from the numpy core's by one
-    ulps (two roundings in one formula): LLVM rewrites such as ``1 - x c -> 1 + x (-c)`` assume round-to-nearest. Each
+    In the directed modes the compiled bounds may differ from the numpy core's by two
+    ulps (two roundings in one formula): LLVM rewrites such as ``1 - x c -> 1 + x (-c)``
+    assume round-to-nearest. Each
     bound is still one faithful rounding of the same exact operation, stepped one ulp
     outward, so it stays valid; the arb checks below are the proof of that.
     """

@@ -221,13 +221,17 @@ def test_diagnostic_status_keys_and_levels():
     counts = dict.fromkeys(COUNTERS, 0)
     counts["samples_received"] = 3
     times = dict.fromkeys(TIMES, float("nan"))
-    status = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg)
+    warming = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg)
+    assert (warming.level, warming.message) == (msg.DiagnosticStatus.OK, "warming kernels")
+    ready = {"state": "ready", "time": 0.75}
+    status = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg, ready)
     assert status.name == "cdpr_accuracy: analysis worker"
     assert status.hardware_id == cfg.scenario.robot.name
     assert (status.level, status.message) == (msg.DiagnosticStatus.OK, "idle")
     values = {kv.key: kv.value for kv in status.values}
     assert list(values) == [
-        "worker_state", "running_for", "queue_depth", "queue_policy", "samples_received",
+        "kernels", "kernels_warmup_time", "worker_state", "running_for", "queue_depth",
+        "queue_policy", "samples_received",
         "samples_invalid", "samples_analysed", "samples_replaced", "samples_failed",
         "worker_exceptions", "robot_parameters_accepted", "robot_parameters_rejected",
         "service_calls", "service_failed", "workspace_goals", "workspace_rejected",
@@ -240,6 +244,12 @@ def test_diagnostic_status_keys_and_levels():
     status = diagnostic_status("n", True, st, counts, times, "x" * 300, "2/9 cells", cfg)
     assert (status.level, status.message) == (msg.DiagnosticStatus.WARN, "x" * 200)
     assert {kv.key: kv.value for kv in status.values}["workspace_state"] == "2/9 cells"
+    assert values["kernels"] == "ready" and values["kernels_warmup_time"] == "0.750"
+    assert {kv.key: kv.value for kv in warming.values}["kernels"] == "warming"
+    status = diagnostic_status("n", True, st, counts, times, "", "", cfg,
+                               {"state": "failed: OSError: disk full", "time": 1.0})
+    assert (status.level, status.message) == (msg.DiagnosticStatus.WARN,
+                                              "failed: OSError: disk full")
     status = diagnostic_status("n", False, st, counts, times, "x", "", cfg)
     assert (status.level, status.message) == (msg.DiagnosticStatus.ERROR,
                                               "worker thread stopped")

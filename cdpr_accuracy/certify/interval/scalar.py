@@ -4,16 +4,16 @@
 Each function takes and returns bounds as floats; a NaN interval is ``(nan, nan)``.
 The rounding model is that of the array core's small-array path, so the results are
 bit-identical to it: IEEE basic operations and the correctly rounded square root, each
-bound stepped one ulp outward (``nextafter``, by integer steps of the bit pattern; valid in every rounding mode); the
-transcendental functions widened by ``TRANSCENDENTAL_ULPS`` ulps with the overflow
-clamps of :func:`~.rounding.widen_down`. Dimensionless.
+bound stepped one ulp outward (``nextafter``, by integer steps of the bit pattern; valid
+in every rounding mode); the transcendental functions widened by ``TRANSCENDENTAL_ULPS``
+ulps with the overflow clamps of :func:`~.rounding.widen_down`. Dimensionless. The
+kernels run with ``error_model="numpy"`` (IEEE results of a division by zero).
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
@@ -45,7 +45,7 @@ def _float(typingctx, i):
     return types.float64(types.int64), codegen
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _next_up(x):
     """``nextafter(x, +inf)`` by integer steps of the bit pattern (no floating-point
     operation, so no rounding mode applies; 2 ns against 15 ns for the libm call).
@@ -58,19 +58,19 @@ def _next_up(x):
     return _float(i + 1 if x > 0.0 else i - 1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def rd(x):
     """Next float below x (NaN stays NaN, -inf stays -inf, +inf becomes MAX)."""
     return -_next_up(-x)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def ru(x):
     """Next float above x."""
     return _next_up(x)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def nmin(x, y):
     """``np.minimum``: NaN if either is NaN."""
     if x != x or y != y:
@@ -78,7 +78,7 @@ def nmin(x, y):
     return x if x <= y else y
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def nmax(x, y):
     """``np.maximum``: NaN if either is NaN."""
     if x != x or y != y:
@@ -86,7 +86,7 @@ def nmax(x, y):
     return x if x >= y else y
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def fmin(x, y):
     """``np.fmin``: the other one when one is NaN."""
     if x != x:
@@ -96,7 +96,7 @@ def fmin(x, y):
     return x if x <= y else y
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def fmax(x, y):
     """``np.fmax``."""
     if x != x:
@@ -106,25 +106,28 @@ def fmax(x, y):
     return x if x >= y else y
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def sync(lo, hi):
     if lo != lo or hi != hi:
         return math.nan, math.nan
     return lo, hi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def ineg(al, ah):
+    """-[al, ah] (exact)."""
     return -ah, -al
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def iadd(al, ah, bl, bh):
+    """[al, ah] + [bl, bh]."""
     return rd(al + bl), ru(ah + bh)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def isub(al, ah, bl, bh):
+    """[al, ah] - [bl, bh]."""
     return rd(al - bh), ru(ah - bl)
 
 
@@ -157,18 +160,19 @@ def idiv(al, ah, bl, bh):
     return lo, hi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def imig(al, ah):
     return max(al, 0.0) - min(ah, 0.0) if (al == al and ah == ah) else math.nan
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def imag(al, ah):
     return nmax(-al, ah)
 
 
 @njit(cache=True, error_model="numpy")
 def isqr(al, ah):
+    """Square (>= 0; the whole range of x^2 over the interval)."""
     mg = imig(al, ah)
     mx = imag(al, ah)
     return nmax(rd(mg * mg), 0.0), ru(mx * mx)
@@ -184,13 +188,15 @@ def isqrt(al, ah):
     return nmax(rd(math.sqrt(lo)), 0.0), ru(math.sqrt(hi))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def ihull(al, ah, bl, bh):
+    """Interval hull (exact)."""
     return nmin(al, bl), nmax(ah, bh)
 
 
 @njit(cache=True, error_model="numpy")
 def iintersect(al, ah, bl, bh):
+    """Intersection (exact); NaN when empty."""
     lo = nmax(al, bl)
     hi = nmin(ah, bh)
     if lo > hi:
@@ -228,7 +234,7 @@ def widen_up(c):
 
 @njit(cache=True, error_model="numpy")
 def iasinh(al, ah):
-    """asinh (increasing), widened by the transcendental ulp budget."""
+    """Asinh (increasing), widened by the transcendental ulp budget."""
     return sync(widen_down(math.asinh(al)), widen_up(math.asinh(ah)))
 
 
