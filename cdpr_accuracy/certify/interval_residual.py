@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics import compiled as kernels
 from ..kinematics.residual import PLANAR_EQ_ROWS, PLANAR_POSE_COLS, PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
 from .compiled_cable import N_NATURAL
@@ -163,15 +164,16 @@ class IntervalResidual:
     (same layout of unknowns and equations).
     """
 
-    def __init__(self, robot: RobotModel, compiled: bool = True) -> None:
+    def __init__(self, robot: RobotModel, compiled: bool | None = None) -> None:
         """``compiled``: enclose the cables with the compiled kernel
         (:mod:`~cdpr_accuracy.certify.compiled_cable`, bit-identical to the numpy
         functions of :mod:`~cdpr_accuracy.certify.interval_cable` in round-to-nearest,
         tighter where those take the branch-free rounding of large arrays); ``False``
-        uses the numpy reference.
+        uses the numpy reference; ``None``: compiled unless the kernels are disabled
+        (``CDPR_ACCURACY_KERNELS=numpy``).
         """
         self.robot = robot
-        self.compiled = compiled
+        self.compiled = kernels.ENABLED if compiled is None else compiled
         self.n = robot.n_cables
         self.dof = robot.dof
         self.size = 2 * self.n + self.dof

@@ -11,6 +11,7 @@ per-call overhead. Units and frames as in those modules: unknowns
 from __future__ import annotations
 
 import math
+import os
 import weakref
 from typing import Any
 
@@ -36,6 +37,10 @@ Geometry = tuple  # (anchors, attachments, areas, weights, mass * g, planar, l0,
 
 
 _KINDS = {"E": KIND_E, "L0": KIND_L0}
+#: ``CDPR_ACCURACY_KERNELS=numpy`` in the environment (read at import) runs the numpy
+#: reference everywhere instead of the compiled kernels: the baseline of the benchmarks,
+#: and a fallback should numba not work on a machine.
+ENABLED = os.environ.get("CDPR_ACCURACY_KERNELS", "compiled").strip().lower() != "numpy"
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -48,10 +53,12 @@ def cache_directories() -> set[str]:
 
 
 def supports(space: ParameterSpace) -> bool:
-    """True when the kernels model every parameter of ``space`` (kinds E and L0 of a
-    plain :class:`ParameterSpace`); otherwise callers use the numpy reference.
+    """True when the kernels are enabled (:data:`ENABLED`) and model every parameter of
+    ``space`` (kinds E and L0 of a plain :class:`ParameterSpace`); otherwise callers use
+    the numpy reference.
     """
-    return type(space) is ParameterSpace and all(p.kind in _KINDS for p in space.parameters)
+    return (ENABLED and type(space) is ParameterSpace
+            and all(p.kind in _KINDS for p in space.parameters))
 
 
 def geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:
@@ -312,7 +319,9 @@ def _residual_batch(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
 def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
              jacobian: bool = True):
     """Residual (B, N), dH/dy (B, N, N), dH/dL0 and dH/dE (B, N, n) and cable states
-    (B, n, 16) at unknowns ``y`` (B, N), rest lengths ``l0`` and moduli ``e`` (B, n).
+    (B, n, 16: the fields of :class:`~cdpr_accuracy.model.cable.CableState` in their
+    order) at unknowns ``y`` (B, N), rest lengths ``l0`` and moduli ``e`` (B, n).
+    Without ``jacobian`` the three Jacobians are empty arrays.
     """
     y = arr(np.atleast_2d(y))
     bsz, size = y.shape
@@ -320,9 +329,10 @@ def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
     l0 = arr(np.broadcast_to(l0, (bsz, n)))
     e = arr(np.broadcast_to(e, (bsz, n)))
     h = np.empty((bsz, size))
-    jac = np.zeros((bsz, size, size))
-    jl0 = np.zeros((bsz, size, n))
-    je = np.zeros((bsz, size, n))
+    k = size if jacobian else 0                  # no Jacobian: empty arrays
+    jac = np.zeros((bsz, k, k))
+    jl0 = np.zeros((bsz, k, n if jacobian else 0))
+    je = np.zeros((bsz, k, n if jacobian else 0))
     cs = np.empty((bsz, n, 16))
     _residual_batch(y, l0, e, geom, jacobian, h, jac, jl0, je, cs)
     return h, jac, jl0, je, cs

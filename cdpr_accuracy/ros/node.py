@@ -185,7 +185,7 @@ class CdprAccuracyNode(Node):
 
     def _warm_kernels(self) -> None:
         """Load (or, on the first run after an install, compile) the compiled kernels;
-        samples arriving meanwhile wait for them (docs/ros.md, "Start-up").
+        samples arriving meanwhile wait for them (docs/ros.md, "Threading model").
         """
         t0 = time.perf_counter()
         try:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..kinematics import compiled
 from ..kinematics.newton import newton_batch
 from ..kinematics.residual import Residual, rotation_log, rotation_matrix
 from ..kinematics.solvers import MIN_FX, KinematicsResult
@@ -328,13 +329,23 @@ class ExtremalWalk:
     def _n_objectives(self) -> int:
         return self.res.dof + 2 * self.res.n
 
+    def _tensions(self, y: np.ndarray, l0: np.ndarray, e: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Tensions (B, n) at the winch and platform ends (N) at unknowns ``y``."""
+        if compiled.supports(self.space):
+            cs = compiled.residual(compiled.geometry(self.res.robot, self.space), y, l0, e,
+                                   jacobian=False)[4]
+            return cs[..., 2], cs[..., 3]
+        ev = self.res.evaluate(y, l0, e, jacobian=False)
+        return ev.cable.tau_a, ev.cable.tau_b
+
     def _objectives(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Pose-error components and tensions at both cable ends (B, dof + 2n)."""
         l0, e = self.space.cable_parameters(p)
         pose = self.res.split(y)[0]
-        ev = self.res.evaluate(y, l0, e, jacobian=False)
+        tau_a, tau_b = self._tensions(y, l0, e)
         err = pose_error(self.res, pose, self.nominal.pose)
-        return np.concatenate([err, ev.cable.tau_a, ev.cable.tau_b], axis=1)
+        return np.concatenate([err, tau_a, tau_b], axis=1)
 
     def _redo_certified(self, y, solved, certified, parent_of, stats,
                         attempted: np.ndarray, lowered: np.ndarray) -> None:
@@ -390,9 +401,9 @@ class ExtremalWalk:
         l0, e = space.cable_parameters(space.values_at_codes(codes))
         pose, fx, fz = res.split(y)
         with np.errstate(invalid="ignore"):
-            ev = res.evaluate(np.where(np.isnan(y), 0.0, y), l0, e, jacobian=False)
-        tau_a = np.where(solved[:, None], ev.cable.tau_a, np.nan)
-        tau_b = np.where(solved[:, None], ev.cable.tau_b, np.nan)
+            ta, tb = self._tensions(np.where(np.isnan(y), 0.0, y), l0, e)
+        tau_a = np.where(solved[:, None], ta, np.nan)
+        tau_b = np.where(solved[:, None], tb, np.nan)
         slack = solved & ~np.all(fx > MIN_FX, axis=1)
         if slack.any():
             messages.append(f"{int(slack.sum())} code(s) reach a slack cable")
