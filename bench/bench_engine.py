@@ -113,7 +113,7 @@ def fmt(sec: float) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=5, help="timed runs per child")
-    ap.add_argument("--rounds", type=int, default=2, help="alternating child pairs per case")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating child pairs per case")
     ap.add_argument("--quick", action="store_true", help=f"leave out {', '.join(SLOW)}")
     ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
     args = ap.parse_args()
