@@ -274,7 +274,7 @@ def _with_partials(fx, fz, l0, e, area, w, out):
         out[N_NATURAL + j, 0], out[N_NATURAL + j, 1] = lo, hi
 
 
-@njit(**_J)
+@njit(cache=True, error_model="numpy", nogil=True)
 def _batch(fx, fz, l0, e, area, w, partials, out):
     bsz, n = fx.shape[0], fx.shape[1]
     for b in range(bsz):

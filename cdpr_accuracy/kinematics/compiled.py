@@ -3,8 +3,9 @@
 The same formulas as :mod:`cdpr_accuracy.model.cable` and
 :class:`~cdpr_accuracy.kinematics.residual.Residual` (which stay as the tested numpy
 reference), written per batch element in numba (nopython, no fastmath, cached on
-disk), so the step-1 walk and the Newton corrections of step 2 run without numpy's
-per-call overhead. Units and frames as in those modules: unknowns
+disk; the entry points release the GIL, so the node's executor threads run while a
+worker computes), so the step-1 walk and the Newton corrections of step 2 run without
+numpy's per-call overhead. Units and frames as in those modules: unknowns
 ``y = (X, Fx, Fz)`` (m, rad, N), rest lengths (m), moduli (Pa), world frame z up.
 """
 
@@ -310,7 +311,7 @@ def _residual_one(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
         je[n + i, i] = cs[i, 10]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _residual_batch(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
     for b in range(y.shape[0]):
         _residual_one(y[b], l0[b], e[b], geom, want_jac, h[b], jac[b], jl0[b], je[b], cs[b])
@@ -417,7 +418,7 @@ def _work(size, n):
             np.empty((size, n)), np.empty((n, 16)), np.empty(size), np.empty(size))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _newton_batch(y, p, geom, tol, max_iter, conv, its):
     n = geom[0].shape[0]
     work = _work(y.shape[1], n)
@@ -448,7 +449,7 @@ def newton(geom: Geometry, y: np.ndarray, p: np.ndarray, tol: float, max_iter: i
 
 
 # -- continuation ---------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _continue_rounds(y, s, eps, done, failed, p_from, p_to, rounds, min_step, tol,
                      max_newton, geom, acc, ya, yb, pa_out, pb_out, its):
     """Up to ``rounds`` rounds of continue_batch (certifier None) on every element not

@@ -480,11 +480,12 @@ def test_a_running_computation_keeps_its_snapshot_and_latest_wins(start_node, pr
         nut.send(joint_state(sc.robot.cable_names, lengths, sec=50, nanosec=k))
     last = nut.wait_result((50, 19))
     assert last.certified
-    probe.wait_for(lambda: nut.diagnostics_values().get('worker_state') == 'idle'
-                   and nut.diagnostics_values().get('queue_depth') == '0', RESULT, 'idle')
-    vals = nut.diagnostics_values()
+    # a diagnostics message published after the last sample (an older one also says
+    # idle: the burst can end within one diagnostics period)
+    vals = probe.wait_for(lambda: (v := nut.diagnostics_values()).get('worker_state') == 'idle'
+                          and v.get('queue_depth') == '0' and v.get('samples_received') == '22'
+                          and v, RESULT, 'idle after all 22 samples')
     analysed, replaced = int(vals['samples_analysed']), int(vals['samples_replaced'])
-    assert int(vals['samples_received']) == 22
     assert analysed + replaced == 22 and replaced >= 10
     finals = {stamp_of(m) for m in probe.messages(nut.bounds) if m.status == m.OK}
     assert len(finals) == analysed
