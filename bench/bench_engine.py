@@ -28,9 +28,10 @@ CONFIG = ROOT / "config"
 CASES = {
     "planar_walk_float": ("planar step 1, float walk (16 codes)", 1e-3),
     "planar_walk_certified": ("planar step 1, certified walk", 5e-3),
-    "planar_estimate": ("planar estimate (nominal + float walk)", 5e-3),
+    "planar_estimate": ("planar estimate from rest lengths (DK + float walk, as the node)",
+                        5e-3),
     "planar_certified": ("planar full certified analysis (22 sides)", 30e-3),
-    "cogiro_estimate": ("CoGiRo estimate (256 codes)", 50e-3),
+    "cogiro_estimate": ("CoGiRo estimate from rest lengths (256 codes)", 50e-3),
     "cogiro_certified": ("CoGiRo 256 codes certified", 0.5),
     "ipanema3_certified": ("IPAnema 3 certified (8 moduli)", 2.0),
     "cogiro16_certified": ("CoGiRo 16 parameters +- 0.5 mm certified", 5.0),
@@ -40,7 +41,7 @@ SLOW = ("cogiro16_certified",)
 CHILD = r"""
 import json, resource, statistics, sys, time
 from pathlib import Path
-from cdpr_accuracy.analysis import analyze_scenario, nominal_state
+from cdpr_accuracy.analysis import analyze, analyze_scenario, nominal_state
 from cdpr_accuracy.certify.branch_certifier import BranchCertifier
 from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import load_scenario, parse_yaml, scenario_from_dict
@@ -63,19 +64,26 @@ def walk(certified):
         return w.success and (w.certified_path or not certified), w
     return run
 
+def from_lengths(stem):
+    sc = load_scenario(config / f"{stem}.yaml")
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    def run():
+        rep = analyze(sc.robot, sc.uncertainty, lengths=nom.lengths, certify=False)
+        return rep.success, rep
+    return run
+
 def analysis(sc, certify, **kw):
     def run():
         rep = analyze_scenario(sc, certify=certify, **kw)
-        sides = [c for s in rep.certificates.values() for c in s.values()]
         return rep.success and (not certify or rep.certified), rep
     return run
 
 runs = {
     "planar_walk_float": lambda: walk(False),
     "planar_walk_certified": lambda: walk(True),
-    "planar_estimate": lambda: analysis(load_scenario(config / "merlet2019_planar.yaml"), False),
+    "planar_estimate": lambda: from_lengths("merlet2019_planar"),
     "planar_certified": lambda: analysis(load_scenario(config / "merlet2019_planar.yaml"), True),
-    "cogiro_estimate": lambda: analysis(load_scenario(config / "cogiro.yaml"), False),
+    "cogiro_estimate": lambda: from_lengths("cogiro"),
     "cogiro_certified": lambda: analysis(load_scenario(config / "cogiro.yaml"), True),
     "ipanema3_certified": lambda: analysis(load_scenario(config / "ipanema3.yaml"), True),
     "cogiro16_certified": lambda: analysis(scenario("cogiro", length_tolerance=0.0005), True,

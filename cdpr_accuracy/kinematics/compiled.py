@@ -23,7 +23,7 @@ from ..model.parameters import ParameterSpace
 from ..model.robot import RobotModel
 
 __all__ = ["Geometry", "cache_directories", "continue_rounds", "geometry", "newton", "residual",
-           "supports"]
+           "robot_geometry", "supports"]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(12)
 _GL_T = 0.5 * (_GL_X + 1.0)
@@ -81,6 +81,16 @@ def arr(x, dtype=np.float64) -> np.ndarray:
     compiled for (a read-only or strided input would compile, and cache, a variant).
     """
     return np.require(x, dtype, ["C", "W"])
+
+
+def robot_geometry(robot: RobotModel) -> Geometry:
+    """The kernels' arrays of ``robot`` alone (no uncertain parameter), for
+    :func:`residual` at given rest lengths and moduli.
+    """
+    n = robot.n_cables
+    return (arr(robot.anchors), arr(robot.attachments), arr(robot.areas), arr(robot.weights),
+            float(robot.mass * robot.gravity), bool(robot.planar), np.zeros(n), np.zeros(n),
+            np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
 
 def _geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, nnls
 
 from ..model.robot import CableSpec, RobotModel
+from . import compiled
 from .residual import Residual
 
 __all__ = ["MIN_FX", "KinematicsResult", "check_taut", "failed_result",
@@ -109,15 +110,29 @@ def check_taut(fx: np.ndarray, horizontal: np.ndarray, names) -> str:
 
 def _newton(res: Residual, y0: np.ndarray, l0: np.ndarray, young: np.ndarray,
             tol: float, max_iter: int):
-    """Damped Newton on H(y) = 0 for one problem; returns (y, iterations, status, msg)."""
+    """Damped Newton on H(y) = 0 for one problem; returns (y, iterations, status, msg).
+    H and its Jacobian come from the compiled kernel when it is enabled
+    (:mod:`~cdpr_accuracy.kinematics.compiled`), else from ``res``.
+    """
+    if compiled.ENABLED:
+        geom = compiled.robot_geometry(res.robot)
+        l0_b, young_b = l0[None], young[None]
+
+        def evaluate(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            h, jac = compiled.residual(geom, y[None], l0_b, young_b)[:2]
+            return h[0], jac[0]
+    else:
+        def evaluate(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            ev = res.evaluate(y[None], l0[None], young[None])
+            return ev.h[0], ev.dh_dy()[0]
     y = y0.copy()
-    ev = res.evaluate(y[None], l0[None], young[None])
-    norm = np.linalg.norm(ev.h[0])
+    h, jac = evaluate(y)
+    norm = np.linalg.norm(h)
     if not np.isfinite(norm):
         return y, 0, "slack", "residual not finite at the initial guess (slack cable)"
     for it in range(1, max_iter + 1):
         try:
-            step = np.linalg.solve(ev.dh_dy()[0], -ev.h[0])
+            step = np.linalg.solve(jac, -h)
         except np.linalg.LinAlgError:
             return y, it, "singular", "singular Jacobian (singular configuration)"
         if not np.all(np.isfinite(step)):
@@ -125,15 +140,15 @@ def _newton(res: Residual, y0: np.ndarray, l0: np.ndarray, young: np.ndarray,
         lam = 1.0
         while lam > 1e-6:
             y_new = y + lam * step
-            ev_new = res.evaluate(y_new[None], l0[None], young[None])
-            n_new = np.linalg.norm(ev_new.h[0])
+            h_new, jac_new = evaluate(y_new)
+            n_new = np.linalg.norm(h_new)
             if np.isfinite(n_new) and n_new < (1.0 - 1e-4 * lam) * norm or n_new < tol:
                 break
             lam *= 0.5
         else:
             return y, it, "max_iterations", ("Newton line search failed: no decrease of the "
                                              "residual (no equilibrium near the initial guess)")
-        y, ev, norm = y_new, ev_new, n_new
+        y, h, jac, norm = y_new, h_new, jac_new, n_new
         if norm < tol or np.max(np.abs(lam * step)) < 1e-15 * (1 + np.max(np.abs(y))):
             return y, it, "converged", "converged"
     return y, max_iter, "max_iterations", f"no convergence in {max_iter} iterations"
