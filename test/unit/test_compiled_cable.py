@@ -1,13 +1,12 @@
 """The compiled interval cable against the numpy interval cable (bit-identical in
 round-to-nearest, never wider) and against arb (in every rounding mode)."""
 
-import ctypes
-import ctypes.util
 from pathlib import Path
 
 import flint
 import numpy as np
 import pytest
+from test_interval import MODES, rounding
 from test_interval_model import MU, D, G, arb_cable, inside
 
 from cdpr_accuracy.analysis import nominal_state
@@ -19,8 +18,6 @@ from cdpr_accuracy.model.scenario import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 NAMES = list(IntervalCable.__dataclass_fields__) + ["p_dx_dfx", "p_dx_dfz", "p_dz_dfz"]
-_libm = ctypes.CDLL(ctypes.util.find_library("m"))
-FE = {"nearest": 0x000, "down": 0x400, "up": 0x800, "zero": 0xC00}
 
 
 def boxes(seed, batch, n=4, slack=False):
@@ -87,7 +84,7 @@ def test_never_wider_than_the_numpy_cable_on_large_batches():
     assert tighter > 0
 
 
-@pytest.mark.parametrize("mode", sorted(FE))
+@pytest.mark.parametrize("mode", MODES)
 def test_contains_arb_values_in_every_rounding_mode(mode):
     flint.ctx.prec = 200
     rng = np.random.default_rng(17)
@@ -100,12 +97,8 @@ def test_contains_arb_values_in_every_rounding_mode(mode):
             r = width * np.abs(c)
             box = [IA(np.array([[v - rv]]), np.array([[v + rv]])) for v, rv in zip(c, r,
                                                                                     strict=True)]
-            old = _libm.fegetround()
-            assert _libm.fesetround(FE[mode]) == 0
-            try:
+            with rounding(mode):
                 out = cc.cable_with_partials(*box, area, w)[0, 0]
-            finally:
-                _libm.fesetround(old)
             rows = [0, 1, cc.N_NATURAL, cc.N_NATURAL + 1, cc.N_NATURAL + 2]
             for _ in range(4):
                 p = c + r * rng.uniform(-1, 1, 4)

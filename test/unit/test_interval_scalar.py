@@ -2,16 +2,14 @@
 containing python-flint arb's exact values, on random and adversarial inputs, in every
 IEEE rounding mode."""
 
-import ctypes
-import ctypes.util
 import math
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
 
 flint = pytest.importorskip("flint")
 from flint import arb, ctx  # noqa: E402
+from test_interval import MODES, rounding  # noqa: E402  (the IEEE mode switch)
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA  # noqa: E402
 from cdpr_accuracy.certify.interval import asinh as ia_asinh  # noqa: E402
@@ -22,22 +20,9 @@ INF = math.inf
 MAX = float(np.finfo(float).max)
 ETA = 5e-324
 TINY = 2.2250738585072014e-308
-_libm = ctypes.CDLL(ctypes.util.find_library("m"))
-FE = {"nearest": 0x000, "down": 0x400, "up": 0x800, "zero": 0xC00}
-MODES = sorted(FE)
 SPECIAL = [0.0, -0.0, ETA, -ETA, 3 * ETA, TINY, -TINY, 1e-300, -1e-300, 1e-17, -1e-17,
            1e-9, -1e-9, 0.5, 1.0, -1.0, 2.0, 1.0 + 2.0**-52, 1.0 - 2.0**-53, 3.0, 1e8,
            1e16, -1e16, 1e150, 1e300, -1e300, MAX, -MAX]
-
-
-@contextmanager
-def rounding(mode: str):
-    old = _libm.fegetround()
-    assert _libm.fesetround(FE[mode]) == 0 and _libm.fegetround() == FE[mode]
-    try:
-        yield
-    finally:
-        _libm.fesetround(old)
 
 
 def _values(rng, count):

@@ -51,12 +51,18 @@ def _run(tree: Path, home: Path) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.slow
-def test_read_only_package_caches_in_the_user_cache_directory(tmp_path):
+def _site(tmp_path: Path) -> tuple[Path, Path]:
+    """A copy of the package without caches (``site``) and an empty home."""
     tree, home = tmp_path / "site", tmp_path / "home"
     home.mkdir()
     shutil.copytree(PACKAGE, tree / "cdpr_accuracy",
                     ignore=shutil.ignore_patterns("__pycache__"))
+    return tree, home
+
+
+@pytest.mark.slow
+def test_read_only_package_caches_in_the_user_cache_directory(tmp_path):
+    tree, home = _site(tmp_path)
     cache_dirs = []
     for sub in ("kinematics", "certify", "certify/interval"):
         d = tree / "cdpr_accuracy" / sub / "__pycache__"
@@ -83,10 +89,7 @@ def test_read_only_package_caches_in_the_user_cache_directory(tmp_path):
 
 @pytest.mark.slow
 def test_writable_package_caches_next_to_its_modules(tmp_path):
-    tree, home = tmp_path / "site", tmp_path / "home"
-    home.mkdir()
-    shutil.copytree(PACKAGE, tree / "cdpr_accuracy",
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    tree, home = _site(tmp_path)
     first = _run(tree, home)
     second = _run(tree, home)
     assert first["misses"] >= 1 and second["hits"] >= 1 and second["misses"] == 0
