@@ -33,7 +33,7 @@ def diagnostic_values(worker_state: Mapping[str, Any], counts: Mapping[str, int]
                       ) -> dict[str, Any]:
     """The key-values of the status, in their published order (values not yet strings).
     ``kernels``: ``{'state': 'warming' | 'ready' | 'failed: ...', 'time': s}`` of the
-    compiled kernels' warm-up (None: not started).
+    compiled kernels' warm-up (None: not reported yet, shown as ``warming``).
     """
     st = worker_state
     kernels = kernels or {'state': 'warming', 'time': math.nan}
