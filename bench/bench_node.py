@@ -140,6 +140,7 @@ def main() -> None:
     sc, lengths, b_est, b_res = library_baseline(args.samples, scenario, max_time)
     exe = Path(sys.prefix) / "lib" / "cdpr_accuracy" / "cdpr_accuracy_node"
     log = tempfile.NamedTemporaryFile(prefix="cdpr_node_bench_", suffix=".log", delete=False)
+    t_start = time.perf_counter()
     proc = subprocess.Popen([str(exe), "--ros-args", "--params-file",
                              str(REPO / "config" / params)],
                             stdout=log, stderr=subprocess.STDOUT)
@@ -162,6 +163,8 @@ def main() -> None:
             assert done, f"no result for {key}; log: {log.name}"
             with probe.lock:
                 got = probe.bounds[key]
+            if k == 0:                # cold: process start, kernels loaded, first sample
+                first_result = next(t for t, s in got if s == 0) - t_start
             if k:
                 est.append(next(t for t, s in got if s == 1) - t0)
                 res.append(next(t for t, s in got if s == 0) - t0)
@@ -183,6 +186,8 @@ def main() -> None:
               f"{max(res) * 1e3:>7.1f}ms {med(res) / med(b_res):>9.2f}x")
         print(f"  {'node worker: certified compute':<36} {med(inner) * 1e3:>7.1f}ms "
               f"{max(inner) * 1e3:>7.1f}ms {med(inner) / med(b_res):>9.2f}x")
+        print(f"  {'node start -> first certified result':<36} {first_result:>8.2f}s "
+              f"(kernels_warmup_time {probe.diag.get('kernels_warmup_time', '?')} s)")
         if args.robot != "published":
             return
         # sustained rates
