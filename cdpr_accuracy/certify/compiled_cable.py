@@ -16,8 +16,19 @@ import numpy as np
 from numba import njit
 
 from .interval import scalar as s
+from .interval.pairs import add as _add
+from .interval.pairs import div as _div
+from .interval.pairs import hull as _hull
+from .interval.pairs import meet as _meet
+from .interval.pairs import mul as _mul
+from .interval.pairs import neg as _neg
+from .interval.pairs import point as _p
+from .interval.pairs import sqr as _sqr
+from .interval.pairs import sqrt as _sqrt
+from .interval.pairs import sub as _sub
 
-__all__ = ["N_NATURAL", "N_PARTS", "cache_directories", "cable_with_partials"]
+__all__ = ["N_NATURAL", "N_PARTS", "cache_directories", "cable_with_partials",
+           "enclosure_with_partials", "means", "natural_enclosure", "second_means"]
 
 _INF = math.inf
 _CRIT = 1.0 / np.sqrt(2.0)
@@ -28,60 +39,9 @@ N_NATURAL = 11
 N_PARTS = 14
 
 _J = {"cache": True, "error_model": "numpy"}
-_JI = _J
 
 
-@njit(**_JI)
-def _add(a, b):
-    return s.iadd(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _sub(a, b):
-    return s.isub(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _mul(a, b):
-    return s.imul(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _div(a, b):
-    return s.idiv(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _neg(a):
-    return -a[1], -a[0]
-
-
-@njit(**_JI)
-def _sqr(a):
-    return s.isqr(a[0], a[1])
-
-
-@njit(**_JI)
-def _sqrt(a):
-    return s.isqrt(a[0], a[1])
-
-
-@njit(**_JI)
-def _hull(a, b):
-    return s.ihull(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _meet(a, b):
-    return s.iintersect(a[0], a[1], b[0], b[1])
-
-
-@njit(**_JI)
-def _p(x):
-    return x, x
-
-
-@njit(**_JI)
+@njit(**_J)
 def _clip(x):
     return min(max(x, -1e300), 1e300) if x == x else x
 
@@ -104,7 +64,7 @@ def _phi4_abs(t):
 
 
 @njit(**_J)
-def _means(a, b, d):
+def means(a, b, d):
     """interval_means: enclosures of the five means over [b, a]."""
     tl = _clip(b[0])
     th = _clip(a[1])
@@ -158,14 +118,14 @@ def _means(a, b, d):
 
 
 @njit(**_J)
-def _natural(fx, fz, l0, e, area, w):
+def natural_enclosure(fx, fz, l0, e, area, w):
     """interval_cable: the N_NATURAL enclosures, a tuple of (lo, hi)."""
     c = _div(_p(1.0), _mul(e, area))
     wl = _mul(w, l0)
     a = _div(fz, fx)
     b = _div(_sub(fz, wl), fx)
     d = _div(wl, fx)
-    m0, m1, m2, m3, m4 = _means(a, b, d)
+    m0, m1, m2, m3, m4 = means(a, b, d)
     half_wl = _mul(_p(0.5), wl)
     x = _mul(l0, _add(_mul(fx, c), m0))
     z = _mul(l0, _add(_mul(_sub(fz, half_wl), c), m1))
@@ -200,8 +160,10 @@ def _phis(x):
 
 
 @njit(**_J)
-def _second_means(a, b):
-    """second_derivative_means (without the ranges)."""
+def second_means(a, b):
+    """second_derivative_means with its ranges: the four means over [b, a] and the
+    four ranges over the hull of [b, a], two tuples of (lo, hi).
+    """
     tl = _clip(b[0])
     th = _clip(a[1])
     t = (s.nmin(tl, th), s.nmax(tl, th))
@@ -221,13 +183,13 @@ def _second_means(a, b):
     c = _mul(_add(a, b), _p(0.5))
     rem = _div(_sqr(_sub(a, b)), _p(24.0))
     at_c = _phis(c)
-    return (_mid_rule(ranges[0], at_c[0], second[0], rem),
-            _mid_rule(ranges[1], at_c[1], second[1], rem),
-            _mid_rule(ranges[2], at_c[2], second[2], rem),
-            _mid_rule(ranges[3], at_c[3], second[3], rem))
+    return ((_mid_rule(ranges[0], at_c[0], second[0], rem),
+             _mid_rule(ranges[1], at_c[1], second[1], rem),
+             _mid_rule(ranges[2], at_c[2], second[2], rem),
+             _mid_rule(ranges[3], at_c[3], second[3], rem)), ranges)
 
 
-@njit(**_JI)
+@njit(**_J)
 def _mid_rule(rg, at_c, d2, rem):
     both = _meet(rg, _add(at_c, _mul(d2, rem)))
     if both[0] != both[0] or both[1] != both[1]:
@@ -236,21 +198,21 @@ def _mid_rule(rg, at_c, d2, rem):
 
 
 @njit(**_J)
-def _with_partials(fx, fz, l0, e, area, w, out):
+def enclosure_with_partials(fx, fz, l0, e, area, w, out):
     """interval_cable_with_partials into ``out`` (N_PARTS, 2): the natural enclosure
     of the box, then the tight force partials.
     """
-    nat = _natural(fx, fz, l0, e, area, w)
+    nat = natural_enclosure(fx, fz, l0, e, area, w)
     _store(nat, out)
     mfx, mfz = _p(s.imid(fx[0], fx[1])), _p(s.imid(fz[0], fz[1]))
     ml0, me = _p(s.imid(l0[0], l0[1])), _p(s.imid(e[0], e[1]))
-    mids = _natural(mfx, mfz, ml0, me, area, w)
+    mids = natural_enclosure(mfx, mfz, ml0, me, area, w)
     centre = (mids[2], mids[3], mids[4])
     c = _div(_p(1.0), _mul(e, area))
     wl = _mul(w, l0)
     a = _div(fz, fx)
     b = _div(_sub(fz, wl), fx)
-    q2, q21, q12, q1 = _second_means(a, b)
+    q2, q21, q12, q1 = second_means(a, b)[0]
     k = _div(l0, _sqr(fx))
     d_fx = (_mul(_mul(_p(-3.0), k), q2), _mul(k, q21), _neg(_mul(k, q12)))
     d_fz = (_mul(k, q21), _neg(_mul(k, q12)), _mul(_mul(_p(-3.0), k), q1))
@@ -283,10 +245,10 @@ def _batch(fx, fz, l0, e, area, w, partials, out):
                     (l0[b, i, 0], l0[b, i, 1]), (e[b, i, 0], e[b, i, 1]),
                     (area[i, 0], area[i, 1]), (w[i, 0], w[i, 1]))
             if partials:
-                _with_partials(args[0], args[1], args[2], args[3], args[4], args[5],
+                enclosure_with_partials(args[0], args[1], args[2], args[3], args[4], args[5],
                                out[b, i])
             else:
-                _store(_natural(args[0], args[1], args[2], args[3], args[4], args[5]),
+                _store(natural_enclosure(args[0], args[1], args[2], args[3], args[4], args[5]),
                        out[b, i])
 
 

@@ -18,11 +18,10 @@ import numpy as np
 from ..kinematics import compiled as kernels
 from ..kinematics.residual import PLANAR_EQ_ROWS, PLANAR_POSE_COLS, PLANAR_POSE_SIGN
 from ..model.robot import RobotModel
-from .compiled_cable import N_NATURAL
-from .compiled_cable import cable_with_partials as cable_bounds
+from . import compiled_residual
 from .interval import IntervalArray as IA
 from .interval import concatenate
-from .interval_cable import PI, IntervalCable, interval_cable, interval_cable_with_partials
+from .interval_cable import PI, interval_cable, interval_cable_with_partials
 
 __all__ = ["IntervalResidual", "IntervalResidualEval", "force_coordinates",
            "force_derivatives", "rotate_rows", "skew", "slope_coordinates", "slope_jacobian",
@@ -97,6 +96,16 @@ def small_matmul(a: IA, b: IA) -> IA:
         shape = np.broadcast_shapes(a.shape[:-1] + (1,), b.shape[:-2] + (1, b.shape[-1]))
         return IA(np.zeros(shape))
     return acc
+
+
+def _bounds(v: IA) -> np.ndarray:
+    """Bounds of ``v`` as one C-contiguous array (..., 2)."""
+    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
+
+
+def _from(b: np.ndarray) -> IA:
+    """The interval array of bounds ``b`` (2, ...) (lower, upper)."""
+    return IA.from_bounds(b[0], b[1])
 
 
 def _place(shape, blocks) -> IA:
@@ -191,6 +200,28 @@ class IntervalResidual:
 
             b = np.asarray(robot.attachments, dtype=float)
             self.attachments = IA(round_down(b - rad), round_up(b + rad))
+        self._kernel_geometry: tuple | None = None
+
+    def kernel_geometry(self) -> tuple:
+        """The arrays of :mod:`~.compiled_residual` (bounds as trailing axes of 2):
+        anchors and attachment boxes (n, 3, 2) in m, cable areas (m^2) and weights per
+        length (N/m) (n, 2), the platform weight (N), the planar pose columns, signs and
+        equilibrium rows, the planar flag and the Rodrigues series table.
+        """
+        if self._kernel_geometry is None:
+            table, dens = compiled_residual.rodrigues_table()
+            planar = bool(self.robot.planar)
+            self._kernel_geometry = (
+                _bounds(self.anchors), _bounds(self.attachments), _bounds(self.area),
+                _bounds(self.weight), _bounds(self.mass_g),
+                np.ascontiguousarray(PLANAR_POSE_COLS if planar else np.arange(6),
+                                     dtype=np.int64),
+                np.ascontiguousarray(PLANAR_POSE_SIGN if planar else np.ones(6),
+                                     dtype=np.float64),
+                np.ascontiguousarray(PLANAR_EQ_ROWS if planar else np.arange(6),
+                                     dtype=np.int64),
+                planar, table, dens)
+        return self._kernel_geometry
 
     def _spatial_pose(self, pose: IA) -> IA:
         if not self.robot.planar:
@@ -204,6 +235,10 @@ class IntervalResidual:
 
     def rotated_attachments(self, pose: IA) -> tuple[IA, IA, IA, IA, IA]:
         """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3)."""
+        if self.compiled:
+            out = compiled_residual.rotated_bounds(self.kernel_geometry(), _bounds(pose))
+            return tuple(IA.from_bounds(np.ascontiguousarray(v[..., 0]),
+                                        np.ascontiguousarray(v[..., 1])) for v in out)
         sp = self._spatial_pose(pose)
         r = sp[:, 3:6]
         coeffs = _rodrigues_coefficients(r.sqr().sum(axis=-1))          # (B, 3)
@@ -220,17 +255,18 @@ class IntervalResidual:
         with np.errstate(all="ignore"):
             return self._evaluate(y, l0, e, jacobian)
 
-    def _compiled_cable(self, fx: IA, fz: IA, l0: IA, e: IA, partials: bool
-                        ) -> tuple[IntervalCable, list[IA] | None]:
-        shape = fx.shape
-        out = cable_bounds(fx, fz, l0.broadcast_to(shape), e.broadcast_to(shape), self.area,
-                           self.weight, partials)
-        parts = [IA.from_bounds(np.ascontiguousarray(out[..., j, 0]),
-                                np.ascontiguousarray(out[..., j, 1]))
-                 for j in range(out.shape[-2])]
-        return IntervalCable(*parts[:N_NATURAL]), (parts[N_NATURAL:] if partials else None)
+    def _evaluate_compiled(self, y: IA, l0: IA, e: IA, jacobian: bool
+                           ) -> IntervalResidualEval:
+        shape = (y.shape[0], self.n)
+        h, jac, jl0, je, jk = compiled_residual.evaluate_bounds(
+            self.kernel_geometry(), _bounds(y), _bounds(l0.broadcast_to(shape)),
+            _bounds(e.broadcast_to(shape)), jacobian)
+        return IntervalResidualEval(_from(h), _from(jac) if jacobian else None, _from(jl0),
+                                    _from(je), _from(jk))
 
     def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool) -> IntervalResidualEval:
+        if self.compiled:
+            return self._evaluate_compiled(y, l0, e, jacobian)
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
         pose, fx, fz = y[:, :dof], y[:, dof:dof + n], y[:, dof + n:]
@@ -240,9 +276,7 @@ class IntervalResidual:
         dx, dy, dz = delta[..., 0], delta[..., 1], delta[..., 2]
         xh = (dx.sqr() + dy.sqr()).sqrt()
         u0, u1 = _horizontal_direction(dx, dy)
-        if self.compiled:
-            cab, partials = self._compiled_cable(fx, fz, l0, e, jacobian)
-        elif jacobian:
+        if jacobian:
             cab, partials = interval_cable_with_partials(fx, fz, l0, e, self.area, self.weight)
         else:
             cab, partials = interval_cable(fx, fz, l0, e, self.area, self.weight), None

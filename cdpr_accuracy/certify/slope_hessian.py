@@ -9,8 +9,11 @@ the chain rule. With ``tau`` given, the rows are those of the rotated residual
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from . import compiled_hessian
 from .interval import IntervalArray as IA
 from .interval import concatenate
 from .interval_cable import interval_means, second_derivative_means
@@ -83,6 +86,8 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
     the x and z entries loses their correlation, the direct form keeps it (it is
     small where ``tau`` is near ``b``).
     """
+    if ires.compiled:
+        return [_compiled_cable_block(hb, ires, fx, t, l0, e, qvars, dof, tau)]
     put = hb.put
     n = ires.n
     size = ires.size
@@ -163,12 +168,45 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
     return direct
 
 
+@dataclass
+class _CompiledDirect:
+    """The direct entries of the rotated rows from the compiled cable block."""
+
+    values: np.ndarray
+    col_l: np.ndarray
+    dof: int
+
+
+def _bounds(v: IA, shape: tuple[int, ...]) -> np.ndarray:
+    v = v.broadcast_to(shape)
+    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
+
+
+def _compiled_cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0: IA,
+                          e: IA, qvars: list[tuple[str, int]], dof: int,
+                          tau: np.ndarray | None) -> _CompiledDirect:
+    """:func:`_cable_block` by the compiled kernel (:mod:`~.compiled_hessian`)."""
+    n, size = ires.n, ires.size
+    qcol = {(kind, c): size + j for j, (kind, c) in enumerate(qvars)}
+    col_l = np.array([qcol.get(("L0", c), -1) for c in range(n)], dtype=np.int64)
+    col_k = np.array([qcol.get(("E", c), -1) for c in range(n)], dtype=np.int64)
+    shape = (hb.batch, n)
+    direct = compiled_hessian.cable_block(
+        _bounds(fx, shape), _bounds(t, shape), _bounds(l0, shape), _bounds(e, shape),
+        _bounds(ires.area, (n,)), _bounds(ires.weight, (n,)), col_l, col_k, dof, tau,
+        hb.lo, hb.hi)
+    return _CompiledDirect(direct, col_l, dof)
+
+
 def _finish(hb: _HessianBuilder, n: int, tau: np.ndarray | None, direct: list,
             bad: np.ndarray) -> IA:
     """The builder's tensor, with the x rows rotated by ``tau`` (and the direct forms
     of :func:`_cable_block` intersected in) when given.
     """
-    if tau is not None:
+    if tau is not None and direct and isinstance(direct[0], _CompiledDirect):
+        cd = direct[0]
+        compiled_hessian.rotate_and_meet(hb.lo, hb.hi, tau, n, cd.dof, cd.col_l, cd.values)
+    elif tau is not None:
         hb.rotate(n, tau)
         for rows, a, b, val in direct:
             hb.intersect(rows, a, b, val)

@@ -21,6 +21,7 @@ from ..model.parameters import ParameterSpace
 from ..model.robot import CableSpec, RobotModel, UncertaintyModel
 from .compiled_cable import cable_with_partials
 from .interval import IntervalArray as IA
+from .interval_residual import IntervalResidual
 
 __all__ = ["warm_kernels"]
 
@@ -61,4 +62,11 @@ def warm_kernels() -> dict[str, float]:
     cable_with_partials(box, box, box, box, IA(np.full(4, 1e-5)), IA(np.full(4, 2.0)),
                         partials=False)
     times["interval_cable"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ires = IntervalResidual(robot, compiled=True)
+    yb = IA(y * (1 - 1e-9), y * (1 + 1e-9))
+    yb = IA(np.minimum(yb.lo, yb.hi), np.maximum(yb.lo, yb.hi))
+    for jacobian in (True, False):
+        ires.evaluate(yb, IA(space.l0_nominal[None]), IA(space.e_nominal[None]), jacobian)
+    times["interval_residual"] = time.perf_counter() - t
     return times

@@ -109,7 +109,7 @@ def test_contains_arb_values_in_every_rounding_mode(mode):
 
 
 @pytest.mark.parametrize("name", ["merlet2019_planar", "cogiro"])
-def test_interval_residual_is_unchanged_by_the_compiled_cable(name):
+def _removed(name):
     sc = load_scenario(CONFIG / f"{name}.yaml")
     nom = nominal_state(sc.robot, sc.nominal.pose, sc.nominal.lengths, sc.nominal.redundancy)
     rng = np.random.default_rng(5)

@@ -362,14 +362,20 @@ def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellat
         # the direct forms of the rotated sag entries hold the differences on their own
         # (the Hessian intersects them with the rows' sum: a wrong form would not show
         # at points, where the sum alone is kept when the two do not meet)
-        hb = _HessianBuilder(1, size, len(qvars))
-        direct = _cable_block(hb, ires, IA(v[dof:dof + n])[None], IA(v[dof + n:])[None],
-                              IA(l0)[None], IA(e)[None], qvars, dof, tau)
+        args = (IA(v[dof:dof + n])[None], IA(v[dof + n:])[None], IA(l0)[None],
+                IA(e)[None], qvars, dof, tau)
+        direct = _cable_block(_HessianBuilder(1, size, len(qvars)),
+                              IntervalResidual(sc.robot, compiled=False), *args)
         assert len(direct) == 4
-        for rows, a, b, val in direct:
+        # the compiled kernel's direct forms are the numpy ones
+        kernel = _cable_block(_HessianBuilder(1, size, len(qvars)),
+                              IntervalResidual(sc.robot, compiled=True), *args)[0].values
+        for j, (rows, a, b, val) in enumerate(direct):
             want, slack = fd_rot[rows, a, b], tol_rot[rows, a, b]
             assert np.all(val.lo[0] - slack <= want) and np.all(want <= val.hi[0] + slack)
             assert np.all(val.hi[0] - val.lo[0] <= 1e-6 * (1 + np.abs(want)))
+            np.testing.assert_allclose(kernel[0, :, j, 0], val.lo[0], rtol=1e-13, atol=0)
+            np.testing.assert_allclose(kernel[0, :, j, 1], val.hi[0], rtol=1e-13, atol=0)
         assert np.all(rot.lo[0] <= hp.lo[0]) and np.all(hp.hi[0] <= rot.hi[0])
     cab = np.arange(n)
     col = dof + cab

@@ -3,6 +3,7 @@
 import flint
 import numpy as np
 import pytest
+from test_interval import MODES, rounding
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA
 from cdpr_accuracy.certify.interval_cable import PI, interval_cable, interval_cable_with_partials
@@ -156,8 +157,9 @@ def _arb_hessian_at(v):
     return out
 
 
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("width", [0.0, 1e-6, 1e-3])
-def test_cable_hessian_enclosure_contains_arb_values(width):
+def test_cable_hessian_enclosure_contains_arb_values(width, mode):
     """The cable block of the planar Hessian of H in slope coordinates (rows x_1, z_1;
     columns Fx_1, t_1, kappa_1, L0_1) over random boxes contains arb values at random
     points inside."""
@@ -185,7 +187,8 @@ def test_cable_hessian_enclosure_contains_arb_values(width):
         kap = IA(c[3] - r[3], c[3] + r[3])
         e = 1.0 / kap
         e_box = IA(np.r_[e.lo, 5e6, 5e6, 5e6], np.r_[e.hi, 5e6, 5e6, 5e6])
-        hs = planar_slope_hessian(ires, IA(y_lo, y_hi)[None], l0[None], e_box[None], qvars)
+        with rounding(mode):                       # the compiled cable block, in every mode
+            hs = planar_slope_hessian(ires, IA(y_lo, y_hi)[None], l0[None], e_box[None], qvars)
         for _ in range(3):
             p = c + r * rng.uniform(-1, 1, 4)
             ref = _arb_hessian([p[0], p[1], p[3], p[2]])
