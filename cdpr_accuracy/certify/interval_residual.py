@@ -58,7 +58,10 @@ def _rodrigues_coefficients(u: IA) -> IA:
         rem = np.stack([umax[..., 0] ** terms / factorial(2 * terms + j) for j in dens], -1)
     rem = rem * (1 + 1e-12) + 1e-300
     bad = ~(umax <= 10.0)
-    return IA(np.where(bad, -np.inf, acc.lo - rem), np.where(bad, np.inf, acc.hi + rem))
+    from .interval import round_down, round_up
+
+    lo, hi = round_down(acc.lo - rem), round_up(acc.hi + rem)      # outward: the sum rounds
+    return IA(np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi))
 
 
 _SKEW_ENTRIES = {(0, 1): (2, -1), (0, 2): (1, 1), (1, 0): (2, 1),

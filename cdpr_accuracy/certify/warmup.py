@@ -21,7 +21,8 @@ from ..model.parameters import ParameterSpace
 from ..model.robot import CableSpec, RobotModel, UncertaintyModel
 from .compiled_cable import cable_with_partials
 from .interval import IntervalArray as IA
-from .interval_residual import IntervalResidual
+from .interval_residual import IntervalResidual, slope_coordinates
+from .slope_hessian import slope_hessian
 
 __all__ = ["warm_kernels"]
 
@@ -64,9 +65,21 @@ def warm_kernels() -> dict[str, float]:
     times["interval_cable"] = time.perf_counter() - t
     t = time.perf_counter()
     ires = IntervalResidual(robot, compiled=True)
-    yb = IA(y * (1 - 1e-9), y * (1 + 1e-9))
-    yb = IA(np.minimum(yb.lo, yb.hi), np.maximum(yb.lo, yb.hi))
+    ylo, yhi = y * (1 - 1e-9), y * (1 + 1e-9)
+    yb = IA(np.minimum(ylo, yhi), np.maximum(ylo, yhi))
     for jacobian in (True, False):
         ires.evaluate(yb, IA(space.l0_nominal[None]), IA(space.e_nominal[None]), jacobian)
+        ires.rotated_attachments(yb[:, :3])
     times["interval_residual"] = time.perf_counter() - t
+    t = time.perf_counter()
+    qvars = [("E", 0), ("L0", 1)]
+    v = slope_coordinates(yb)
+    for tau in (None, np.zeros((1, 4))):
+        slope_hessian(ires, v, IA(space.l0_nominal[None]), IA(space.e_nominal[None]), qvars,
+                      tau)
+    times["slope_hessian"] = time.perf_counter() - t
+    t = time.perf_counter()
+    m = IA(np.ones((1, 3, 3)), np.full((1, 3, 3), 2.0))
+    _ = m @ m, np.ones((1, 3, 3)) @ m
+    times["interval_matmul"] = time.perf_counter() - t
     return times

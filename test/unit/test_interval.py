@@ -981,7 +981,7 @@ def matmul_case(draw):
     return la, ha, lb, hb, pa, pb
 
 
-METHODS = ["loop", "midrad", "midrad-blas", "auto"]
+METHODS = ["loop", "midrad", "midrad-blas", "compiled", "auto"]
 
 
 def _check_mat(res: IA, exact: np.ndarray, what: str):
@@ -1021,7 +1021,7 @@ def test_matmul_tightness_and_special_values():
     Y = rng.standard_normal((50, 6, 6))
     c = rng.standard_normal((50, 6, 1))
     J = IA(c - 1e-6, c + 1e-6)
-    for meth in ("loop", "midrad", "midrad-blas"):
+    for meth in ("loop", "midrad", "midrad-blas", "compiled"):
         r = iv.matmul(Y, J, meth)
         exact_rad = np.abs(Y) @ np.full((6, 1), 1e-6)
         assert np.all(r.rad() <= exact_rad * (1 + 1e-9) + 1e-13), meth
@@ -1029,14 +1029,14 @@ def test_matmul_tightness_and_special_values():
     a = np.array([[ETA, 1e-300], [1e300, -1e300]])
     b = np.array([[1e-10, 3.0], [1e-10, 1e300]])
     ex = _frac_matmul(a, b)
-    for meth in ("loop", "midrad", "midrad-blas"):
+    for meth in ("loop", "midrad", "midrad-blas", "compiled"):
         r = iv.matmul(a, IA(b), meth)
         _check_mat(r, ex, meth)
         assert r.hi[1, 1] == INF or r.lo[1, 1] == -INF  # 1e300*1e300 overflows
     # NaN and infinite entries
     B_ = IA(np.array([[1.0, np.nan], [2.0, 3.0]]), np.array([[1.0, np.nan], [2.0, 3.0]]))
     C_ = IA(np.array([[-INF, 0.0], [1.0, 1.0]]), np.array([[INF, 0.0], [1.0, 1.0]]))
-    for meth in ("loop", "midrad", "midrad-blas"):
+    for meth in ("loop", "midrad", "midrad-blas", "compiled"):
         r = iv.matmul(np.ones((2, 2)), B_, meth)
         assert r.is_nan().tolist() == [[False, True], [False, True]], meth
         r = iv.matmul(np.ones((2, 2)), C_, meth)

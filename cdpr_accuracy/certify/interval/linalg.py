@@ -1,24 +1,28 @@
 """Matrix products of interval arrays (docs/method.md §11).
 
 :func:`matmul_intervals` (numpy.matmul shapes and batching; behind ``@``,
-:func:`~.array.matmul` and :func:`~.array.matvec`) by three methods: ``"loop"``,
+:func:`~.array.matmul` and :func:`~.array.matvec`) by four methods: ``"loop"``,
 interval products with an outward rounding after every product and accumulation;
 ``"midrad"``, the midpoint-radius form with Higham's a-priori error bound, valid for
 any summation order and in every rounding mode; ``"midrad-blas"``, the same bound
 with ``np.matmul`` (needs round-to-nearest and no flush-to-zero, probed at every call
-by ``"auto"``). Exact zeros stay ``[0, 0]``. Operands and results are dimensionless
-:class:`~.array.IntervalArray`; the results are built with the class of the
-operands (``type(a).from_bounds``), so that the array module can use this one for
-``@`` without an import cycle.
+by ``"auto"``); ``"compiled"``, the ``"loop"`` product in a numba kernel (the default
+of ``"auto"`` unless the kernels are disabled). Exact zeros stay ``[0, 0]``. Operands
+and results are dimensionless :class:`~.array.IntervalArray`; the results are built
+with the class of the operands (``type(a).from_bounds``), so that the array module can
+use this one for ``@`` without an import cycle.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
+from .pairs import zadd, zmul
 from .rounding import ETA, midrad_constants, quiet, rd, ru
 
 if TYPE_CHECKING:
@@ -189,6 +193,52 @@ def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
                                _from_batch_last(hi, batch, va, vb))
 
 
+@njit(cache=True, error_model="numpy", nogil=True)
+def _matmul_kernel(alo, ahi, blo, bhi, lo, hi):
+    """(P, n, k) @ (P, k, m) -> (P, n, m): interval products and sums, each rounded
+    outward, exact where an operand is the exact zero (pairs ``zmul``, ``zadd``).
+    """
+    batch, n, k = alo.shape
+    m = blo.shape[2]
+    for p in range(batch):
+        for i in range(n):
+            for j in range(m):
+                acc = (0.0, 0.0)
+                for q in range(k):
+                    acc = zadd(acc, zmul((alo[p, i, q], ahi[p, i, q]),
+                                         (blo[p, q, j], bhi[p, q, j])))
+                lo[p, i, j], hi[p, i, j] = acc
+
+
+def _flat(z: np.ndarray, batch: tuple, r: int, c: int) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(z, batch + (r, c)).reshape((-1, r, c)),
+                                dtype=np.float64)
+
+
+def _matmul_compiled(a: IntervalArray, b: IntervalArray) -> IntervalArray:
+    """The ``"loop"`` product by a compiled kernel (exact zeros stay exact)."""
+    A, B, va, vb, batch, n, k, m = _promote(a, b)
+    P = math.prod(batch)
+    lo = np.empty((P, n, m))
+    hi = np.empty((P, n, m))
+    alo = _flat(A.lo, batch, n, k)
+    blo = _flat(B.lo, batch, k, m)
+    _matmul_kernel(alo, alo if A.lo is A.hi else _flat(A.hi, batch, n, k), blo,
+                   blo if B.lo is B.hi else _flat(B.hi, batch, k, m), lo, hi)
+    lo, hi = lo.reshape(batch + (n, m)), hi.reshape(batch + (n, m))
+    if va and vb:
+        lo, hi = lo[..., 0, 0], hi[..., 0, 0]
+    elif va:
+        lo, hi = lo[..., 0, :], hi[..., 0, :]
+    elif vb:
+        lo, hi = lo[..., :, 0], hi[..., :, 0]
+    return type(a).from_bounds(lo, hi)
+
+
+#: ``"auto"`` uses the compiled product unless ``CDPR_ACCURACY_KERNELS=numpy``
+COMPILED = os.environ.get("CDPR_ACCURACY_KERNELS", "compiled").strip().lower() != "numpy"
+
+
 def _round_to_nearest() -> bool:
     """True if the FPU currently rounds to nearest (probed with float additions below
     and above half an ulp of 1, on both signs) and keeps subnormal numbers (no
@@ -209,6 +259,10 @@ def matmul_intervals(A: IntervalArray, B: IntervalArray, method: str = "auto"
     """Rigorous batched matrix product ``A @ B`` of two interval arrays (numpy.matmul
     shapes), by ``method`` (see :func:`~.array.matmul`).
     """
+    if method == "auto" and COMPILED:
+        method = "compiled"
+    if method == "compiled":
+        return _matmul_compiled(A, B)
     if method == "auto":
         point = A.lo is A.hi or B.lo is B.hi
         if point:
