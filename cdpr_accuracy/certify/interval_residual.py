@@ -177,12 +177,12 @@ class IntervalResidual:
     """
 
     def __init__(self, robot: RobotModel, compiled: bool | None = None) -> None:
-        """``compiled``: enclose the cables with the compiled kernel
-        (:mod:`~cdpr_accuracy.certify.compiled_cable`, bit-identical to the numpy
-        functions of :mod:`~cdpr_accuracy.certify.interval_cable` in round-to-nearest,
-        tighter where those take the branch-free rounding of large arrays); ``False``
-        uses the numpy reference; ``None``: compiled unless the kernels are disabled
-        (``CDPR_ACCURACY_KERNELS=numpy``).
+        """``compiled``: evaluate with the compiled kernels
+        (:mod:`~cdpr_accuracy.certify.compiled_residual`: residual, Jacobians and
+        rotation; also the slope Hessian's cable block, :mod:`~.slope_hessian`), whose
+        enclosures overlap the numpy ones and are never wider beyond rounding;
+        ``False`` uses the numpy reference; ``None``: compiled unless the kernels are
+        disabled (``CDPR_ACCURACY_KERNELS=numpy``).
         """
         self.robot = robot
         self.compiled = kernels.ENABLED if compiled is None else compiled

@@ -558,12 +558,12 @@ def matmul(a: Operand, b: Operand, method: str = "auto") -> IntervalArray:
       round-to-nearest BLAS without flush-to-zero and without a Strassen-like
       algorithm, true of OpenBLAS / MKL dgemm; fastest for big matrices);
     * ``"compiled"``: the ``"loop"`` product in a compiled kernel, exact zeros kept
-      exact (the default of ``"auto"`` unless ``CDPR_ACCURACY_KERNELS=numpy``);
-    * ``"auto"`` (default): ``"compiled"``; with the kernels disabled, if one operand
-      is a point matrix (the midpoint-radius form is then as tight as the 4-product
-      form up to rounding, and faster), ``"midrad-blas"`` when the FPU rounds to
-      nearest (probed at every call) and ``"midrad"`` otherwise; ``"loop"`` for two
-      interval operands.
+      exact;
+    * ``"auto"`` (default): if one operand is a point matrix (the midpoint-radius
+      form is then as tight as the 4-product form up to rounding, and faster),
+      ``"midrad-blas"`` when the FPU rounds to nearest (probed at every call) and
+      ``"midrad"`` otherwise; ``"compiled"`` for two interval operands (``"loop"``
+      with ``CDPR_ACCURACY_KERNELS=numpy``).
     """
     return matmul_intervals(as_interval(a), as_interval(b), method)
 

@@ -6,11 +6,11 @@ interval products with an outward rounding after every product and accumulation;
 ``"midrad"``, the midpoint-radius form with Higham's a-priori error bound, valid for
 any summation order and in every rounding mode; ``"midrad-blas"``, the same bound
 with ``np.matmul`` (needs round-to-nearest and no flush-to-zero, probed at every call
-by ``"auto"``); ``"compiled"``, the ``"loop"`` product in a numba kernel (the default
-of ``"auto"`` unless the kernels are disabled). Exact zeros stay ``[0, 0]``. Operands
-and results are dimensionless :class:`~.array.IntervalArray`; the results are built
-with the class of the operands (``type(a).from_bounds``), so that the array module can
-use this one for ``@`` without an import cycle.
+by ``"auto"``); ``"compiled"``, the ``"loop"`` product in a numba kernel (``"auto"``
+takes it for two interval operands unless the kernels are disabled). Exact zeros stay
+``[0, 0]``. Operands and results are dimensionless :class:`~.array.IntervalArray`; the
+results are built with the class of the operands (``type(a).from_bounds``), so that the
+array module can use this one for ``@`` without an import cycle.
 """
 
 from __future__ import annotations
@@ -235,7 +235,9 @@ def _matmul_compiled(a: IntervalArray, b: IntervalArray) -> IntervalArray:
     return type(a).from_bounds(lo, hi)
 
 
-#: ``"auto"`` uses the compiled product unless ``CDPR_ACCURACY_KERNELS=numpy``
+#: ``"auto"`` multiplies two interval operands with the compiled product unless
+#: ``CDPR_ACCURACY_KERNELS=numpy`` (with a point operand, BLAS with the a-priori bound
+#: is faster for all but the smallest products)
 COMPILED = os.environ.get("CDPR_ACCURACY_KERNELS", "compiled").strip().lower() != "numpy"
 
 
@@ -259,16 +261,14 @@ def matmul_intervals(A: IntervalArray, B: IntervalArray, method: str = "auto"
     """Rigorous batched matrix product ``A @ B`` of two interval arrays (numpy.matmul
     shapes), by ``method`` (see :func:`~.array.matmul`).
     """
-    if method == "auto" and COMPILED:
-        method = "compiled"
-    if method == "compiled":
-        return _matmul_compiled(A, B)
     if method == "auto":
         point = A.lo is A.hi or B.lo is B.hi
         if point:
             method = "midrad-blas" if _round_to_nearest() else "midrad"
         else:
-            method = "loop"
+            method = "compiled" if COMPILED else "loop"
+    if method == "compiled":
+        return _matmul_compiled(A, B)
     if method == "loop":
         return _matmul_loop(A, B)
     if method == "midrad":
