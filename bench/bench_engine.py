@@ -28,8 +28,10 @@ CONFIG = ROOT / "config"
 CASES = {
     "planar_walk_float": ("planar step 1, float walk (16 codes)", 1e-3),
     "planar_walk_certified": ("planar step 1, certified walk", 5e-3),
-    "planar_estimate": ("planar estimate from rest lengths (DK + float walk, as the node)",
+    "planar_estimate": ("planar estimate from rest lengths (DK + float walk, cold start)",
                         5e-3),
+    "planar_estimate_warm": ("planar estimate, DK started from the previous pose "
+                             "(analyze(lengths=..., pose=...))", 5e-3),
     "planar_certified": ("planar full certified analysis (22 sides)", 30e-3),
     "cogiro_estimate": ("CoGiRo estimate from rest lengths (256 codes)", 50e-3),
     "cogiro_certified": ("CoGiRo 256 codes certified", 0.5),
@@ -64,11 +66,13 @@ def walk(certified):
         return w.success and (w.certified_path or not certified), w
     return run
 
-def from_lengths(stem):
+def from_lengths(stem, warm=False):
     sc = load_scenario(config / f"{stem}.yaml")
     nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    lengths = nom.lengths * (1 + 1e-4) if warm else nom.lengths
     def run():
-        rep = analyze(sc.robot, sc.uncertainty, lengths=nom.lengths, certify=False)
+        rep = analyze(sc.robot, sc.uncertainty, lengths=lengths, certify=False,
+                      pose=nom.pose if warm else None)
         return rep.success, rep
     return run
 
@@ -82,6 +86,7 @@ runs = {
     "planar_walk_float": lambda: walk(False),
     "planar_walk_certified": lambda: walk(True),
     "planar_estimate": lambda: from_lengths("merlet2019_planar"),
+    "planar_estimate_warm": lambda: from_lengths("merlet2019_planar", warm=True),
     "planar_certified": lambda: analysis(load_scenario(config / "merlet2019_planar.yaml"), True),
     "cogiro_estimate": lambda: from_lengths("cogiro"),
     "cogiro_certified": lambda: analysis(load_scenario(config / "cogiro.yaml"), True),

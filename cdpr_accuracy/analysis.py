@@ -44,16 +44,37 @@ __all__ = ["analyze_scenario", "analyze", "analyze_length_box", "nominal_state"]
 # up to this many uncertain parameters the step-1 continuation is certified even when
 # step 2 runs (see ``analyze``)
 CERTIFY_WALK_MAX_PARAMETERS = 4
+# a warm-started DK (nominal_state) is kept when it moved at most this fraction of the
+# longest rest length and this many radians from its start
+WARM_START_REACH = 0.1
+WARM_START_TURN = 0.2
 
 
 def nominal_state(robot: RobotModel, pose: ArrayLike | None = None,
                   lengths: ArrayLike | None = None,
                   redundancy: Redundancy | None = None) -> KinematicsResult:
     """Nominal state at the robot's nominal moduli: IK at ``pose`` with ``redundancy``,
-    or DK at rest ``lengths`` (started from ``pose`` when given).
+    or DK at rest ``lengths`` (m), started from ``pose`` (m, rad) when given, e.g. the
+    previous sample's pose (a warm start; it skips the straight-cable fit). The warm
+    solution is kept when it converged near its start (position within
+    ``WARM_START_REACH`` of the longest rest length, orientation within
+    ``WARM_START_TURN`` rad); otherwise DK runs from the straight-cable guess, so a far
+    start cannot land on another equilibrium (a flipped platform) unnoticed.
     """
     if lengths is not None:
-        return solve_direct_kinematics(robot, lengths, initial_pose=pose)
+        if pose is None:
+            return solve_direct_kinematics(robot, lengths)
+        warm = solve_direct_kinematics(robot, lengths, initial_pose=pose)
+        if warm.status == "invalid_input":
+            return warm
+        if warm.success:
+            start = np.asarray(pose, dtype=float)
+            npos = 2 if robot.planar else 3
+            moved = np.abs(warm.pose - start)
+            reach = WARM_START_REACH * float(np.max(np.asarray(lengths, dtype=float)))
+            if np.all(moved[:npos] <= reach) and np.all(moved[npos:] <= WARM_START_TURN):
+                return warm
+        return solve_direct_kinematics(robot, lengths)
     if pose is None or redundancy is None:
         return KinematicsResult(False, "invalid_input",
                                 "give rest lengths, or a pose with an IK redundancy resolution")
@@ -95,8 +116,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
             walk: str = defaults.WALK) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
 
-    Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK), or
-    ``pose`` + ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
+    Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK, with
+    ``pose`` as its optional initial guess, see :func:`nominal_state`), or ``pose`` +
+    ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
     (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` also bounds step 1
     (its own budget: a walk not done in time is incomplete, a report with status

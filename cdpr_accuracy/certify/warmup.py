@@ -81,5 +81,7 @@ def warm_kernels() -> dict[str, float]:
     t = time.perf_counter()
     m = IA(np.ones((1, 3, 3)), np.full((1, 3, 3), 2.0))
     _ = m @ m, np.ones((1, 3, 3)) @ m
+    big = IA(np.ones(1024), np.full(1024, 2.0))          # the large-array kernels
+    _ = big + big, big - big, 1.0 - big, big * big, big.mid_rad()
     times["interval_matmul"] = time.perf_counter() - t
     return times

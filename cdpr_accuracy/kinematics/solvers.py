@@ -281,19 +281,32 @@ def _dk_homotopy(robot, y0, l0, young, tol, max_iter, lam0: float = 1.0 / 64):
     return y, total, "converged", "converged"
 
 
+_FD_STEP = float(np.finfo(float).eps) ** 0.5
+
+
 def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
     """Pose whose straight-cable distances best match the rest lengths (guess)."""
     res = Residual(robot)
     c = robot.anchors.mean(axis=0)
 
+    def batch(poses):
+        b, _ = res.platform_points(poses)
+        return np.linalg.norm(b - robot.anchors, axis=-1) - l0
+
     def fun(p):
-        b, _ = res.platform_points(p[None])
-        return np.linalg.norm(b[0] - robot.anchors, axis=1) - l0
+        return batch(p[None])[0]
+
+    def jac(p):
+        # scipy's '2-point' differences (same steps), evaluated in one batched call
+        h = _FD_STEP * np.where(p >= 0.0, 1.0, -1.0) * np.maximum(1.0, np.abs(p))
+        h = (p + h) - p
+        f = batch(np.vstack([p[None], p[None] + np.diag(h)]))
+        return ((f[1:] - f[0]) / h[:, None]).T
 
     if robot.planar:
         start = np.zeros(robot.dof)
         start[0], start[1] = c[0], c[2] - 0.1 * np.ptp(robot.anchors[:, 2] + 1.0)
-        return least_squares(fun, start).x
+        return least_squares(fun, start, jac=jac).x
     # Spatial: with (nearly) coplanar anchors the distance fit has a mirror solution
     # above the anchors with (nearly) the same residual; fits from a few depths below
     # the anchors' centroid, the best one, and among equally good ones the lowest
@@ -302,7 +315,7 @@ def _straight_cable_pose(robot: RobotModel, l0: np.ndarray) -> np.ndarray:
     for depth in (0.1, 0.5, 0.9):
         start = np.zeros(robot.dof)
         start[0:3] = c - np.array([0.0, 0.0, depth * float(np.mean(l0))])
-        sol = least_squares(fun, start)
+        sol = least_squares(fun, start, jac=jac)
         fits.append((float(np.linalg.norm(sol.fun)), float(sol.x[2]), sol.x))
     best = min(f[0] for f in fits)
     good = [f for f in fits if f[0] <= best + 1e-6 * (1.0 + float(np.mean(l0)))]

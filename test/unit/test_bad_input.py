@@ -650,3 +650,26 @@ def test_analyze_unreachable_pose(planar):
     assert (rep.success, rep.status) == (False, "failed")
     assert rep.message.startswith("nominal state:") and "no solution" in rep.message
     assert rep.tensions is None and rep.certified is False
+
+
+def test_warm_started_direct_kinematics_matches_the_cold_start_and_falls_back(planar):
+    """DK from the previous pose (the node's warm start) gives the cold start's solution;
+    a start from which Newton fails, or one that converges far from where it started
+    (here: the platform flipped by pi), falls back to the straight-cable guess."""
+    from cdpr_accuracy.analysis import nominal_state
+
+    s, nom = planar
+    lengths = nom.lengths * 1.001
+    cold = nominal_state(s.robot, lengths=lengths)
+    warm = nominal_state(s.robot, pose=nom.pose, lengths=lengths)
+    assert cold.success and warm.success
+    np.testing.assert_allclose(warm.y, cold.y, rtol=1e-9, atol=1e-9)
+    for start in ([50.0, 50.0, 3.0], [0.0, -0.2, 2.0]):
+        alone = solve_direct_kinematics(s.robot, lengths, initial_pose=np.array(start))
+        # the start on its own fails, or lands far away (theta = pi)
+        assert not alone.success or abs(alone.pose[2]) > 1.0, alone.pose
+        got = nominal_state(s.robot, pose=np.array(start), lengths=lengths)
+        assert got.success
+        np.testing.assert_allclose(got.y, cold.y, rtol=1e-9, atol=1e-9)
+    bad = nominal_state(s.robot, pose=np.array([np.nan, 0.0, 0.0]), lengths=lengths)
+    assert not bad.success and bad.status == "invalid_input"

@@ -62,17 +62,22 @@ def test_bit_identical_to_the_numpy_cable(seed, slack, massless):
         assert bad.any() and np.all(out[bad][:, :, 0] == -np.inf)
 
 
-def test_never_wider_than_the_numpy_cable_on_large_batches():
+def test_never_wider_than_the_numpy_cable_on_large_batches(monkeypatch):
     """Beyond 512 elements the numpy core rounds with the branch-free formula (up to two
-    ulps); the compiled cable always steps one ulp. Its enclosures are never wider; an
-    intermediate bound a few ulps tighter can select another side of an intersection,
-    so a bound may lie a few ulps beyond numpy's (both are enclosures: the arb test
-    below is the soundness check)."""
+    ulps; its compiled elementwise kernels switched off here, as with
+    CDPR_ACCURACY_KERNELS=numpy); the compiled cable always steps one ulp. Its
+    enclosures are never wider; an intermediate bound a few ulps tighter can select
+    another side of an intersection, so a bound may lie a few ulps beyond numpy's (both
+    are enclosures: the arb test below is the soundness check)."""
+    from cdpr_accuracy.certify.interval import kernels
+
     fx, fz, l0, e = boxes(4, 400)
     area, w = cable_data(4)
     out = cc.cable_with_partials(fx, fz, l0, e, area, w)
+    monkeypatch.setattr(kernels, "COMPILED", False)
+    refs = reference(fx, fz, l0, e, area, w)
     tighter = 0
-    for j, ref in enumerate(reference(fx, fz, l0, e, area, w)):
+    for j, ref in enumerate(refs):
         lo, hi = out[..., j, 0], out[..., j, 1]
         fin = np.isfinite(ref.lo) & np.isfinite(ref.hi)
         width, ref_width = (hi - lo)[fin], (ref.hi - ref.lo)[fin]

@@ -204,3 +204,70 @@ def test_a_weakened_operation_is_caught():
     near = (x * y, x * y)
     assert not encloses(*near, lambda: arb(x) * arb(y))
     assert encloses(*sc.imul(x, x, y, y), lambda: arb(x) * arb(y))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_large_arrays_run_the_compiled_kernels_and_contain_arb_values(mode, monkeypatch):
+    """Beyond NEXTAFTER_MAX_SIZE elements, +, -, * and mid_rad of IntervalArray run as
+    compiled elementwise kernels: each bound is the scalar operation's (bit-identical
+    in round-to-nearest, near it otherwise), never wider than the numpy path's
+    branch-free rounding, and contains arb's exact values (broadcasting operands)."""
+    from cdpr_accuracy.certify.interval import kernels
+    from cdpr_accuracy.certify.interval.rounding import NEXTAFTER_MAX_SIZE
+
+    ctx.prec = 200
+    count = 1200
+    assert count > NEXTAFTER_MAX_SIZE
+    xs, ys = intervals(71, count), intervals(72, count)
+    a = IA(np.array([x[0] for x in xs]), np.array([x[1] for x in xs]))
+    b = IA(np.array([y[0] for y in ys]), np.array([y[1] for y in ys]))
+    ops = {"add": (lambda u, v: u + v, sc.iadd, lambda x, y: x + y),
+           "sub": (lambda u, v: u - v, sc.isub, lambda x, y: x - y),
+           "mul": (lambda u, v: u * v, sc.imul, lambda x, y: x * y)}
+    checked = 0
+    with np.errstate(all="ignore"):
+        for name, (op, scalar_op, exact) in ops.items():
+            with rounding(mode):
+                got = op(a, b)
+                col = op(a.reshape(count, 1), b[:3].reshape(1, 3))       # broadcast
+            monkeypatch.setattr(kernels, "COMPILED", False)
+            with rounding(mode):
+                ref = op(a, b)
+            monkeypatch.setattr(kernels, "COMPILED", True)
+            assert col.shape == (count, 3)
+            for k in range(count):
+                al, ah = xs[k]
+                bl, bh = ys[k]
+                with rounding(mode):
+                    want = scalar_op(al, ah, bl, bh)
+                assert same((got.lo[k], got.hi[k]), want, mode), (name, k)
+                if not (math.isnan(ref.lo[k]) or math.isnan(got.lo[k])):
+                    assert got.lo[k] >= ref.lo[k] and got.hi[k] <= ref.hi[k], (name, k)
+                if k % 6:
+                    continue
+                for x in points(al, ah):
+                    for y in points(bl, bh):
+                        assert encloses(got.lo[k], got.hi[k],
+                                        lambda x=x, y=y, f=exact: f(arb(x), arb(y))), (name, k)
+                        checked += 1
+            for i in range(count):
+                for j in range(3):
+                    with rounding(mode):
+                        want = scalar_op(*xs[i], *ys[j])
+                    assert same((col.lo[i, j], col.hi[i, j]), want, mode), (name, i, j)
+        with rounding(mode):
+            m, r = a.mid_rad()
+        monkeypatch.setattr(kernels, "COMPILED", False)
+        with rounding(mode):
+            m_ref, r_ref = a.mid_rad()
+        monkeypatch.setattr(kernels, "COMPILED", True)
+    fin = np.isfinite(r_ref)
+    np.testing.assert_array_equal(m[fin], m_ref[fin])
+    np.testing.assert_array_equal(r[fin], r_ref[fin])
+    # [m - r, m + r] holds the interval, exactly (Fractions of floats)
+    from fractions import Fraction
+    for k in np.flatnonzero(fin & np.isfinite(a.lo) & np.isfinite(a.hi)):
+        mk, rk = Fraction(float(m[k])), Fraction(float(r[k]))
+        assert mk - rk <= Fraction(float(a.lo[k])) and Fraction(float(a.hi[k])) <= mk + rk
+        checked += 1
+    assert checked > 2000

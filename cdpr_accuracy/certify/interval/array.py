@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import div_bounds, mul_bounds
+from .kernels import COMPILED, add_bounds, div_bounds, mid_rad_bounds, mul_bounds, sub_bounds
 from .linalg import matmul_intervals
 from .points import point_bounds
 from .rounding import MAX_FLOAT, NEXTAFTER_MAX_SIZE, quiet, rd, ru, sum_error_factor
@@ -251,7 +251,7 @@ class IntervalArray:
         if not _is_operand(other):
             return NotImplemented
         bl, bh = _bounds(other)
-        return IntervalArray._fresh(rd(self.lo + bl), ru(self.hi + bh))
+        return IntervalArray._fresh(*add_bounds(self.lo, self.hi, bl, bh))
 
     __radd__ = __add__
 
@@ -260,14 +260,14 @@ class IntervalArray:
         if not _is_operand(other):
             return NotImplemented
         bl, bh = _bounds(other)
-        return IntervalArray._fresh(rd(self.lo - bh), ru(self.hi - bl))
+        return IntervalArray._fresh(*sub_bounds(self.lo, self.hi, bl, bh))
 
     @quiet
     def __rsub__(self, other: Operand) -> IntervalArray:
         if not _is_operand(other):
             return NotImplemented
         bl, bh = _bounds(other)
-        return IntervalArray._fresh(rd(bl - self.hi), ru(bh - self.lo))
+        return IntervalArray._fresh(*sub_bounds(bl, bh, self.lo, self.hi))
 
     @quiet
     def __mul__(self, other: Operand) -> IntervalArray:
@@ -396,14 +396,23 @@ class IntervalArray:
         return m
 
     @quiet
+    def mid_rad(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mid(), rad())`` at once (one pass through compiled code for large arrays,
+        the same values).
+        """
+        if COMPILED and self.lo.size > NEXTAFTER_MAX_SIZE:
+            return mid_rad_bounds(self.lo, self.hi)
+        m = self.mid()
+        r = np.maximum(ru(m - self.lo), ru(self.hi - m))
+        return m, np.where(self.lo == self.hi, 0.0, r)
+
+    @quiet
     def rad(self) -> np.ndarray:
         """Upper bound r with ``[lo, hi] subset [mid() - r, mid() + r]``; exactly 0 for
         point intervals (``mid() = lo = hi`` there; an outward rounding of the zero
         difference would give a subnormal, which makes BLAS products ~100x slower).
         """
-        m = self.mid()
-        r = np.maximum(ru(m - self.lo), ru(self.hi - m))
-        return np.where(self.lo == self.hi, 0.0, r)
+        return self.mid_rad()[1]
 
     @quiet
     def width(self) -> np.ndarray:

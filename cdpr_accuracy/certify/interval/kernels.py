@@ -1,20 +1,83 @@
 """Endpoint formulas of the interval product and quotient (docs/method.md §11).
 
-:func:`mul_bounds` and :func:`div_bounds` take the bounds ``(lo, hi)`` of two
-interval operands as float64 arrays (broadcasting; a point operand passes the same
-array as both bounds) and return the outward-rounded bounds of the product or
-quotient, dimensionless, valid in every IEEE rounding mode.
+:func:`add_bounds`, :func:`sub_bounds`, :func:`mul_bounds` and :func:`div_bounds` take
+the bounds ``(lo, hi)`` of two interval operands as float64 arrays (broadcasting; a
+point operand passes the same array as both bounds) and return the outward-rounded
+bounds of the sum, difference, product or quotient, dimensionless, valid in every IEEE
+rounding mode. Beyond ``NEXTAFTER_MAX_SIZE`` elements the first three run as compiled
+elementwise kernels (the scalar operations of :mod:`~.scalar`: one pass and a one-ulp
+step, where numpy's branch-free rounding of large arrays steps wider).
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
+from numba import guvectorize
 
-from .rounding import rd, ru
+from . import scalar
+from .rounding import NEXTAFTER_MAX_SIZE, rd, ru
 
-__all__ = ["div_bounds", "mul_bounds"]
+__all__ = ["COMPILED", "add_bounds", "div_bounds", "mid_rad_bounds", "mul_bounds",
+           "sub_bounds"]
+
+#: large operands (beyond ``NEXTAFTER_MAX_SIZE`` elements) go through compiled
+#: elementwise kernels (one pass, one-ulp steps) unless ``CDPR_ACCURACY_KERNELS=numpy``
+COMPILED = os.environ.get("CDPR_ACCURACY_KERNELS", "compiled").strip().lower() != "numpy"
+
+_SIG = ["void(f8, f8, f8, f8, f8[:], f8[:])"]
+_LAYOUT = "(),(),(),()->(),()"
+
+
+@guvectorize(_SIG, _LAYOUT, nopython=True, cache=True)
+def _add_kernel(al, ah, bl, bh, lo, hi):
+    lo[0], hi[0] = scalar.iadd(al, ah, bl, bh)
+
+
+@guvectorize(_SIG, _LAYOUT, nopython=True, cache=True)
+def _sub_kernel(al, ah, bl, bh, lo, hi):
+    lo[0], hi[0] = scalar.isub(al, ah, bl, bh)
+
+
+@guvectorize(_SIG, _LAYOUT, nopython=True, cache=True)
+def _mul_kernel(al, ah, bl, bh, lo, hi):
+    lo[0], hi[0] = scalar.imul(al, ah, bl, bh)
+
+
+@guvectorize(["void(f8, f8, f8[:], f8[:])"], "(),()->(),()", nopython=True, cache=True)
+def _mid_rad_kernel(lo, hi, m, r):
+    c = scalar.imid(lo, hi)
+    m[0] = c
+    r[0] = 0.0 if lo == hi else scalar.nmax(scalar.ru(c - lo), scalar.ru(hi - c))
+
+
+def mid_rad_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoints and radii of :meth:`~.array.IntervalArray.mid_rad` in one compiled
+    pass.
+    """
+    return _mid_rad_kernel(lo, hi)
+
+
+def _large(al: np.ndarray, bl: np.ndarray) -> bool:
+    return COMPILED and (np.size(al) > NEXTAFTER_MAX_SIZE or np.size(bl) > NEXTAFTER_MAX_SIZE)
+
+
+def add_bounds(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of [al, ah] + [bl, bh] (broadcasting)."""
+    if _large(al, bl):
+        return _add_kernel(al, ah, bl, bh)
+    return rd(al + bl), ru(ah + bh)
+
+
+def sub_bounds(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of [al, ah] - [bl, bh] (broadcasting)."""
+    if _large(al, bl):
+        return _sub_kernel(al, ah, bl, bh)
+    return rd(al - bh), ru(ah - bl)
 
 _INF = math.inf
 
@@ -24,6 +87,8 @@ def mul_bounds(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray
     """Bounds of [al, ah] * [bl, bh] (IEEE 1788: 0 * inf contributes 0); callers run
     under ``quiet`` (0 * inf is an expected invalid operation).
     """
+    if _large(al, bl):
+        return _mul_kernel(al, ah, bl, bh)
     if bl is bh:
         p1 = al * bl
         p2 = ah * bl

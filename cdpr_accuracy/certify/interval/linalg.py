@@ -111,8 +111,8 @@ def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
     """
     A, B, va, vb, batch, n, k, m = _promote(a, b)
     pa, pb = A.lo is A.hi, B.lo is B.hi
-    mA = A.lo if pa else A.mid()
-    mB = B.lo if pb else B.mid()
+    mA, rA_ = (A.lo, None) if pa else A.mid_rad()
+    mB, rB_ = (B.lo, None) if pb else B.mid_rad()
     g, c = midrad_constants(k)
     keta = 4 * k * ETA
     has_nan = bool(np.isnan(mA).any() or np.isnan(mB).any())
@@ -124,12 +124,12 @@ def _matmul_midrad(a: IntervalArray, b: IntervalArray, blas: bool = False
             W1 = np.where(absmB == 0.0, 0.0, ru(g * absmB))
             W2 = absmB
         else:
-            rB = B.rad()
+            rB = rB_
             zero = (absmB == 0.0) & (rB == 0.0)
             W1 = np.where(zero, 0.0, ru(ru(g * absmB) + rB))
             W2 = np.where(zero, 0.0, ru(absmB + rB))
         absmA = np.abs(mA)
-        rA = None if pa else A.rad()
+        rA = rA_
         if blas:
             Cm = np.matmul(mA, mB)
             P = np.matmul(absmA, W1)
