@@ -23,6 +23,7 @@ import numpy as np
 
 from ..kinematics.residual import Residual
 from ..model.parameters import ParameterSpace
+from . import compiled_enclosure
 from .interval import IntervalArray as IA
 from .interval import concatenate, round_down, round_up
 from .interval_residual import (
@@ -39,6 +40,10 @@ from .slope_hessian import slope_hessian
 
 # the first remainder box holds this multiple of the float second-order estimate
 ROUND0_FACTOR = 6.0
+
+# robots with at most this many unknowns run the Krawczyk rounds in the compiled kernel
+# (compiled_enclosure); larger ones keep the numpy round, whose BLAS products win there
+COMPILED_TERMS_MAX_UNKNOWNS = 16
 
 # enclose_branch proves batches in chunks of this many boxes (fixed, so that the result
 # does not depend on the thread count), in up to ENCLOSURE_THREADS threads at once
@@ -302,6 +307,12 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         ybox = y0[rows] + z
         # second-order forms around the centre with the Hessian over the box
         hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows])
+        if ires.compiled and size <= COMPILED_TERMS_MAX_UNKNOWNS:
+            out = compiled_enclosure.enclosure_terms(
+                hs, precond[rows], wmat[rows], z, dq[rows], h_c[rows], d_c[rows], ch[rows],
+                cd_c[rows], cj_c[rows], ej_c[rows], emat[rows])
+            return tuple(IA.from_bounds(np.ascontiguousarray(v[..., 0]),
+                                        np.ascontiguousarray(v[..., 1])) for v in out)
         nb, nn, nv, _ = hs.shape
         chw, cr, hw, rr, hz, chz = _hessian_products(hs, precond[rows], wmat[rows], z,
                                                       size)

@@ -20,6 +20,7 @@ from ..kinematics import compiled
 from ..model.parameters import ParameterSpace
 from ..model.robot import CableSpec, RobotModel, UncertaintyModel
 from .compiled_cable import cable_with_partials
+from .enclosure import enclose_branch
 from .interval import IntervalArray as IA
 from .interval_residual import IntervalResidual, slope_coordinates
 from .slope_hessian import slope_hessian
@@ -84,4 +85,7 @@ def warm_kernels() -> dict[str, float]:
     big = IA(np.ones(1024), np.full(1024, 2.0))          # the large-array kernels
     _ = big + big, big - big, 1.0 - big, big * big, big.mid_rad()
     times["interval_matmul"] = time.perf_counter() - t
+    t = time.perf_counter()
+    enclose_branch(space, y, space.lower[None], space.upper[None], threads=1)
+    times["enclosure"] = time.perf_counter() - t
     return times

@@ -422,3 +422,68 @@ def test_spatial_tube_contains_solutions_and_sensitivities(tolerance, e_frac):
         fd = _fd_sensitivities(space, res, yc, qq, h, 30)
         slack = 1e-4 * (np.abs(fd) + np.abs(enc.dy_dq.mid()[0])) + 1e-9
         assert np.all(enc.dy_dq.lo[0] - slack <= fd) and np.all(fd <= enc.dy_dq.hi[0] + slack)
+
+
+@pytest.mark.parametrize("frac", [0.02, 0.1, 0.4, 1.0])
+def test_compiled_krawczyk_rounds_equal_the_numpy_rounds(case, frac, monkeypatch):
+    """The compiled round of the affine enclosure (compiled_enclosure) against the numpy
+    round on the same boxes, from small to the whole parameter box (where proofs start to
+    fail): the same boxes proven, in the same number of tests, enclosures of the branch
+    and of dy/dq equal up to rounding (overlapping, widths within 1e-6)."""
+    import cdpr_accuracy.certify.enclosure as enc_mod
+
+    sc, ik, space, res = case
+    rng = np.random.default_rng(int(frac * 100))
+    full_lo, full_hi = space.lower, space.upper
+    lo = np.empty((6, space.m))
+    hi = np.empty((6, space.m))
+    for k in range(6):
+        w = frac * (full_hi - full_lo)
+        c = full_lo + (full_hi - full_lo - w) * rng.random(space.m)
+        lo[k], hi[k] = c, c + w
+    yc = np.concatenate([centre_solution(space, res, ik, lo[k], hi[k]) for k in range(6)])
+    assert space.robot.dof + 2 * space.robot.n_cables <= enc_mod.COMPILED_TERMS_MAX_UNKNOWNS
+    got = enclose_branch(space, yc, lo, hi)
+    monkeypatch.setattr(enc_mod, "COMPILED_TERMS_MAX_UNKNOWNS", 0)
+    ref = enclose_branch(space, yc, lo, hi)
+    np.testing.assert_array_equal(got.ok, ref.ok)
+    np.testing.assert_array_equal(got.sens_ok, ref.sens_ok)
+    assert got.tests == ref.tests
+    compared = 0
+    for a, b in ((got.y, ref.y), (got.z, ref.z), (got.dy_dq, ref.dy_dq)):
+        if b is None:                     # no box proven: no sensitivities in either
+            assert a is None and not ref.ok.any()
+            continue
+        fin = np.isfinite(b.lo) & np.isfinite(b.hi)
+        np.testing.assert_array_equal(fin, np.isfinite(a.lo) & np.isfinite(a.hi))
+        assert np.all((a.lo <= b.hi) & (b.lo <= a.hi))
+        wa, wb = (a.hi - a.lo)[fin], (b.hi - b.lo)[fin]
+        scale = np.maximum(np.abs(b.lo), np.abs(b.hi))[fin]
+        assert np.all(np.abs(wa - wb) <= 1e-6 * wb + 1e-12 * scale + 1e-300)
+        compared += int(fin.sum())
+    if frac <= 0.1:
+        assert got.ok.all() and compared > 0
+
+
+@pytest.mark.parametrize("mode", ["down", "up", "zero", "nearest"])
+def test_compiled_krawczyk_rounds_in_every_rounding_mode(case, mode, monkeypatch):
+    """Run under each IEEE rounding mode, the compiled rounds prove what the numpy rounds
+    prove, and their enclosures hold the solutions of the parameter box's vertices."""
+    from test_interval import rounding
+
+    import cdpr_accuracy.certify.enclosure as enc_mod
+
+    sc, ik, space, res = case
+    lo, hi = sub_box(space, 0.1)
+    yc = centre_solution(space, res, ik, lo, hi)
+    with rounding(mode):
+        got = enclose_branch(space, yc, lo[None], hi[None])
+    monkeypatch.setattr(enc_mod, "COMPILED_TERMS_MAX_UNKNOWNS", 0)
+    with rounding(mode):
+        ref = enclose_branch(space, yc, lo[None], hi[None])
+    assert got.ok[0] and ref.ok[0]
+    assert np.all((got.y.lo <= ref.y.hi) & (ref.y.lo <= got.y.hi))
+    ps = np.where((np.arange(2 ** min(space.m, 6))[:, None] >> np.arange(space.m)) & 1, hi, lo)
+    ys, conv, _ = newton_batch(res, space, np.repeat(yc, len(ps), axis=0), ps, 1e-14, 20)
+    assert conv.all()
+    assert np.all(got.y.lo[0] <= ys) and np.all(ys <= got.y.hi[0])

@@ -1,0 +1,231 @@
+"""Compiled Krawczyk terms of the affine branch enclosure (numba): one round of
+:func:`~cdpr_accuracy.certify.enclosure.enclose_branch` per box, from the slope
+Hessian over the tube to the Krawczyk image (docs/method.md §7.2-§7.5, §12).
+
+The same formulas as the numpy round (``_hessian_products``, ``_quadratic_form``,
+``e_term`` and the image in :mod:`~.enclosure`), in the same association (``C H`` is
+formed before it meets an interval, ``C (H W)`` rather than ``(C H) W``), with
+interval products and sums each rounded outward (:mod:`~.interval.pairs`, zero-exact)
+instead of numpy's midpoint-radius products with an a-priori bound: the result is an
+enclosure of the same quantities, equal up to rounding. The Hessian is visited over
+its nonzero entries only (the pattern of the chunk). Dimensionless (the quantities of
+the slope coordinates and parameters, see :mod:`~.enclosure`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .interval.pairs import neg, point, sqr, zadd, zmul, zsub
+
+__all__ = ["enclosure_terms"]
+
+_J = {"cache": True, "error_model": "numpy"}
+
+
+@njit(**_J)
+def _acc3(x, i, j, k, v):
+    """``x[i, j, k] += v`` for a bounds array (..., 2)."""
+    x[i, j, k, 0], x[i, j, k, 1] = zadd((x[i, j, k, 0], x[i, j, k, 1]), v)
+
+
+@njit(**_J)
+def _acc2(x, i, j, v):
+    x[i, j, 0], x[i, j, 1] = zadd((x[i, j, 0], x[i, j, 1]), v)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c, ej_c,
+           emat, kimg, mout, cdout):
+    nb, nn, nv = hs.shape[0], hs.shape[1], hs.shape[2]
+    m = wmat.shape[2]
+    nt, npair, na = triples.shape[0], pairs.shape[0], col_a.shape[0]
+    hw = np.zeros((nn, nv, m, 2))
+    chw = np.zeros((nn, nv, m, 2))
+    rr = np.zeros((nn, m, m, 2))
+    cr = np.zeros((nn, m, m, 2))
+    hz = np.zeros((nn, nn, 2))
+    chz = np.zeros((nn, nn, 2))
+    chp = np.zeros((nn, 2))
+    g0 = np.zeros((nn, 2))
+    cg = np.zeros((nn, 2))
+    djb = np.zeros((nn, nn, 2))
+    dbox = np.zeros((nn, m, 2))
+    for b in range(nb):
+        hw[:] = 0.0
+        chw[:] = 0.0
+        rr[:] = 0.0
+        cr[:] = 0.0
+        hz[:] = 0.0
+        chz[:] = 0.0
+        # H W over the nonzero entries (n, a, c) of H
+        for t in range(nt):
+            n, a, c = triples[t, 0], triples[t, 1], triples[t, 2]
+            h = (hs[b, n, a, c, 0], hs[b, n, a, c, 1])
+            for q in range(m):
+                _acc3(hw, n, a, q, zmul(h, point(wmat[b, c, q])))
+        # C (H W) over the (k, a) of the pattern; W' (H W); W' C H W
+        for t in range(nt):
+            k, a = triples[t, 0], triples[t, 1]
+            if t > 0 and triples[t - 1, 0] == k and triples[t - 1, 1] == a:
+                continue                                  # (k, a) seen (sorted triples)
+            for n in range(nn):
+                cnk = point(cmat[b, n, k])
+                for q in range(m):
+                    _acc3(chw, n, a, q, zmul(cnk, (hw[k, a, q, 0], hw[k, a, q, 1])))
+            for j in range(m):
+                waj = point(wmat[b, a, j])
+                for q in range(m):
+                    _acc3(rr, k, j, q, zmul(waj, (hw[k, a, q, 0], hw[k, a, q, 1])))
+        for ia in range(na):
+            a = col_a[ia]
+            for j in range(m):
+                waj = point(wmat[b, a, j])
+                for n in range(nn):
+                    for q in range(m):
+                        _acc3(cr, n, j, q, zmul(waj, (chw[n, a, q, 0], chw[n, a, q, 1])))
+        # sum_c H[n, a, c] z_c and sum_c (C H)[n, a, c] z_c over the pairs a, c < N
+        for p in range(npair):
+            a, c = pairs[p, 0], pairs[p, 1]
+            zc = (z[b, c, 0], z[b, c, 1])
+            for n in range(nn):
+                acc = (0.0, 0.0)
+                for k in range(nn):
+                    acc = zadd(acc, zmul(point(cmat[b, n, k]),
+                                         (hs[b, k, a, c, 0], hs[b, k, a, c, 1])))
+                chp[n, 0], chp[n, 1] = acc
+                _acc2(hz, n, a, zmul((hs[b, n, a, c, 0], hs[b, n, a, c, 1]), zc))
+                _acc2(chz, n, a, zmul(acc, zc))
+        # g0 = h_c + D_c d + q(R, d); cg = C h_c + C D_c d + q(C R, d) + E(g0)
+        for n in range(nn):
+            v = (h_c[b, n, 0], h_c[b, n, 1])
+            w = (ch[b, n, 0], ch[b, n, 1])
+            s1 = (0.0, 0.0)
+            s2 = (0.0, 0.0)
+            for q in range(m):
+                dl = (d[b, q, 0], d[b, q, 1])
+                s1 = zadd(s1, zmul((d_c[b, n, q, 0], d_c[b, n, q, 1]), dl))
+                s2 = zadd(s2, zmul((cd_c[b, n, q, 0], cd_c[b, n, q, 1]), dl))
+            g0[n, 0], g0[n, 1] = zadd(zadd(v, s1), _quadratic(rr, n, d, b))
+            cg[n, 0], cg[n, 1] = zadd(zadd(w, s2), _quadratic(cr, n, d, b))
+        for n in range(nn):
+            e = (0.0, 0.0)
+            for q in range(m):
+                pr = (0.0, 0.0)
+                for k in range(nn):
+                    pr = zadd(pr, zmul(point(emat[b, q, n, k]), (g0[k, 0], g0[k, 1])))
+                e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
+            cg[n, 0], cg[n, 1] = zadd((cg[n, 0], cg[n, 1]), e)
+        # J(w) - J_c = sum_l (H W)_l d_l + H z; C(q) J and M = I - C(q) J
+        for n in range(nn):
+            for a in range(nn):
+                s1 = (0.0, 0.0)
+                for q in range(m):
+                    s1 = zadd(s1, zmul((hw[n, a, q, 0], hw[n, a, q, 1]),
+                                       (d[b, q, 0], d[b, q, 1])))
+                djb[n, a, 0], djb[n, a, 1] = zadd(s1, (hz[n, a, 0], hz[n, a, 1]))
+        for n in range(nn):
+            for a in range(nn):
+                s1 = (0.0, 0.0)
+                for q in range(m):
+                    f = zadd((chw[n, a, q, 0], chw[n, a, q, 1]),
+                             (ej_c[b, n, a, q, 0], ej_c[b, n, a, q, 1]))
+                    s1 = zadd(s1, zmul(f, (d[b, q, 0], d[b, q, 1])))
+                v = zadd(zadd((cj_c[b, n, a, 0], cj_c[b, n, a, 1]), s1),
+                         (chz[n, a, 0], chz[n, a, 1]))
+                e = (0.0, 0.0)
+                for q in range(m):
+                    pr = (0.0, 0.0)
+                    for k in range(nn):
+                        pr = zadd(pr, zmul(point(emat[b, q, n, k]), (djb[k, a, 0], djb[k, a, 1])))
+                    e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
+                cj = zadd(v, e)
+                mv = zsub((1.0, 1.0) if n == a else (0.0, 0.0), cj)
+                mout[b, n, a, 0], mout[b, n, a, 1] = mv
+        # D over the box and C(q) D
+        for n in range(nn):
+            for j in range(m):
+                s1 = (0.0, 0.0)
+                s2 = (0.0, 0.0)
+                for q in range(m):
+                    dl = (d[b, q, 0], d[b, q, 1])
+                    s1 = zadd(s1, zmul((rr[n, j, q, 0], rr[n, j, q, 1]), dl))
+                    s2 = zadd(s2, zmul((cr[n, j, q, 0], cr[n, j, q, 1]), dl))
+                s3 = (0.0, 0.0)
+                s4 = (0.0, 0.0)
+                for a in range(nn):
+                    za = (z[b, a, 0], z[b, a, 1])
+                    s3 = zadd(s3, zmul((hw[n, a, j, 0], hw[n, a, j, 1]), za))
+                    s4 = zadd(s4, zmul((chw[n, a, j, 0], chw[n, a, j, 1]), za))
+                dbox[n, j, 0], dbox[n, j, 1] = zadd(zadd((d_c[b, n, j, 0], d_c[b, n, j, 1]),
+                                                         s1), s3)
+                cdout[b, n, j, 0], cdout[b, n, j, 1] = zadd(
+                    zadd((cd_c[b, n, j, 0], cd_c[b, n, j, 1]), s2), s4)
+        for n in range(nn):
+            for j in range(m):
+                e = (0.0, 0.0)
+                for q in range(m):
+                    pr = (0.0, 0.0)
+                    for k in range(nn):
+                        pr = zadd(pr, zmul(point(emat[b, q, n, k]),
+                                           (dbox[k, j, 0], dbox[k, j, 1])))
+                    e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
+                cdout[b, n, j, 0], cdout[b, n, j, 1] = zadd(
+                    (cdout[b, n, j, 0], cdout[b, n, j, 1]), e)
+        # the Krawczyk image -cg + M z
+        for n in range(nn):
+            s1 = neg((cg[n, 0], cg[n, 1]))
+            for a in range(nn):
+                s1 = zadd(s1, zmul((mout[b, n, a, 0], mout[b, n, a, 1]),
+                                   (z[b, a, 0], z[b, a, 1])))
+            kimg[b, n, 0], kimg[b, n, 1] = s1
+
+
+@njit(**_J)
+def _quadratic(cr, n, d, b):
+    """``1/2 sum_jl cr[n, j, q] d_j d_l`` with ``d_j^2`` for the diagonal
+    (``_quadratic_form`` of :mod:`~.enclosure`).
+    """
+    m = d.shape[1]
+    half = point(0.5)
+    acc = (0.0, 0.0)
+    for j in range(m):
+        dj = (d[b, j, 0], d[b, j, 1])
+        term = zmul(zmul((cr[n, j, j, 0], cr[n, j, j, 1]), sqr(dj)), half)
+        for k in range(j + 1, m):
+            dk = (d[b, k, 0], d[b, k, 1])
+            both = zadd((cr[n, j, k, 0], cr[n, j, k, 1]), (cr[n, k, j, 0], cr[n, k, j, 1]))
+            term = zadd(term, zmul(zmul(both, half), zmul(dj, dk)))
+        acc = zadd(acc, term)
+    return acc
+
+
+def _pairs(v) -> np.ndarray:
+    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
+
+
+def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, ch, cd_c,
+                    cj_c, ej_c, emat: np.ndarray) -> tuple[np.ndarray, ...]:
+    """One Krawczyk round of the affine enclosure for a chunk of b boxes: the image
+    (b, N), ``M = I - C(q) J`` (b, N, N) and ``C(q) D`` (b, N, m) as bounds arrays
+    (..., 2), from the interval arrays ``hs`` (the slope Hessian over the tube, (b, N,
+    V, V)), ``z`` (b, N), ``d = q - q_c`` (b, m), ``h_c``, ``ch`` (b, N), ``d_c``,
+    ``cd_c`` (b, N, m), ``cj_c`` (b, N, N), ``ej_c`` (b, N, N, m) and the float
+    matrices ``precond`` (b, N, N), ``wmat`` (b, V, m), ``emat`` (b, m, N, N).
+    """
+    nb, nn = hs.shape[0], hs.shape[1]
+    m = wmat.shape[-1]
+    nz = np.any((hs.lo != 0.0) | (hs.hi != 0.0), axis=0)                 # (N, V, V)
+    triples = np.ascontiguousarray(np.argwhere(nz), dtype=np.int64)      # sorted (n, a, c)
+    inner = np.any(nz[:, :nn, :nn], axis=0)
+    pairs = np.ascontiguousarray(np.argwhere(inner), dtype=np.int64)
+    col_a = np.ascontiguousarray(np.unique(triples[:, 1]), dtype=np.int64)
+    kimg = np.empty((nb, nn, 2))
+    mout = np.empty((nb, nn, nn, 2))
+    cdout = np.empty((nb, nn, m, 2))
+    _terms(_pairs(hs), triples, pairs, col_a, np.ascontiguousarray(precond, dtype=float),
+           np.ascontiguousarray(wmat, dtype=float), _pairs(z), _pairs(d), _pairs(h_c),
+           _pairs(d_c), _pairs(ch), _pairs(cd_c), _pairs(cj_c), _pairs(ej_c),
+           np.ascontiguousarray(emat, dtype=float), kimg, mout, cdout)
+    return kimg, mout, cdout
