@@ -1,6 +1,7 @@
-"""Compiled Krawczyk terms of the affine branch enclosure (numba): one round of
+"""Compiled Krawczyk operators (numba): one round of the affine branch enclosure of
 :func:`~cdpr_accuracy.certify.enclosure.enclose_branch` per box, from the slope
-Hessian over the tube to the Krawczyk image (docs/method.md §7.2-§7.5, §12).
+Hessian over the tube to the Krawczyk image (docs/method.md §7.2-§7.5, §12), and the
+point Krawczyk image of :func:`~cdpr_accuracy.certify.krawczyk.krawczyk_test` (§7.1).
 
 The same formulas as the numpy round (``_hessian_products``, ``_quadratic_form``,
 ``e_term`` and the image in :mod:`~.enclosure`), in the same association (``C H`` is
@@ -19,7 +20,7 @@ from numba import njit
 
 from .interval.pairs import neg, point, sqr, zadd, zmul, zsub
 
-__all__ = ["enclosure_terms"]
+__all__ = ["enclosure_terms", "point_krawczyk_image"]
 
 _J = {"cache": True, "error_model": "numpy"}
 
@@ -229,3 +230,46 @@ def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, c
            _pairs(d_c), _pairs(ch), _pairs(cd_c), _pairs(cj_c), _pairs(ej_c),
            np.ascontiguousarray(emat, dtype=float), kimg, mout, cdout)
     return kimg, mout, cdout
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _point_image(cmat, center, box, h_c, jac, jp_l0, dl0, jp_k, dk, kimg):
+    nb, nn = center.shape
+    npar = dl0.shape[1]
+    for b in range(nb):
+        for n in range(nn):
+            ch = (0.0, 0.0)
+            for k in range(nn):
+                ch = zadd(ch, zmul(point(cmat[b, n, k]), (h_c[b, k, 0], h_c[b, k, 1])))
+            cp = (0.0, 0.0)
+            for jp, dp in ((jp_l0, dl0), (jp_k, dk)):
+                for j in range(npar):
+                    cj = (0.0, 0.0)
+                    for k in range(nn):
+                        cj = zadd(cj, zmul(point(cmat[b, n, k]), (jp[b, k, j, 0], jp[b, k, j, 1])))
+                    cp = zadd(cp, zmul(cj, (dp[b, j, 0], dp[b, j, 1])))
+            acc = zsub(zsub(point(center[b, n]), ch), cp)
+            for a in range(nn):
+                cj = (0.0, 0.0)
+                for k in range(nn):
+                    cj = zadd(cj, zmul(point(cmat[b, n, k]), (jac[b, k, a, 0], jac[b, k, a, 1])))
+                mv = zsub((1.0, 1.0) if n == a else (0.0, 0.0), cj)
+                dy = zsub((box[b, a, 0], box[b, a, 1]), point(center[b, a]))
+                acc = zadd(acc, zmul(mv, dy))
+            kimg[b, n, 0], kimg[b, n, 1] = acc
+
+
+def point_krawczyk_image(precond: np.ndarray, center: np.ndarray, box, h_c, jac, jp_l0, dl0,
+                         jp_k, dk) -> np.ndarray:
+    """The point Krawczyk image (B, N, 2) ``c - C H(c, p_m) - (C J_L0) dL0 - (C J_kappa)
+    dkappa + (I - C J) (Y - c)`` of :func:`~.krawczyk.krawczyk_test`, with ``C J_p``
+    and ``C J`` formed before they meet an interval: float ``precond`` (B, N, N) and
+    centres (B, N), interval arrays ``box``, ``h_c`` (B, N), ``jac`` (B, N, N),
+    ``jp_l0``, ``jp_k`` (B, N, n) and the parameter offsets ``dl0`` (m), ``dk`` (1/Pa)
+    (B, n).
+    """
+    kimg = np.empty(box.shape + (2,))
+    _point_image(np.ascontiguousarray(precond, dtype=float),
+                 np.ascontiguousarray(center, dtype=float), _pairs(box), _pairs(h_c),
+                 _pairs(jac), _pairs(jp_l0), _pairs(dl0), _pairs(jp_k), _pairs(dk), kimg)
+    return kimg

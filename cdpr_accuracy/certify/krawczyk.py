@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled_enclosure import point_krawczyk_image
 from .interval import IntervalArray as IA
 from .interval import concatenate
 from .interval_residual import IntervalResidual
@@ -64,13 +65,19 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     # J_p over the whole box (contains J_p(c, P)); J over the box
     jp_l0, jp_k = ev.jac_l0[batch:], ev.jac_k[batch:]
     jac = ev.jac[batch:]
-    eye = np.broadcast_to(np.eye(size), precond.shape)
-    m = eye - precond @ jac                                       # (B, N, N)
-    ch = (precond @ h_c[..., None])[..., 0]
-    cp = ((precond @ jp_l0) @ (l0 - l0_m)[..., None]
-          + (precond @ jp_k) @ (kappa - kappa_m)[..., None])
-    dy = (box - center)[..., None]
-    kimg = center - ch - cp[..., 0] + (m @ dy)[..., 0]
+    if ires.compiled:
+        img = point_krawczyk_image(precond, center, box, h_c, jac, jp_l0, l0 - l0_m, jp_k,
+                                   kappa - kappa_m)
+        kimg = IA.from_bounds(np.ascontiguousarray(img[..., 0]),
+                              np.ascontiguousarray(img[..., 1]))
+    else:
+        eye = np.broadcast_to(np.eye(size), precond.shape)
+        m = eye - precond @ jac                                   # (B, N, N)
+        ch = (precond @ h_c[..., None])[..., 0]
+        cp = ((precond @ jp_l0) @ (l0 - l0_m)[..., None]
+              + (precond @ jp_k) @ (kappa - kappa_m)[..., None])
+        dy = (box - center)[..., None]
+        kimg = center - ch - cp[..., 0] + (m @ dy)[..., 0]
     ok = (box.lo < kimg.lo) & (kimg.hi < box.hi)
     ok = np.all(ok, axis=1) & ~np.any(kimg.is_nan(), axis=1)
     return KrawczykResult(ok, kimg, box)

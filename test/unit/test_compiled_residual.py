@@ -203,3 +203,45 @@ def test_compiled_residual_contains_arb_values_in_every_rounding_mode(name, mode
                         checked_j += 1
     assert checked_h == 6 * 3 * ires.size
     assert checked_j == 3 * ires.size * (ires.size + 2 * robot.n_cables)
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_point_krawczyk_matches_the_numpy_operator(name, mode):
+    """The point Krawczyk test (krawczyk_test) with the compiled residual and image against
+    the numpy ones, on boxes of radius 1e-12 to 1e-2 around the nominal solution and
+    parameter boxes from points to +-1 %: the same boxes proven, the images overlapping
+    and of the same width up to rounding."""
+    from cdpr_accuracy.certify.krawczyk import krawczyk_test, preconditioners
+    from cdpr_accuracy.kinematics.residual import Residual
+
+    robot, nom = _setup(name)
+    radii = np.array([1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2])
+    batch = len(radii) * 3
+    rel = np.repeat(radii, 3)
+    prel = np.tile([0.0, 1e-9, 1e-2], len(radii))
+    c = np.repeat(nom.y[None], batch, 0)
+    r = rel[:, None] * (1 + np.abs(c))
+    box = IA(c - r, c + r)
+    l0c = np.repeat(nom.lengths[None], batch, 0)
+    e0 = np.repeat(robot.young_moduli[None], batch, 0)
+    l0 = IA(l0c * (1 - prel[:, None]), l0c * (1 + prel[:, None]))
+    e = IA(e0 * (1 - prel[:, None]), e0 * (1 + prel[:, None]))
+    precond, good = preconditioners(Residual(robot).evaluate(c, l0c, e0).jac)
+    assert good.all()
+    with rounding(mode):
+        got = krawczyk_test(IntervalResidual(robot, compiled=True), box, c, l0, e, precond)
+        ref = krawczyk_test(IntervalResidual(robot, compiled=False), box, c, l0, e, precond)
+    np.testing.assert_array_equal(got.ok, ref.ok)
+    # point parameters and boxes of 1e-10 to 1e-6 are proven; +-1 % of the parameters moves the
+    # solution out of the small boxes
+    assert got.ok[[3, 6, 9]].all() and not got.ok[[2, 5, 8]].any()
+    fin = np.isfinite(ref.image.lo) & np.isfinite(ref.image.hi)
+    assert np.all((got.image.lo <= ref.image.hi) & (ref.image.lo <= got.image.hi))
+    wg, wr = (got.image.hi - got.image.lo)[fin], (ref.image.hi - ref.image.lo)[fin]
+    scale = np.maximum(np.abs(ref.image.lo), np.abs(ref.image.hi))[fin]
+    # never wider (tighter by up to ~1e-13 on the tiny boxes: the numpy operator's
+    # midpoint-radius products add an a-priori rounding bound)
+    assert np.all(wg <= wr * (1 + 1e-6) + 1e-14 * scale + 1e-300)
+    assert np.all(wg >= 0.5 * wr - 1e-12 * scale)
+    assert fin.sum() > batch
