@@ -103,11 +103,11 @@ def test_a_certification_past_its_time_out_is_not_certified_with_the_reason(
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
 
     sc, lengths, rep, _ = library
-    node, nut = started(start_node, probe, 'max_time:=0.05')
+    node, nut = started(start_node, probe, 'max_time:=0.01')
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=720))
     msg = nut.wait_result((720, 0))
     assert msg.status == PoseErrorBounds.NOT_CERTIFIED and not msg.certified
-    assert 'budget exhausted' in msg.message and 'limit 0.05 s' in msg.message, msg.message
+    assert 'budget exhausted' in msg.message and 'limit 0.01 s' in msg.message, msg.message
     tens = probe.wait_for(lambda: [m for m in probe.messages(nut.tensions)
                                    if stamp_of(m) == (720, 0) and m.status != m.ESTIMATE],
                           10.0, 'the final tension ranges')

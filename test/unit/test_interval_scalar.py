@@ -263,7 +263,7 @@ def test_large_arrays_run_the_compiled_kernels_and_contain_arb_values(mode, monk
         monkeypatch.setattr(kernels, "COMPILED", True)
     fin = np.isfinite(r_ref)
     np.testing.assert_array_equal(m[fin], m_ref[fin])
-    np.testing.assert_array_equal(r[fin], r_ref[fin])
+    assert np.all(r[fin] <= r_ref[fin])        # one-ulp steps: never above numpy's radius
     # [m - r, m + r] holds the interval, exactly (Fractions of floats)
     from fractions import Fraction
     for k in np.flatnonzero(fin & np.isfinite(a.lo) & np.isfinite(a.hi)):

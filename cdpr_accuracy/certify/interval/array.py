@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import COMPILED, add_bounds, div_bounds, mid_rad_bounds, mul_bounds, sub_bounds
+from . import kernels
+from .kernels import add_bounds, div_bounds, mid_rad_bounds, mul_bounds, sub_bounds
 from .linalg import matmul_intervals
 from .points import point_bounds
 from .rounding import MAX_FLOAT, NEXTAFTER_MAX_SIZE, quiet, rd, ru, sum_error_factor
@@ -400,7 +401,7 @@ class IntervalArray:
         """``(mid(), rad())`` at once (one pass through compiled code for large arrays,
         the same values).
         """
-        if COMPILED and self.lo.size > NEXTAFTER_MAX_SIZE:
+        if kernels.COMPILED and self.lo.size > NEXTAFTER_MAX_SIZE:
             return mid_rad_bounds(self.lo, self.hi)
         m = self.mid()
         r = np.maximum(ru(m - self.lo), ru(self.hi - m))
