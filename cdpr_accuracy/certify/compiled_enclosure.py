@@ -102,30 +102,18 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
         for n in range(nn):
             v = (h_c[b, n, 0], h_c[b, n, 1])
             w = (ch[b, n, 0], ch[b, n, 1])
-            s1 = (0.0, 0.0)
-            s2 = (0.0, 0.0)
-            for q in range(m):
-                dl = (d[b, q, 0], d[b, q, 1])
-                s1 = zadd(s1, zmul((d_c[b, n, q, 0], d_c[b, n, q, 1]), dl))
-                s2 = zadd(s2, zmul((cd_c[b, n, q, 0], cd_c[b, n, q, 1]), dl))
+            s1 = _dot_d(d_c[b, n], d, b)
+            s2 = _dot_d(cd_c[b, n], d, b)
             g0[n, 0], g0[n, 1] = zadd(zadd(v, s1), _quadratic(rr, n, d, b))
             cg[n, 0], cg[n, 1] = zadd(zadd(w, s2), _quadratic(cr, n, d, b))
+        g0c = g0.reshape(nn, 1, 2)
         for n in range(nn):
-            e = (0.0, 0.0)
-            for q in range(m):
-                pr = (0.0, 0.0)
-                for k in range(nn):
-                    pr = zadd(pr, zmul(point(emat[b, q, n, k]), (g0[k, 0], g0[k, 1])))
-                e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
-            cg[n, 0], cg[n, 1] = zadd((cg[n, 0], cg[n, 1]), e)
+            cg[n, 0], cg[n, 1] = zadd((cg[n, 0], cg[n, 1]), _e_term(emat, b, n, g0c, 0, d))
         # J(w) - J_c = sum_l (H W)_l d_l + H z; C(q) J and M = I - C(q) J
         for n in range(nn):
             for a in range(nn):
-                s1 = (0.0, 0.0)
-                for q in range(m):
-                    s1 = zadd(s1, zmul((hw[n, a, q, 0], hw[n, a, q, 1]),
-                                       (d[b, q, 0], d[b, q, 1])))
-                djb[n, a, 0], djb[n, a, 1] = zadd(s1, (hz[n, a, 0], hz[n, a, 1]))
+                djb[n, a, 0], djb[n, a, 1] = zadd(_dot_d(hw[n, a], d, b),
+                                                  (hz[n, a, 0], hz[n, a, 1]))
         for n in range(nn):
             for a in range(nn):
                 s1 = (0.0, 0.0)
@@ -135,24 +123,14 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
                     s1 = zadd(s1, zmul(f, (d[b, q, 0], d[b, q, 1])))
                 v = zadd(zadd((cj_c[b, n, a, 0], cj_c[b, n, a, 1]), s1),
                          (chz[n, a, 0], chz[n, a, 1]))
-                e = (0.0, 0.0)
-                for q in range(m):
-                    pr = (0.0, 0.0)
-                    for k in range(nn):
-                        pr = zadd(pr, zmul(point(emat[b, q, n, k]), (djb[k, a, 0], djb[k, a, 1])))
-                    e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
-                cj = zadd(v, e)
+                cj = zadd(v, _e_term(emat, b, n, djb, a, d))
                 mv = zsub((1.0, 1.0) if n == a else (0.0, 0.0), cj)
                 mout[b, n, a, 0], mout[b, n, a, 1] = mv
         # D over the box and C(q) D
         for n in range(nn):
             for j in range(m):
-                s1 = (0.0, 0.0)
-                s2 = (0.0, 0.0)
-                for q in range(m):
-                    dl = (d[b, q, 0], d[b, q, 1])
-                    s1 = zadd(s1, zmul((rr[n, j, q, 0], rr[n, j, q, 1]), dl))
-                    s2 = zadd(s2, zmul((cr[n, j, q, 0], cr[n, j, q, 1]), dl))
+                s1 = _dot_d(rr[n, j], d, b)
+                s2 = _dot_d(cr[n, j], d, b)
                 s3 = (0.0, 0.0)
                 s4 = (0.0, 0.0)
                 for a in range(nn):
@@ -165,15 +143,8 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
                     zadd((cd_c[b, n, j, 0], cd_c[b, n, j, 1]), s2), s4)
         for n in range(nn):
             for j in range(m):
-                e = (0.0, 0.0)
-                for q in range(m):
-                    pr = (0.0, 0.0)
-                    for k in range(nn):
-                        pr = zadd(pr, zmul(point(emat[b, q, n, k]),
-                                           (dbox[k, j, 0], dbox[k, j, 1])))
-                    e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
                 cdout[b, n, j, 0], cdout[b, n, j, 1] = zadd(
-                    (cdout[b, n, j, 0], cdout[b, n, j, 1]), e)
+                    (cdout[b, n, j, 0], cdout[b, n, j, 1]), _e_term(emat, b, n, dbox, j, d))
         # the Krawczyk image -cg + M z
         for n in range(nn):
             s1 = neg((cg[n, 0], cg[n, 1]))
@@ -181,6 +152,31 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
                 s1 = zadd(s1, zmul((mout[b, n, a, 0], mout[b, n, a, 1]),
                                    (z[b, a, 0], z[b, a, 1])))
             kimg[b, n, 0], kimg[b, n, 1] = s1
+
+
+@njit(**_J)
+def _dot_d(row, d, b):
+    """``sum_q row[q] d_q`` for bounds ``row`` (m, 2) and the offsets ``d[b]``."""
+    acc = (0.0, 0.0)
+    for q in range(row.shape[0]):
+        acc = zadd(acc, zmul((row[q, 0], row[q, 1]), (d[b, q, 0], d[b, q, 1])))
+    return acc
+
+
+@njit(**_J)
+def _e_term(emat, b, n, x, col, d):
+    """Row ``n``, column ``col`` of ``sum_q (E_q x) d_q`` (``E_q = emat[b, q]`` float
+    (N, N), ``x`` (N, C, 2) bounds, ``d`` the parameter offsets): ``E_q x`` is formed
+    before it meets ``d_q``, as in the numpy ``e_term``.
+    """
+    nn = x.shape[0]
+    e = (0.0, 0.0)
+    for q in range(emat.shape[1]):
+        pr = (0.0, 0.0)
+        for k in range(nn):
+            pr = zadd(pr, zmul(point(emat[b, q, n, k]), (x[k, col, 0], x[k, col, 1])))
+        e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
+    return e
 
 
 @njit(**_J)
