@@ -5,7 +5,7 @@ numba compiles a kernel on its first call and caches the machine code on disk: n
 the module when that directory is writable, else in the user cache directory
 (``$NUMBA_CACHE_DIR``, default ``~/.cache/numba``). :func:`warm_kernels` calls every
 entry point with the argument types of the analyses on a tiny robot, so that the cost
-(about 40 s to compile, 1 s to load from the cache) is paid before the first real
+(about 50 s to compile, 1 s to load from the cache) is paid before the first real
 sample: by ``make bootstrap``, ``cdpr-accuracy warmup`` and the node before it reports
 ready.
 """
