@@ -29,6 +29,9 @@ __all__ = ["KrawczykResult", "krawczyk_test", "END_RADIUS", "preconditioners"]
 # Radius (relative to 1 + |y|) of the proven end boxes of the continuation steps: the
 # step-1 solution of a code is the unique one in that box around its float value.
 END_RADIUS = 1e-9
+# robots with at most this many unknowns form the image in the compiled kernel
+# (compiled_enclosure.point_krawczyk_image); larger ones keep the BLAS products
+COMPILED_IMAGE_MAX_UNKNOWNS = 16
 
 
 @dataclass
@@ -65,7 +68,7 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     # J_p over the whole box (contains J_p(c, P)); J over the box
     jp_l0, jp_k = ev.jac_l0[batch:], ev.jac_k[batch:]
     jac = ev.jac[batch:]
-    if ires.compiled:
+    if ires.compiled and size <= COMPILED_IMAGE_MAX_UNKNOWNS:
         img = point_krawczyk_image(precond, center, box, h_c, jac, jp_l0, l0 - l0_m, jp_k,
                                    kappa - kappa_m)
         kimg = IA.from_bounds(np.ascontiguousarray(img[..., 0]),

@@ -207,13 +207,17 @@ def test_compiled_residual_contains_arb_values_in_every_rounding_mode(name, mode
 
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", ROBOTS)
-def test_compiled_point_krawczyk_matches_the_numpy_operator(name, mode):
+def test_compiled_point_krawczyk_matches_the_numpy_operator(name, mode, monkeypatch):
     """The point Krawczyk test (krawczyk_test) with the compiled residual and image against
     the numpy ones, on boxes of radius 1e-12 to 1e-2 around the nominal solution and
     parameter boxes from points to +-1 %: the same boxes proven, the images overlapping
     and of the same width up to rounding."""
+    from cdpr_accuracy.certify import krawczyk
     from cdpr_accuracy.certify.krawczyk import krawczyk_test, preconditioners
     from cdpr_accuracy.kinematics.residual import Residual
+
+    # the compiled image for every robot here (the analyses use it up to 16 unknowns)
+    monkeypatch.setattr(krawczyk, "COMPILED_IMAGE_MAX_UNKNOWNS", 64)
 
     robot, nom = _setup(name)
     radii = np.array([1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2])
