@@ -261,10 +261,6 @@ def cache_directories() -> set[str]:
     return {str(_batch._cache._cache_path)} | compiled.cache_directories()
 
 
-def _stack(v) -> np.ndarray:
-    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
-
-
 def cable_with_partials(fx, fz, l0, e, area, w, partials: bool = True) -> np.ndarray:
     """Bounds (B, n, N_PARTS, 2) (or N_NATURAL without ``partials``) of the interval
     cable over boxes ``fx, fz, l0, e`` (IntervalArrays (B, n)) with ``area``, ``w``
@@ -272,6 +268,6 @@ def cable_with_partials(fx, fz, l0, e, area, w, partials: bool = True) -> np.nda
     """
     bsz, n = fx.shape
     out = np.empty((bsz, n, N_PARTS if partials else N_NATURAL, 2))
-    _batch(_stack(fx), _stack(fz), _stack(l0), _stack(e), _stack(area), _stack(w),
+    _batch(fx.pairs(), fz.pairs(), l0.pairs(), e.pairs(), area.pairs(), w.pairs(),
            partials, out)
     return out

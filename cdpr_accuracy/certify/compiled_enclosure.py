@@ -198,10 +198,6 @@ def _quadratic(cr, n, d, b):
     return acc
 
 
-def _pairs(v) -> np.ndarray:
-    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
-
-
 def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, ch, cd_c,
                     cj_c, ej_c, emat: np.ndarray) -> tuple[np.ndarray, ...]:
     """One Krawczyk round of the affine enclosure for a chunk of b boxes: the image
@@ -221,9 +217,9 @@ def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, c
     kimg = np.empty((nb, nn, 2))
     mout = np.empty((nb, nn, nn, 2))
     cdout = np.empty((nb, nn, m, 2))
-    _terms(_pairs(hs), triples, pairs, col_a, np.ascontiguousarray(precond, dtype=float),
-           np.ascontiguousarray(wmat, dtype=float), _pairs(z), _pairs(d), _pairs(h_c),
-           _pairs(d_c), _pairs(ch), _pairs(cd_c), _pairs(cj_c), _pairs(ej_c),
+    _terms(hs.pairs(), triples, pairs, col_a, np.ascontiguousarray(precond, dtype=float),
+           np.ascontiguousarray(wmat, dtype=float), z.pairs(), d.pairs(), h_c.pairs(),
+           d_c.pairs(), ch.pairs(), cd_c.pairs(), cj_c.pairs(), ej_c.pairs(),
            np.ascontiguousarray(emat, dtype=float), kimg, mout, cdout)
     return kimg, mout, cdout
 
@@ -266,6 +262,6 @@ def point_krawczyk_image(precond: np.ndarray, center: np.ndarray, box, h_c, jac,
     """
     kimg = np.empty(box.shape + (2,))
     _point_image(np.ascontiguousarray(precond, dtype=float),
-                 np.ascontiguousarray(center, dtype=float), _pairs(box), _pairs(h_c),
-                 _pairs(jac), _pairs(jp_l0), _pairs(dl0), _pairs(jp_k), _pairs(dk), kimg)
+                 np.ascontiguousarray(center, dtype=float), box.pairs(), h_c.pairs(),
+                 jac.pairs(), jp_l0.pairs(), dl0.pairs(), jp_k.pairs(), dk.pairs(), kimg)
     return kimg

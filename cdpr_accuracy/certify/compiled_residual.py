@@ -5,7 +5,8 @@ enclosures of ``H`` and its Jacobians per box, in the scalar interval arithmetic
 The formulas are those of the numpy reference (the interval Rodrigues series, the
 vertex rule of the horizontal cable direction, the cable enclosures of
 :mod:`~.compiled_cable`, the same assembly of the Jacobian); two things differ, both
-valid in every rounding mode and never wider:
+valid in every rounding mode and never wider beyond rounding (the tests allow 1e-6 of
+the width):
 
 - a product with an exact zero interval is the exact zero, and adding an exact zero
   returns the other operand (the exact results), so a planar robot's out-of-plane
@@ -139,6 +140,21 @@ def _series_matrix(k, k2, ca, cb, out):
 
 
 @njit(**_J)
+def spatial_pose(y, pose_cols, pose_sign, planar, sp):
+    """The spatial pose (6, 2) (position, rotation vector) of the pose box at the head
+    of ``y`` (dof or more, 2): a planar pose's columns and signs placed, zeros elsewhere.
+    """
+    sp[:] = 0.0
+    if planar:
+        for j in range(3):
+            v = (y[j, 0], y[j, 1])
+            _set(sp, pose_cols[j], v if pose_sign[j] > 0 else _neg(v))
+    else:
+        for j in range(6):
+            _set(sp, j, (y[j, 0], y[j, 1]))
+
+
+@njit(**_J)
 def rotation(sp, table, dens, coeffs, k, k2, rot):
     """The rotation of the spatial pose ``sp`` (6, 2): Rodrigues coefficients (3, 2),
     ``[r]x``, ``[r]x^2`` and ``R`` (3, 3, 2) into the given arrays.
@@ -232,15 +248,7 @@ def _evaluate(y, l0, e, anchors, attachments, area, weight, mass_g, pose_cols, p
     df_dpose = np.empty((3, 6, 2))
     cab = np.empty((N_PARTS, 2))
     for b in range(batch):
-        sp[:] = 0.0
-        if planar:
-            for j in range(3):
-                c = pose_cols[j]
-                v = (y[b, j, 0], y[b, j, 1])
-                _set(sp, c, v if pose_sign[j] > 0 else _neg(v))
-        else:
-            for j in range(6):
-                _set(sp, j, (y[b, j, 0], y[b, j, 1]))
+        spatial_pose(y[b], pose_cols, pose_sign, planar, sp)
         rotation(sp, table, dens, coeffs, k, k2, rot)
         if jacobian:
             _series_matrix(k, k2, _get(coeffs, 1), _get(coeffs, 2), jlm)
@@ -368,13 +376,7 @@ def _rotated(pose, attachments, pose_cols, pose_sign, planar, table, dens, sp, c
     batch, n = pose.shape[0], attachments.shape[0]
     rot = np.empty((3, 3, 2))
     for b in range(batch):
-        if planar:
-            for j in range(3):
-                v = (pose[b, j, 0], pose[b, j, 1])
-                _set(sp[b], pose_cols[j], v if pose_sign[j] > 0 else _neg(v))
-        else:
-            for j in range(6):
-                _set(sp[b], j, (pose[b, j, 0], pose[b, j, 1]))
+        spatial_pose(pose[b], pose_cols, pose_sign, planar, sp[b])
         rotation(sp[b], table, dens, coeffs[b], k[b], k2[b], rot)
         for i in range(n):
             rotate(rot, attachments[i], rb[b, i])

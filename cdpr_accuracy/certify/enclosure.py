@@ -311,8 +311,8 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
             out = compiled_enclosure.enclosure_terms(
                 hs, precond[rows], wmat[rows], z, dq[rows], h_c[rows], d_c[rows], ch[rows],
                 cd_c[rows], cj_c[rows], ej_c[rows], emat[rows])
-            return tuple(IA.from_bounds(np.ascontiguousarray(v[..., 0]),
-                                        np.ascontiguousarray(v[..., 1])) for v in out)
+            kimg, m, cd = (IA.from_pairs(v) for v in out)
+            return kimg, m, cd
         nb, nn, nv, _ = hs.shape
         chw, cr, hw, rr, hz, chz = _hessian_products(hs, precond[rows], wmat[rows], z,
                                                       size)

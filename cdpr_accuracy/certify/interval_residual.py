@@ -20,7 +20,7 @@ from ..kinematics.residual import PLANAR_EQ_ROWS, PLANAR_POSE_COLS, PLANAR_POSE_
 from ..model.robot import RobotModel
 from . import compiled_residual
 from .interval import IntervalArray as IA
-from .interval import concatenate
+from .interval import concatenate, round_down, round_up
 from .interval_cable import PI, interval_cable, interval_cable_with_partials
 
 __all__ = ["IntervalResidual", "IntervalResidualEval", "force_coordinates",
@@ -58,8 +58,6 @@ def _rodrigues_coefficients(u: IA) -> IA:
         rem = np.stack([umax[..., 0] ** terms / factorial(2 * terms + j) for j in dens], -1)
     rem = rem * (1 + 1e-12) + 1e-300
     bad = ~(umax <= 10.0)
-    from .interval import round_down, round_up
-
     lo, hi = round_down(acc.lo - rem), round_up(acc.hi + rem)      # outward: the sum rounds
     return IA(np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi))
 
@@ -99,11 +97,6 @@ def small_matmul(a: IA, b: IA) -> IA:
         shape = np.broadcast_shapes(a.shape[:-1] + (1,), b.shape[:-2] + (1, b.shape[-1]))
         return IA(np.zeros(shape))
     return acc
-
-
-def _bounds(v: IA) -> np.ndarray:
-    """Bounds of ``v`` as one C-contiguous array (..., 2)."""
-    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
 
 
 def _from(b: np.ndarray) -> IA:
@@ -199,8 +192,6 @@ class IntervalResidual:
         if rad is None or not np.any(rad):
             self.attachments = _pt(robot.attachments)
         else:                      # boxes holding the exact attachment points
-            from .interval import round_down, round_up
-
             b = np.asarray(robot.attachments, dtype=float)
             self.attachments = IA(round_down(b - rad), round_up(b + rad))
         self._kernel_geometry: tuple | None = None
@@ -215,8 +206,8 @@ class IntervalResidual:
             table, dens = compiled_residual.rodrigues_table()
             planar = bool(self.robot.planar)
             self._kernel_geometry = (
-                _bounds(self.anchors), _bounds(self.attachments), _bounds(self.area),
-                _bounds(self.weight), _bounds(self.mass_g),
+                self.anchors.pairs(), self.attachments.pairs(), self.area.pairs(),
+                self.weight.pairs(), self.mass_g.pairs(),
                 np.ascontiguousarray(PLANAR_POSE_COLS if planar else np.arange(6),
                                      dtype=np.int64),
                 np.ascontiguousarray(PLANAR_POSE_SIGN if planar else np.ones(6),
@@ -239,9 +230,9 @@ class IntervalResidual:
     def rotated_attachments(self, pose: IA) -> tuple[IA, IA, IA, IA, IA]:
         """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3)."""
         if self.compiled:
-            out = compiled_residual.rotated_bounds(self.kernel_geometry(), _bounds(pose))
-            return tuple(IA.from_bounds(np.ascontiguousarray(v[..., 0]),
-                                        np.ascontiguousarray(v[..., 1])) for v in out)
+            out = compiled_residual.rotated_bounds(self.kernel_geometry(), pose.pairs())
+            sp, coeffs, k, k2, rb = (IA.from_pairs(v) for v in out)
+            return sp, coeffs, k, k2, rb
         sp = self._spatial_pose(pose)
         r = sp[:, 3:6]
         coeffs = _rodrigues_coefficients(r.sqr().sum(axis=-1))          # (B, 3)
@@ -262,8 +253,8 @@ class IntervalResidual:
                            ) -> IntervalResidualEval:
         shape = (y.shape[0], self.n)
         h, jac, jl0, je, jk = compiled_residual.evaluate_bounds(
-            self.kernel_geometry(), _bounds(y), _bounds(l0.broadcast_to(shape)),
-            _bounds(e.broadcast_to(shape)), jacobian)
+            self.kernel_geometry(), y.pairs(), l0.broadcast_to(shape).pairs(),
+            e.broadcast_to(shape).pairs(), jacobian)
         return IntervalResidualEval(_from(h), _from(jac) if jacobian else None, _from(jl0),
                                     _from(je), _from(jk))
 

@@ -71,8 +71,7 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     if ires.compiled and size <= COMPILED_IMAGE_MAX_UNKNOWNS:
         img = point_krawczyk_image(precond, center, box, h_c, jac, jp_l0, l0 - l0_m, jp_k,
                                    kappa - kappa_m)
-        kimg = IA.from_bounds(np.ascontiguousarray(img[..., 0]),
-                              np.ascontiguousarray(img[..., 1]))
+        kimg = IA.from_pairs(img)
     else:
         eye = np.broadcast_to(np.eye(size), precond.shape)
         m = eye - precond @ jac                                   # (B, N, N)

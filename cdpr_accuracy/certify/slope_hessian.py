@@ -177,11 +177,6 @@ class _CompiledDirect:
     dof: int
 
 
-def _bounds(v: IA, shape: tuple[int, ...]) -> np.ndarray:
-    v = v.broadcast_to(shape)
-    return np.ascontiguousarray(np.stack([v.lo, v.hi], axis=-1), dtype=np.float64)
-
-
 def _compiled_cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0: IA,
                           e: IA, qvars: list[tuple[str, int]], dof: int,
                           tau: np.ndarray | None) -> _CompiledDirect:
@@ -192,9 +187,8 @@ def _compiled_cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t
     col_k = np.array([qcol.get(("E", c), -1) for c in range(n)], dtype=np.int64)
     shape = (hb.batch, n)
     direct = compiled_hessian.cable_block(
-        _bounds(fx, shape), _bounds(t, shape), _bounds(l0, shape), _bounds(e, shape),
-        _bounds(ires.area, (n,)), _bounds(ires.weight, (n,)), col_l, col_k, dof, tau,
-        hb.lo, hb.hi)
+        *(v.broadcast_to(shape).pairs() for v in (fx, t, l0, e)), ires.area.pairs(),
+        ires.weight.pairs(), col_l, col_k, dof, tau, hb.lo, hb.hi)
     return _CompiledDirect(direct, col_l, dof)
 
 

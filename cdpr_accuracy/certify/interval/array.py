@@ -149,6 +149,19 @@ class IntervalArray:
         obj._set(lo_, h)
         return obj
 
+    @classmethod
+    def from_pairs(cls, b: np.ndarray) -> IntervalArray:
+        """The interval array of bounds ``b`` (..., 2) (the layout of the compiled
+        kernels: lower, upper on the last axis); trusted, as :meth:`from_bounds`.
+        """
+        return cls.from_bounds(np.ascontiguousarray(b[..., 0]), np.ascontiguousarray(b[..., 1]))
+
+    def pairs(self) -> np.ndarray:
+        """The bounds as one C-contiguous float64 array (..., 2) (lower, upper on the last
+        axis: the layout of the compiled kernels).
+        """
+        return np.ascontiguousarray(np.stack([self.lo, self.hi], axis=-1), dtype=np.float64)
+
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("IntervalArray is immutable")
 

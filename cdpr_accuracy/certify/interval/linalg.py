@@ -16,12 +16,12 @@ array module can use this one for ``@`` without an import cycle.
 from __future__ import annotations
 
 import math
-import os
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
+from . import kernels
 from .pairs import zadd, zmul
 from .rounding import ETA, midrad_constants, quiet, rd, ru
 
@@ -235,12 +235,6 @@ def _matmul_compiled(a: IntervalArray, b: IntervalArray) -> IntervalArray:
     return type(a).from_bounds(lo, hi)
 
 
-#: ``"auto"`` multiplies two interval operands with the compiled product unless
-#: ``CDPR_ACCURACY_KERNELS=numpy`` (with a point operand, BLAS with the a-priori bound
-#: is faster for all but the smallest products)
-COMPILED = os.environ.get("CDPR_ACCURACY_KERNELS", "compiled").strip().lower() != "numpy"
-
-
 def _round_to_nearest() -> bool:
     """True if the FPU currently rounds to nearest (probed with float additions below
     and above half an ulp of 1, on both signs) and keeps subnormal numbers (no
@@ -266,7 +260,9 @@ def matmul_intervals(A: IntervalArray, B: IntervalArray, method: str = "auto"
         if point:
             method = "midrad-blas" if _round_to_nearest() else "midrad"
         else:
-            method = "compiled" if COMPILED else "loop"
+            # a point operand: BLAS with the a-priori bound is faster for all but the
+            # smallest products; two intervals: the compiled loop unless disabled
+            method = "compiled" if kernels.COMPILED else "loop"
     if method == "compiled":
         return _matmul_compiled(A, B)
     if method == "loop":
