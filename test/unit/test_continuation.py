@@ -167,13 +167,15 @@ def test_continuation_stops_at_its_deadline(published):
 
 def test_step1_has_a_time_budget(published):
     """A valid but far-off sample (cable 1 at 1.5 times its length: near slack) whose
-    walk cannot finish: with a small budget the analysis ends failed, saying why."""
+    walk cannot finish: with a small budget the analysis ends failed, saying why. (Its
+    walk and continuation certificates take about 2.2 s unbounded, the float walk alone
+    about 0.05 s: 0.2 s cuts the certificates on any machine speed of the CI's range.)"""
     from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy.uncertainty.verify import Budget
 
     sc, ik = published
     lengths = ik.lengths.copy()
     lengths[0] *= 1.5
-    rep = analyze(sc.robot, sc.uncertainty, lengths=lengths, budget=Budget(max_time=0.5))
+    rep = analyze(sc.robot, sc.uncertainty, lengths=lengths, budget=Budget(max_time=0.2))
     assert not rep.success and rep.status == "failed"
     assert "time budget exhausted" in rep.message
