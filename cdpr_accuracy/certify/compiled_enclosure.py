@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .interval.pairs import neg, point, sqr, zadd, zmul, zsub
+from .interval.pairs import neg, pmul, point, sqr, zadd, zmul, zsub
 
 __all__ = ["enclosure_terms", "point_krawczyk_image"]
 
@@ -65,27 +65,27 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
             n, a, c = triples[t, 0], triples[t, 1], triples[t, 2]
             h = (hs[b, n, a, c, 0], hs[b, n, a, c, 1])
             for q in range(m):
-                _acc3(hw, n, a, q, zmul(h, point(wmat[b, c, q])))
+                _acc3(hw, n, a, q, pmul(wmat[b, c, q], h))
         # C (H W) over the (k, a) of the pattern; W' (H W); W' C H W
         for t in range(nt):
             k, a = triples[t, 0], triples[t, 1]
             if t > 0 and triples[t - 1, 0] == k and triples[t - 1, 1] == a:
                 continue                                  # (k, a) seen (sorted triples)
             for n in range(nn):
-                cnk = point(cmat[b, n, k])
+                cnk = cmat[b, n, k]
                 for q in range(m):
-                    _acc3(chw, n, a, q, zmul(cnk, (hw[k, a, q, 0], hw[k, a, q, 1])))
+                    _acc3(chw, n, a, q, pmul(cnk, (hw[k, a, q, 0], hw[k, a, q, 1])))
             for j in range(m):
-                waj = point(wmat[b, a, j])
+                waj = wmat[b, a, j]
                 for q in range(m):
-                    _acc3(rr, k, j, q, zmul(waj, (hw[k, a, q, 0], hw[k, a, q, 1])))
+                    _acc3(rr, k, j, q, pmul(waj, (hw[k, a, q, 0], hw[k, a, q, 1])))
         for ia in range(na):
             a = col_a[ia]
             for j in range(m):
-                waj = point(wmat[b, a, j])
+                waj = wmat[b, a, j]
                 for n in range(nn):
                     for q in range(m):
-                        _acc3(cr, n, j, q, zmul(waj, (chw[n, a, q, 0], chw[n, a, q, 1])))
+                        _acc3(cr, n, j, q, pmul(waj, (chw[n, a, q, 0], chw[n, a, q, 1])))
         # sum_c H[n, a, c] z_c and sum_c (C H)[n, a, c] z_c over the pairs a, c < N
         for p in range(npair):
             a, c = pairs[p, 0], pairs[p, 1]
@@ -93,8 +93,7 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
             for n in range(nn):
                 acc = (0.0, 0.0)
                 for k in range(nn):
-                    acc = zadd(acc, zmul(point(cmat[b, n, k]),
-                                         (hs[b, k, a, c, 0], hs[b, k, a, c, 1])))
+                    acc = zadd(acc, pmul(cmat[b, n, k], (hs[b, k, a, c, 0], hs[b, k, a, c, 1])))
                 chp[n, 0], chp[n, 1] = acc
                 _acc2(hz, n, a, zmul((hs[b, n, a, c, 0], hs[b, n, a, c, 1]), zc))
                 _acc2(chz, n, a, zmul(acc, zc))
@@ -174,7 +173,7 @@ def _e_term(emat, b, n, x, col, d):
     for q in range(emat.shape[1]):
         pr = (0.0, 0.0)
         for k in range(nn):
-            pr = zadd(pr, zmul(point(emat[b, q, n, k]), (x[k, col, 0], x[k, col, 1])))
+            pr = zadd(pr, pmul(emat[b, q, n, k], (x[k, col, 0], x[k, col, 1])))
         e = zadd(e, zmul(pr, (d[b, q, 0], d[b, q, 1])))
     return e
 
@@ -232,19 +231,19 @@ def _point_image(cmat, center, box, h_c, jac, jp_l0, dl0, jp_k, dk, kimg):
         for n in range(nn):
             ch = (0.0, 0.0)
             for k in range(nn):
-                ch = zadd(ch, zmul(point(cmat[b, n, k]), (h_c[b, k, 0], h_c[b, k, 1])))
+                ch = zadd(ch, pmul(cmat[b, n, k], (h_c[b, k, 0], h_c[b, k, 1])))
             cp = (0.0, 0.0)
             for jp, dp in ((jp_l0, dl0), (jp_k, dk)):
                 for j in range(npar):
                     cj = (0.0, 0.0)
                     for k in range(nn):
-                        cj = zadd(cj, zmul(point(cmat[b, n, k]), (jp[b, k, j, 0], jp[b, k, j, 1])))
+                        cj = zadd(cj, pmul(cmat[b, n, k], (jp[b, k, j, 0], jp[b, k, j, 1])))
                     cp = zadd(cp, zmul(cj, (dp[b, j, 0], dp[b, j, 1])))
             acc = zsub(zsub(point(center[b, n]), ch), cp)
             for a in range(nn):
                 cj = (0.0, 0.0)
                 for k in range(nn):
-                    cj = zadd(cj, zmul(point(cmat[b, n, k]), (jac[b, k, a, 0], jac[b, k, a, 1])))
+                    cj = zadd(cj, pmul(cmat[b, n, k], (jac[b, k, a, 0], jac[b, k, a, 1])))
                 mv = zsub((1.0, 1.0) if n == a else (0.0, 0.0), cj)
                 dy = zsub((box[b, a, 0], box[b, a, 1]), point(center[b, a]))
                 acc = zadd(acc, zmul(mv, dy))

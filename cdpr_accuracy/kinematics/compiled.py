@@ -186,7 +186,8 @@ def _skew(v, k):
 @njit(cache=True, error_model="numpy")
 def _residual_one(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
     """H (N,), and when ``want_jac`` dH/dy (N, N), dH/dL0 and dH/dE (N, n), at one
-    point; ``cs`` (n, 16) receives the cable states. Residual.evaluate's layout.
+    point; ``cs`` (n, 18) receives the cable states, then the horizontal distance
+    x_i(X) and the height z_i(X) of B_i above A_i (m). Residual.evaluate's layout.
     """
     anchors, attach, areas, weights, mg, planar = geom[0], geom[1], geom[2], geom[3], \
         geom[4], geom[5]
@@ -236,6 +237,8 @@ def _residual_one(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
         _cable(fxi, fzi, l0[i], e[i], areas[i], weights[i], cs[i])
         h[i] = cs[i, 0] - xh[i]
         h[n + i] = cs[i, 1] - d2
+        cs[i, 16] = xh[i]
+        cs[i, 17] = d2
         f[i, 0] = -fxi * u[i, 0]
         f[i, 1] = -fxi * u[i, 1]
         f[i, 2] = -fzi
@@ -330,8 +333,9 @@ def _residual_batch(y, l0, e, geom, want_jac, h, jac, jl0, je, cs):
 def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
              jacobian: bool = True):
     """Residual (B, N), dH/dy (B, N, N), dH/dL0 and dH/dE (B, N, n) and cable states
-    (B, n, 16: the fields of :class:`~cdpr_accuracy.model.cable.CableState` in their
-    order) at unknowns ``y`` (B, N), rest lengths ``l0`` and moduli ``e`` (B, n).
+    (B, n, 18: the fields of :class:`~cdpr_accuracy.model.cable.CableState` in their
+    order, then the horizontal distance x_i(X) and the height z_i(X), m) at unknowns
+    ``y`` (B, N), rest lengths ``l0`` and moduli ``e`` (B, n).
     Without ``jacobian`` the three Jacobians are empty arrays.
     """
     y = arr(np.atleast_2d(y))
@@ -344,7 +348,7 @@ def residual(geom: Geometry, y: np.ndarray, l0: np.ndarray, e: np.ndarray,
     jac = np.zeros((bsz, k, k))
     jl0 = np.zeros((bsz, k, n if jacobian else 0))
     je = np.zeros((bsz, k, n if jacobian else 0))
-    cs = np.empty((bsz, n, 16))
+    cs = np.empty((bsz, n, 18))
     _residual_batch(y, l0, e, geom, jacobian, h, jac, jl0, je, cs)
     return h, jac, jl0, je, cs
 
@@ -425,7 +429,7 @@ def _newton_one(y, l0, e, geom, tol, max_iter, work):
 @njit(cache=True, error_model="numpy")
 def _work(size, n):
     return (np.empty(size), np.empty((size, size)), np.empty((size, n)),
-            np.empty((size, n)), np.empty((n, 16)), np.empty(size), np.empty(size))
+            np.empty((size, n)), np.empty((n, 18)), np.empty(size), np.empty(size))
 
 
 @njit(cache=True, error_model="numpy", nogil=True)

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..model.cable import CableState, evaluate_cable
 from ..model.robot import RobotModel
+from . import compiled as _compiled
 
 __all__ = ["Residual", "ResidualEval", "rotation_matrix", "left_jacobian_so3",
            "rotation_log"]
@@ -119,13 +120,21 @@ class ResidualEval:
 
 
 class Residual:
-    """``H(X, F; L0, E)`` for one robot description; batched evaluation."""
+    """``H(X, F; L0, E)`` for one robot description; batched evaluation.
 
-    def __init__(self, robot: RobotModel):
+    ``compiled`` (default: the kernels are enabled, :data:`~.compiled.ENABLED`)
+    evaluates with the compiled kernel of :mod:`~.compiled`; ``compiled=False`` with
+    the numpy code below (the reference the kernel is tested against). The two agree
+    to rounding (about 1e-14 relative), not bit for bit.
+    """
+
+    def __init__(self, robot: RobotModel, compiled: bool | None = None):
         self.robot = robot
         self.n = robot.n_cables
         self.dof = robot.dof
         self.size = 2 * self.n + self.dof
+        self.compiled = _compiled.ENABLED if compiled is None else bool(compiled)
+        self._geom = _compiled.robot_geometry(robot) if self.compiled else None
 
     # -- layout helpers --------------------------------------------------------------
     def split(self, y: np.ndarray):
@@ -160,6 +169,9 @@ class Residual:
         """Evaluate H (and Jacobians) at unknowns ``y`` (B, N), rest lengths ``l0`` (B, n)
         (m) and moduli ``young`` (B, n) (Pa).
         """
+        if self._geom is not None:
+            return self._evaluate_compiled(self._geom, y, l0, young, jacobian,
+                                           parameter_jacobian)
         robot = self.robot
         n = self.n
         y = np.atleast_2d(np.asarray(y, dtype=float))
@@ -244,3 +256,19 @@ class Residual:
             jac_e[:, idx, idx] = cs.dx_de
             jac_e[:, n + idx, idx] = cs.dz_de
         return ResidualEval(h, jac, jac_l0, jac_e, cs, xh, zi)
+
+    def _evaluate_compiled(self, geom: tuple, y: np.ndarray, l0: np.ndarray,
+                           young: np.ndarray, jacobian: bool,
+                           parameter_jacobian: bool) -> ResidualEval:
+        """:meth:`evaluate` with the compiled kernel (:func:`~.compiled.residual`)."""
+        y = np.atleast_2d(np.asarray(y, dtype=float))
+        batch = y.shape[0]
+        l0 = np.broadcast_to(np.asarray(l0, dtype=float), (batch, self.n))
+        young = np.broadcast_to(np.asarray(young, dtype=float), (batch, self.n))
+        h, jac, jl0, je, cs = _compiled.residual(geom, y, l0, young, jacobian=jacobian)
+        state = CableState(*(cs[..., k] for k in range(16)))
+        if not jacobian:
+            return ResidualEval(h, None, None, None, state, cs[..., 16], cs[..., 17])
+        if not parameter_jacobian:
+            jl0 = je = None
+        return ResidualEval(h, jac, jl0, je, state, cs[..., 16], cs[..., 17])

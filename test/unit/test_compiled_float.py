@@ -76,7 +76,7 @@ def test_residual_and_jacobians_match_the_reference(case):
     sc, nom, space = case
     y, p = _points(sc, nom, space, 64, 1e-2, 1)
     l0, e = space.cable_parameters(p)
-    ev = Residual(sc.robot).evaluate(y, l0, e, parameter_jacobian=True)
+    ev = Residual(sc.robot, compiled=False).evaluate(y, l0, e, parameter_jacobian=True)
     h, jac, jl0, je, cs = compiled.residual(compiled.geometry(sc.robot, space), y, l0, e)
     size = nom.y.size
     assert h.shape == (64, size) and jac.shape == (64, size, size)
@@ -86,6 +86,25 @@ def test_residual_and_jacobians_match_the_reference(case):
         assert np.max(np.abs(got - ref) / np.maximum(scale, 1e-300)) < 1e-13
     np.testing.assert_allclose(cs[..., 2], ev.cable.tau_a, rtol=1e-14)
     np.testing.assert_allclose(cs[..., 3], ev.cable.tau_b, rtol=1e-14)
+    np.testing.assert_allclose(cs[..., 16], ev.horizontal, rtol=1e-14)
+    np.testing.assert_allclose(cs[..., 17], ev.vertical, rtol=1e-14, atol=1e-14)
+    # Residual.evaluate with the kernel: the same fields as the numpy evaluation
+    evc = Residual(sc.robot, compiled=True).evaluate(y, l0, e, parameter_jacobian=True)
+    assert evc.h is not None and evc.jac is not None
+    np.testing.assert_array_equal(evc.h, h)
+    np.testing.assert_array_equal(evc.jac, jac)
+    np.testing.assert_array_equal(evc.jac_l0, ev.jac_l0)
+    np.testing.assert_array_equal(evc.jac_e, ev.jac_e)
+    for f in ("x", "z", "tau_a", "tau_b", "dx_dfx", "dx_dfz", "dz_dfz", "dx_dl0", "dz_dl0",
+              "dx_de", "dz_de", "dtb_dfx", "dtb_dfz", "dta_dfx", "dta_dfz", "dta_dl0"):
+        np.testing.assert_allclose(getattr(evc.cable, f), getattr(ev.cable, f), rtol=1e-13,
+                                   atol=1e-300, err_msg=f)
+    np.testing.assert_allclose(evc.horizontal, ev.horizontal, rtol=1e-14)
+    np.testing.assert_allclose(evc.vertical, ev.vertical, rtol=1e-14, atol=1e-14)
+    bare = Residual(sc.robot, compiled=True).evaluate(y, l0, e, jacobian=False)
+    assert bare.jac is None and bare.jac_l0 is None and bare.jac_e is None
+    no_p = Residual(sc.robot, compiled=True).evaluate(y, l0, e)
+    assert no_p.jac is not None and no_p.jac_l0 is None
 
 
 def test_jacobian_is_the_derivative_of_the_residual(case):

@@ -197,6 +197,39 @@ def test_nan_is_absorbing():
     assert sc.imul(0.0, 0.0, -INF, INF) == (-ETA, ETA)
 
 
+@pytest.mark.parametrize("mode", MODES)
+def test_zero_exact_pair_operations(mode):
+    """The pair operations of the kernels: ``pmul(c, b)`` is ``zmul(point(c), b)`` bit
+    for bit (floats c, random and special, NaN and the infinities included); ``zmul``
+    and ``zadd`` are exact at the exact zero and otherwise the scalar operations; every
+    product contains arb's."""
+    ctx.prec = 200
+    from cdpr_accuracy.certify.interval import pairs as pr
+    xs = intervals(7) + [(0.0, 0.0), (-0.0, 0.0), (math.nan, math.nan), (-INF, INF)]
+    rng = np.random.default_rng(8)
+    cs = list(_values(rng, len(xs) - 6)) + [0.0, -0.0, INF, -INF, math.nan, ETA]
+    checked = 0
+    with np.errstate(all="ignore"):
+        for (bl, bh), c in zip(xs, cs, strict=True):
+            with rounding(mode):
+                got = pr.pmul(c, (bl, bh))
+                ref = pr.zmul(pr.point(c), (bl, bh))
+                plain = sc.imul(c, c, bl, bh)
+                za = pr.zadd((c, c), (bl, bh))
+                zref = sc.iadd(c, c, bl, bh)
+            assert same(got, ref), (mode, c, (bl, bh), got, ref)
+            if (c == 0.0 and not math.isnan(bl)) or (bl == bh == 0.0 and not math.isnan(c)):
+                assert got == (0.0, 0.0)
+            else:
+                assert same(got, plain), (mode, c, (bl, bh), got, plain)
+            assert same(za, (bl, bh) if c == 0.0 else (c, c) if bl == bh == 0.0 else zref)
+            if math.isfinite(c):
+                for y in points(bl, bh):
+                    assert encloses(*got, lambda y=y: arb(c) * arb(y)), (mode, c, y, got)
+                    checked += 1
+    assert checked > 500
+
+
 def test_a_weakened_operation_is_caught():
     """The containment check above detects a product rounded to nearest only."""
     ctx.prec = 200

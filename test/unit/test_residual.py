@@ -59,10 +59,11 @@ def fd_jacobian(fun, x, h=1e-6):
     return np.stack(cols, axis=-1)
 
 
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
 @pytest.mark.parametrize("robot_fn", [planar_robot, spatial_robot])
-def test_jacobians_against_finite_differences(robot_fn):
+def test_jacobians_against_finite_differences(robot_fn, compiled):
     robot = robot_fn()
-    res = Residual(robot)
+    res = Residual(robot, compiled=compiled)
     rng = np.random.default_rng(11)
     for _ in range(5):
         y = random_state(res, rng)

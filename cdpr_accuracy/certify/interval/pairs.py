@@ -6,19 +6,23 @@ results of the array core, bit for bit. The ``z`` variants are exact where an op
 is the exact zero ``(0, 0)``: a product with it is zero, adding it returns the other
 operand, zero over a box without zero is zero (the exact results; the plain operations
 step such results one ulp outward). They keep the structural zeros of a planar robot
-exact and are never wider. A NaN operand gives NaN in both. Dimensionless.
+exact and are never wider. A NaN operand gives NaN in both. ``pmul`` is ``zmul`` with a
+float first operand, bit for bit, in two products instead of four. Dimensionless.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
 from . import scalar as s
 
-__all__ = ["add", "div", "hull", "is_nan", "is_zero", "meet", "mul", "neg", "point", "sqr",
-           "sqrt", "sub", "zadd", "zdiv", "zmul", "zsqr", "zsqrt", "zsub"]
+__all__ = ["add", "div", "hull", "is_nan", "is_zero", "meet", "mul", "neg", "pmul", "point",
+           "sqr", "sqrt", "sub", "zadd", "zdiv", "zmul", "zsqr", "zsqrt", "zsub"]
 
 _J = {"cache": True, "error_model": "numpy"}
+_INF = math.inf
 
 
 @njit(**_J)
@@ -99,6 +103,23 @@ def zmul(a, b):
     if (is_zero(a) and not is_nan(b)) or (is_zero(b) and not is_nan(a)):
         return 0.0, 0.0
     return s.imul(a[0], a[1], b[0], b[1])
+
+
+@njit(**_J)
+def pmul(c, b):
+    """``zmul(point(c), b)`` for a float ``c``, bit for bit: for a finite nonzero c the
+    two products of the bounds, the order given by the sign of c (rounding is monotone,
+    so they are the minimum and the maximum of imul's four); otherwise imul itself.
+    """
+    if c == 0.0 and not is_nan(b):
+        return 0.0, 0.0
+    if is_zero(b) and c == c:
+        return 0.0, 0.0
+    if 0.0 < c < _INF:
+        return s.rd(c * b[0]), s.ru(c * b[1])
+    if -_INF < c < 0.0:
+        return s.rd(c * b[1]), s.ru(c * b[0])
+    return s.imul(c, c, b[0], b[1])
 
 
 @njit(**_J)
