@@ -345,11 +345,16 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      certify: bool | None = None,
                      certified_continuation: bool | None = None,
                      max_time: float | None = None,
-                     walk: str | None = None) -> AnalysisReport:
-    """:func:`analyze` with everything taken from a scenario (overrides optional)."""
+                     walk: str | None = None,
+                     max_memory: float | None = None) -> AnalysisReport:
+    """:func:`analyze` with everything taken from a scenario (overrides optional;
+    ``max_memory`` in MiB).
+    """
     nom = scenario.nominal
-    budget = Budget(max_boxes=scenario.analysis.max_boxes,
-                    max_time=scenario.analysis.max_time if max_time is None else max_time)
+    an = scenario.analysis
+    budget = Budget(max_boxes=an.max_boxes,
+                    max_time=an.max_time if max_time is None else max_time,
+                    max_memory=an.max_memory if max_memory is None else max_memory)
     if nom.lengths_box is not None:
         box = np.array(nom.lengths_box, dtype=float)
         return analyze_length_box(scenario.robot, scenario.uncertainty, box[:, 0], box[:, 1],

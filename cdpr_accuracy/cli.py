@@ -37,7 +37,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         return 2
     report = analyze_scenario(scenario, alpha=args.alpha,
                               certify=False if args.no_certify else None,
-                              max_time=args.max_time, walk=args.walk)
+                              max_time=args.max_time, walk=args.walk,
+                              max_memory=args.max_memory)
     if args.json:
         print(report.to_json())
     else:
@@ -55,8 +56,11 @@ def _check_positive(name: str, value: float | None) -> str:
 
 
 def _bad_budget_args(args: argparse.Namespace) -> bool:
-    """Print the error and return True when --alpha or --max-time is not positive."""
-    for name, value in (("--alpha", args.alpha), ("--max-time", args.max_time)):
+    """Print the error and return True when --alpha, --max-time or --max-memory is not
+    positive.
+    """
+    for name, value in (("--alpha", args.alpha), ("--max-time", args.max_time),
+                        ("--max-memory", getattr(args, "max_memory", None))):
         err = _check_positive(name, value)
         if err:
             print(f"cdpr-accuracy: error: {err}", file=sys.stderr)
@@ -214,6 +218,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time budget of step 2 in seconds (sides not proven within it are "
                         "reported as not certified); default: the scenario's "
                         "analysis.max_time")
+    p.add_argument("--max-memory", type=float, default=None,
+                   help="memory (MiB) the analysis may add to the process; beyond it the "
+                        "run stops and the open sides are not certified; default: the "
+                        "scenario's analysis.max_memory (2048)")
     p.add_argument("--walk", choices=("auto", "all", "predicted"), default=None,
                    help="step-1 strategy: every status code, or only the predicted "
                         "extremal ones (first-order signs + 1-flip local search); "
@@ -261,7 +269,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``cdpr-accuracy`` with ``argv`` (default: the process arguments); the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except MemoryError:
+        print("cdpr-accuracy: error: out of memory (the system refused an allocation); "
+              "lower analysis.max_memory or the uncertainty, or free memory",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -282,7 +282,8 @@ def _analyse_raw(reader, conn, raw, log_time: int, scenario: Scenario | None,
     try:
         rep = analyze(robot, scenario.uncertainty, lengths=lengths, alpha=an.alpha,
                       certify=an.certify, budget=Budget(max_boxes=an.max_boxes,
-                                                        max_time=an.max_time))
+                                                        max_time=an.max_time,
+                                                        max_memory=an.max_memory))
     except Exception as exc:            # noqa: BLE001 - reported as FAILED, replay goes on
         rep = mf.failed_report(robot, f"internal error: {type(exc).__name__}: {exc}", alpha,
                                lengths)

@@ -202,7 +202,7 @@ def _analysis_spec(base: Scenario, alpha: float) -> dict[str, Any]:
     """The ``analysis`` section: ``base``'s, with ``alpha`` if finite and positive."""
     return {"alpha": alpha if math.isfinite(alpha) and alpha > 0 else base.analysis.alpha,
             "certify": base.analysis.certify, "max_time": base.analysis.max_time,
-            "max_boxes": base.analysis.max_boxes}
+            "max_boxes": base.analysis.max_boxes, "max_memory": base.analysis.max_memory}
 
 
 def certify_choice(value: int, default: bool) -> bool:

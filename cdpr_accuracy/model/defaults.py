@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Final
 
-__all__ = ["ALPHA", "CERTIFY", "MAX_BOXES", "MAX_TIME", "WALK"]
+__all__ = ["ALPHA", "CERTIFY", "MAX_BOXES", "MAX_MEMORY", "MAX_TIME", "WALK"]
 
 #: accuracy of the certified bounds, in the unit of each bound (m, rad, N)
 ALPHA: Final[float] = 1e-5
@@ -18,6 +18,8 @@ ALPHA: Final[float] = 1e-5
 CERTIFY: Final[bool] = True
 #: time budget (s) of step 2, and separately of step 1
 MAX_TIME: Final[float] = 120.0
+#: memory (MiB) an analysis may add to the process's resident memory
+MAX_MEMORY: Final[float] = 2048.0
 #: sub-box evaluations step 2 may spend (enclosures and bound evaluations)
 MAX_BOXES: Final[int] = 200_000
 #: the step-1 strategy: every code up to 2^12, the predicted extremal ones beyond

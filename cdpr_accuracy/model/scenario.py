@@ -92,7 +92,8 @@ WALKS = ("auto", "all", "predicted")
 @dataclass(frozen=True)
 class AnalysisSpec:
     """``alpha``: accuracy of the certified bounds (m, rad, N); ``certify``: run step 2;
-    ``max_time`` (s) / ``max_boxes``: budget of step 2 (exhausted: not certified);
+    ``max_time`` (s) / ``max_boxes`` / ``max_memory`` (MiB the analysis may add to the
+    process's resident memory): budget of step 2 (exhausted: not certified);
     ``walk``: the step-1 strategy, ``"auto"`` (every code up to 2^12, the predicted
     extremal codes beyond), ``"all"`` or ``"predicted"``
     (:mod:`cdpr_accuracy.uncertainty.walk`).
@@ -103,6 +104,7 @@ class AnalysisSpec:
     max_time: float = defaults.MAX_TIME
     max_boxes: int = defaults.MAX_BOXES
     walk: str = defaults.WALK
+    max_memory: float = defaults.MAX_MEMORY
 
 
 @dataclass(frozen=True)
@@ -345,7 +347,8 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     nominal = _nominal_from_dict(_get(d, "nominal", ""), robot)
     an = d.get("analysis")
     an = {} if an is None else an
-    _check_keys(an, {"alpha", "certify", "max_time", "max_boxes", "walk"}, "analysis")
+    _check_keys(an, {"alpha", "certify", "max_time", "max_boxes", "max_memory", "walk"},
+                "analysis")
     alpha = _number(an.get("alpha", defaults.ALPHA), "analysis.alpha", positive=True)
     certify = an.get("certify", defaults.CERTIFY)
     if not isinstance(certify, bool):
@@ -356,11 +359,13 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     max_boxes = an.get("max_boxes", defaults.MAX_BOXES)
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
         raise ScenarioError(f"analysis.max_boxes: must be a positive integer, got {max_boxes!r}")
+    max_memory = _number(an.get("max_memory", defaults.MAX_MEMORY), "analysis.max_memory",
+                         positive=True)
     walk = an.get("walk", defaults.WALK)
     if walk not in WALKS:
         raise ScenarioError(f"analysis.walk: must be one of {', '.join(WALKS)}, got {walk!r}")
     return Scenario(robot, unc, nominal,
-                    AnalysisSpec(alpha, certify, max_time, max_boxes, walk), source)
+                    AnalysisSpec(alpha, certify, max_time, max_boxes, walk, max_memory), source)
 
 
 def load_scenario(path: str | Path) -> Scenario:

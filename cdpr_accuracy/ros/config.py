@@ -49,7 +49,7 @@ def _p(name: str, default: ParameterValue, description: str,
 
 
 #: every parameter of the node (besides use_sim_time), in declaration order. alpha,
-#: max_time and max_boxes default to 0, "the scenario's value" (its analysis section,
+#: max_time, max_boxes and max_memory default to 0, "the scenario's value" (its analysis section,
 #: whose own defaults are those of cdpr_accuracy.model.defaults).
 PARAMETERS: dict[str, ParameterSpec] = {p.name: p for p in (
     _p('scenario_file', '', 'YAML robot description (scenario: robot, uncertainty, nominal IK '
@@ -64,6 +64,9 @@ PARAMETERS: dict[str, ParameterSpec] = {p.name: p for p in (
        (0.0, 86400.0)),
     _p('max_boxes', 0, 'box budget of one certification; 0: the scenario value',
        (0, 1_000_000_000)),
+    _p('max_memory', 0.0, 'memory (MiB) one certification may add to the process; beyond '
+                          'it the open sides are reported not certified; 0: the scenario '
+                          'value (default 2048)', (0.0, 1.0e7)),
     _p('publish_estimate', True, 'publish the step-1 estimate (status ESTIMATE) before the '
                                  'certified result'),
     _p('queue_policy', 'latest',
@@ -92,7 +95,8 @@ class ConfigError(ValueError):
 class NodeConfig:
     """Immutable snapshot of everything one analysis depends on (SI units).
 
-    ``alpha``, ``max_time`` and ``max_boxes`` are the effective values (a parameter 0
+    ``alpha``, ``max_time``, ``max_boxes`` and ``max_memory`` (MiB) are the effective
+    values (a parameter 0
     replaced by the scenario's); ``version`` counts the descriptions (1 at start).
     """
 
@@ -102,6 +106,7 @@ class NodeConfig:
     certify: bool
     max_time: float
     max_boxes: int
+    max_memory: float
     publish_estimate: bool
     frame_id: str
     marker_points: int
@@ -111,8 +116,9 @@ class NodeConfig:
 
     @property
     def budget(self) -> Budget:
-        """The budget (boxes, seconds) of one analysis."""
-        return Budget(max_boxes=self.max_boxes, max_time=self.max_time)
+        """The budget (boxes, seconds, MiB) of one analysis."""
+        return Budget(max_boxes=self.max_boxes, max_time=self.max_time,
+                      max_memory=self.max_memory)
 
 
 def default_values() -> dict[str, ParameterValue]:
@@ -197,6 +203,9 @@ def build_config(values: Mapping[str, Any], old: NodeConfig | None = None) -> No
     max_time = float(values['max_time'])
     if not math.isfinite(max_time) or max_time < 0:
         raise ConfigError(f'max_time must be >= 0 s, got {max_time!r}')
+    max_memory = float(values['max_memory'])
+    if not math.isfinite(max_memory) or max_memory < 0:
+        raise ConfigError(f'max_memory must be >= 0 MiB, got {max_memory!r}')
     if values['queue_policy'] not in QUEUE_POLICIES:
         raise ConfigError(f"queue_policy must be one of {', '.join(QUEUE_POLICIES)}, "
                           f"got {values['queue_policy']!r}")
@@ -208,6 +217,7 @@ def build_config(values: Mapping[str, Any], old: NodeConfig | None = None) -> No
         alpha=alpha if alpha > 0 else an.alpha, certify=bool(values['certify']),
         max_time=max_time if max_time > 0 else an.max_time,
         max_boxes=int(values['max_boxes']) or an.max_boxes,
+        max_memory=max_memory if max_memory > 0 else an.max_memory,
         publish_estimate=bool(values['publish_estimate']), frame_id=values['frame_id'],
         marker_points=int(values['marker_points']),
         workspace_workers=int(values['workspace_workers']),

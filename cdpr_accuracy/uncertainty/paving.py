@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..certify.enclosure import ENCLOSURE_CHUNK, ENCLOSURE_THREADS, AffineEnclosure, enclose_branch
 from ..certify.interval import IntervalArray as IA
@@ -29,7 +31,16 @@ from ..model.parameters import ParameterSpace
 # parameter box fails (2^ROOT_SPLIT children)
 ROOT_SPLIT = 8
 
-__all__ = ["ROOT_SPLIT", "Paving", "WorkItems", "bisect", "bisect_dims", "split_widest"]
+# the root linking proves points and checks tubes in batches of this many, and
+# touching_pairs compares at most PAIR_CHUNK candidate pairs at once
+LINK_CHUNK = 4096
+PAIR_CHUNK = 1 << 18
+# memory the root linking takes per pair of intersecting roots (bytes, measured with
+# margin: pair indices, common points, their sorting, the (root, point) keys)
+LINK_BYTES_PER_PAIR = 400
+
+__all__ = ["LINK_BYTES_PER_PAIR", "LINK_CHUNK", "PAIR_CHUNK", "ROOT_SPLIT", "Paving",
+           "WorkItems", "bisect", "bisect_dims", "split_widest", "touching_pairs"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +118,68 @@ def split_widest(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray, dims: int = 
     rel = (hi - lo) / np.maximum(scale, 1e-300)
     order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
     return bisect_dims(lo, hi, order)
+
+
+def touching_pairs(lo: np.ndarray, hi: np.ndarray, stop: Callable[[], str] = lambda: "",
+                   chunk: int | None = None, facets: np.ndarray | None = None,
+                   max_pairs: int | None = None) -> tuple[np.ndarray, np.ndarray] | str:
+    """The pairs ``(a, b)``, ``a < b``, of closed boxes ``[lo, hi]`` (r, m) that intersect
+    (faces, edges and corners count), in lexicographic order; or the reason given by
+    ``stop()`` (checked between batches) when it gives one. With ``facets`` (m,) bool,
+    the active dimensions (D of them), only the pairs that share a facet: whose
+    intersection has a positive width in at least D - 1 active dimensions. More than
+    ``max_pairs`` pairs found: the reason (a budget failure) instead of the pairs.
+
+    A sweep along the dimension with the most distinct lower bounds: after sorting the
+    boxes by that lower bound, the candidates of a box are the boxes after it that start
+    before it ends, compared in all dimensions at most ``chunk`` (default
+    ``PAIR_CHUNK``) at a time. Memory is linear in r, the chunk and the pairs found (an
+    all-pairs comparison of 10 000 roots in 8 dimensions would take 6 GiB).
+    """
+    chunk = PAIR_CHUNK if chunk is None else max(1, int(chunk))
+    r, m = lo.shape
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    if r < 2:
+        return none
+    dim = 0 if m == 0 else int(np.argmax([len(np.unique(lo[:, d])) for d in range(m)]))
+    order = np.argsort(lo[:, dim], kind="stable") if m else np.arange(r)
+    slo, shi = lo[order], hi[order]
+    # box i (sorted) meets only boxes j > i with slo[j, dim] <= shi[i, dim] (j < end[i])
+    end = np.searchsorted(slo[:, dim], shi[:, dim], side="right") if m else np.full(r, r)
+    count = np.maximum(end - np.arange(r) - 1, 0)
+    total = np.concatenate([[0], np.cumsum(count)])
+    found_a, found_b = [], []
+    n_found = 0
+    i0 = 0
+    while i0 < r:
+        why = stop()
+        if why:
+            return why
+        # the rows i0..i1-1 hold at most `chunk` candidates (at least one row)
+        i1 = max(i0 + 1, int(np.searchsorted(total, total[i0] + chunk, side="right")) - 1)
+        i1 = min(i1, r)
+        rows = np.arange(i0, i1)
+        cnt = count[rows]
+        ii = np.repeat(rows, cnt)
+        # j runs over i+1 .. end[i]-1 for each i
+        start = np.repeat(total[rows] - total[i0], cnt)
+        jj = ii + 1 + (np.arange(len(ii)) - start)
+        meet = np.all((slo[jj] <= shi[ii]) & (slo[ii] <= shi[jj]), axis=1)
+        if facets is not None and facets.any():
+            wide = (np.minimum(shi[ii], shi[jj]) > np.maximum(slo[ii], slo[jj]))[:, facets]
+            meet &= wide.sum(axis=1) >= int(facets.sum()) - 1
+        found_a.append(order[ii[meet]])
+        found_b.append(order[jj[meet]])
+        n_found += int(meet.sum())
+        if max_pairs is not None and n_found > max_pairs:
+            return (f"budget exhausted: more than {max_pairs} pairs of intersecting roots "
+                    "to link (the memory budget)")
+        i0 = i1
+    a = np.concatenate(found_a) if found_a else none[0]
+    b = np.concatenate(found_b) if found_b else none[1]
+    ea, eb = np.minimum(a, b), np.maximum(a, b)
+    key = np.lexsort((eb, ea))
+    return ea[key].astype(np.int64), eb[key].astype(np.int64)
 
 
 class Paving:
@@ -324,11 +397,22 @@ class Paving:
 
     # -- one branch ----------------------------------------------------------------
     def link_roots(self, roots: list[int], start: np.ndarray, t: IA, start_ok: bool,
-                   what: str) -> str:
+                   what: str, stop: Callable[[], str] = lambda: "",
+                   partition: bool = False, max_pairs: int = 1 << 62) -> str:
         """Link the root enclosures ``roots`` to each other and to the start of the
         branch: the parameter point ``start`` (m,), the proven enclosure ``t`` (1, N) of
         the solution there (``start_ok``: that proof holds), described by ``what``.
-        Returns '' on success, else the reason.
+        Returns '' on success, else the reason. ``stop()`` ('' or the reason) is checked
+        between batches of ``LINK_CHUNK`` points or pairs; memory is linear in the
+        number of roots and of intersecting pairs (:func:`touching_pairs`).
+
+        More than ``max_pairs`` intersecting pairs is a budget failure (the linking
+        takes about ``LINK_BYTES_PER_PAIR`` bytes per pair).
+
+        ``partition``: the root boxes partition the parameter box (a complete cover);
+        then the pairs that share a facet suffice (docs/method.md §8.4), a number
+        linear in the roots, where the pairs that meet at a corner are quadratic in
+        high dimension (2^m roots of one bisection all share the centre).
         """
         lo, hi = self.boxes_of(roots)
         r = len(roots)
@@ -344,28 +428,67 @@ class Paving:
         # the whole (convex) intersection, and together they form one continuous
         # branch over the parameter box through the start (a spanning tree
         # alone would leave non-tree neighbours free to follow different branches)
-        inter_lo = np.maximum(lo[:, None, :], lo[None, :, :])
-        inter_hi = np.minimum(hi[:, None, :], hi[None, :, :])
-        adj = np.triu(np.all(inter_lo <= inter_hi, axis=-1), k=1)
-        ea, eb = np.nonzero(adj)
+        active = self.space.upper > self.space.lower
+        found = touching_pairs(lo, hi, stop=stop, facets=active if partition else None,
+                               max_pairs=max_pairs)
+        if isinstance(found, str):
+            return f"{found} (linking the enclosures)"
+        ea, eb = found
         rid = np.array(roots)
         # the common point of a pair: the point of its intersection nearest to the
         # centre of the parameter box (any common point serves); boxes of one
-        # bisection share their corners, so most pairs share a point
+        # bisection share their corners, so most pairs share a point. Each distinct
+        # point is proven once, and each (root, point) containment is checked once
+        # (the roots of one bisection all share the hub); the points are made
+        # distinct chunk by chunk, then across the chunks
         hub = 0.5 * (self.space.lower + self.space.upper)
-        pts = np.clip(hub, inter_lo[ea, eb], inter_hi[ea, eb])
-        # each distinct point is proven once, and each (root, point) containment is
-        # checked once (the roots of one bisection all share the hub)
-        upts, first, p_of = np.unique(pts, axis=0, return_index=True, return_inverse=True)
-        p_of = p_of.reshape(-1)
-        _, okp, tp = self.prove(self.predict(rid[ea[first]], upts), upts)
-        # (root, point) of both ends of every pair: rows [0, P) side a, [P, 2P) side b
-        pairs = np.concatenate([np.stack([ea, p_of], 1), np.stack([eb, p_of], 1)])
-        checks, which = np.unique(pairs, axis=0, return_inverse=True)
+        parts_u: list[np.ndarray] = []
+        parts_first: list[np.ndarray] = []
+        parts_inv: list[np.ndarray] = []
+        n_u = 0
+        for c0 in range(0, len(ea), PAIR_CHUNK):
+            why = stop()
+            if why:
+                return f"{why} (linking the enclosures)"
+            a_c, b_c = ea[c0:c0 + PAIR_CHUNK], eb[c0:c0 + PAIR_CHUNK]
+            pts = np.clip(hub, np.maximum(lo[a_c], lo[b_c]), np.minimum(hi[a_c], hi[b_c]))
+            u_c, f_c, i_c = np.unique(pts, axis=0, return_index=True, return_inverse=True)
+            parts_inv.append(i_c.reshape(-1) + n_u)
+            parts_u.append(u_c)
+            n_u += len(u_c)
+            parts_first.append(f_c + c0)
+        all_u = np.concatenate(parts_u) if parts_u else np.zeros((0, len(hub)))
+        upts, first_u, inv_u = np.unique(all_u, axis=0, return_index=True, return_inverse=True)
+        first = np.concatenate(parts_first)[first_u] if parts_first else np.zeros(0, int)
+        p_of = (inv_u.reshape(-1)[np.concatenate(parts_inv)] if parts_inv
+                else np.zeros(0, dtype=np.int64))
+        okp = np.zeros(len(upts), dtype=bool)
+        tp_lo = np.empty((len(upts), self.res.size))
+        tp_hi = np.empty((len(upts), self.res.size))
+        for c0 in range(0, len(upts), LINK_CHUNK):
+            why = stop()
+            if why:
+                return f"{why} (linking the enclosures)"
+            sl = slice(c0, c0 + LINK_CHUNK)
+            _, okp[sl], t_c = self.prove(self.predict(rid[ea[first[sl]]], upts[sl]), upts[sl])
+            tp_lo[sl], tp_hi[sl] = t_c.lo, t_c.hi
+        tp = IA(tp_lo, tp_hi)
+        # (root, point) of both ends of every pair: rows [0, P) side a, [P, 2P) side b,
+        # as one integer key root * points + point (the order of (root, point))
+        npt = max(1, len(upts))
+        keys = np.concatenate([ea * npt + p_of, eb * npt + p_of])
+        ckeys, which = np.unique(keys, return_inverse=True)
+        checks = np.stack([ckeys // npt, ckeys % npt], 1)
+        why = stop()
+        if why:
+            return f"{why} (linking the enclosures)"
         inside = np.empty(len(checks), dtype=bool)
-        for c0 in range(0, len(checks), 4096):
-            root, pt = checks[c0:c0 + 4096, 0], checks[c0:c0 + 4096, 1]
-            inside[c0:c0 + 4096] = okp[pt] & self.in_tube(rid[root], tp[pt], upts[pt])
+        for c0 in range(0, len(checks), LINK_CHUNK):
+            why = stop()
+            if why:
+                return f"{why} (linking the enclosures)"
+            root, pt = checks[c0:c0 + LINK_CHUNK, 0], checks[c0:c0 + LINK_CHUNK, 1]
+            inside[c0:c0 + LINK_CHUNK] = okp[pt] & self.in_tube(rid[root], tp[pt], upts[pt])
         which = which.reshape(-1)
         bad_pairs = int((~(inside[which[:len(ea)]] & inside[which[len(ea):]])).sum())
         self.link_pairs = len(ea)
@@ -373,15 +496,10 @@ class Paving:
             return (f"{bad_pairs} of {len(ea)} pairs of neighbouring enclosures could not be "
                     "proven to follow the same solution branch")
         # connected: every root reachable from the start through intersecting boxes
-        reached = np.zeros(r, dtype=bool)
-        reached[s0] = True
-        sym = adj | adj.T
-        frontier = np.array([s0])
-        while frontier.size:
-            nxt = np.flatnonzero(sym[frontier].any(axis=0) & ~reached)
-            reached[nxt] = True
-            frontier = nxt
-        if not reached.all():
-            return (f"{int((~reached).sum())} of {r} root enclosures are not connected to "
+        graph = coo_matrix((np.ones(len(ea)), (ea, eb)), shape=(r, r))
+        _, label = connected_components(graph, directed=False)
+        unreached = int(np.count_nonzero(label != label[s0]))
+        if unreached:
+            return (f"{unreached} of {r} root enclosures are not connected to "
                     "the branch of the nominal solution")
         return ""

@@ -24,6 +24,7 @@ from ..certify.parameter_boxes import box_centres, q_box
 from ..kinematics.residual import Residual
 from ..model import defaults
 from ..model.parameters import ParameterSpace
+from ..model.resources import peak_mib, resident_mib
 from .ascent import GradientAscent
 from .objectives import (
     Objective,
@@ -33,8 +34,11 @@ from .objectives import (
     rest_length_boxes,
     rotation_magnitude,
 )
-from .paving import Paving, WorkItems, bisect, split_widest
+from .paving import LINK_BYTES_PER_PAIR, Paving, WorkItems, bisect, split_widest
 from .start import face_items, in_end_box, vertex_candidates
+
+#: the reason of a verification stopped by an allocation the system refused
+OUT_OF_MEMORY = "out of memory: the system refused an allocation"
 
 # work items evaluated per round of the branch-and-bound (bounds the budget overshoot)
 CHUNK = 512
@@ -47,12 +51,22 @@ __all__ = ["Objective", "SideCertificate", "VerificationResult", "VerificationSt
 @dataclass
 class Budget:
     """Limits of one verification: ``max_boxes`` sub-box evaluations (enclosures and
-    bound evaluations) and ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
-    analyze` gives step 1 the same time budget of its own).
+    bound evaluations), ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
+    analyze` gives step 1 the same time budget of its own) and ``max_memory`` (MiB the
+    verification may add to the process's resident memory). The budget is checked
+    between rounds of at most :data:`CHUNK` items; the linking of the roots at the end
+    may run on to :meth:`deadline`.
     """
 
     max_boxes: int = defaults.MAX_BOXES
     max_time: float = defaults.MAX_TIME
+    max_memory: float = defaults.MAX_MEMORY
+
+    def deadline(self) -> float:
+        """The hard time limit (s): ``max_time`` plus 5 % and 0.5 s, for the work that
+        must end a run (linking the roots, the result).
+        """
+        return 1.05 * self.max_time + 0.5
 
 
 @dataclass
@@ -88,7 +102,9 @@ class VerificationStats:
     bounds), ``enclosures`` computed, ``rounds`` of the branch-and-bound, ``roots`` of
     the cover, ``link_pairs`` of intersecting roots linked, ``cover_boxes`` spent on
     the cover, ``parameters`` the names of the work items' dimensions (boxes of rest
-    lengths only, else None), and ``elapsed`` (s) the time of the verification.
+    lengths only, else None), ``elapsed`` (s) the time of the verification,
+    ``memory_mib`` the most resident memory it added to the process (MiB, at the budget
+    checks) and ``peak_memory_mib`` the process's peak resident memory (MiB).
     """
 
     boxes: int = 0
@@ -99,14 +115,18 @@ class VerificationStats:
     cover_boxes: int = 0
     parameters: list[str] | None = None
     elapsed: float = 0.0
+    memory_mib: float = 0.0
+    peak_memory_mib: float = 0.0
 
     def to_dict(self) -> dict:
         """The counters as a dict (``parameters`` only when set; without ``elapsed``,
         which the report appends).
         """
-        d: dict[str, int | list[str]] = {
+        d: dict[str, int | float | list[str]] = {
             "boxes": self.boxes, "enclosures": self.enclosures, "rounds": self.rounds,
-            "roots": self.roots, "link_pairs": self.link_pairs, "cover_boxes": self.cover_boxes}
+            "roots": self.roots, "link_pairs": self.link_pairs, "cover_boxes": self.cover_boxes,
+            "memory_mib": round(self.memory_mib, 1),
+            "peak_memory_mib": round(self.peak_memory_mib, 1)}
         if self.parameters is not None:
             d["parameters"] = list(self.parameters)
         return d
@@ -192,6 +212,8 @@ class BranchAndBound:
         self.bounded = 0                      # bound evaluations
         self.stuck: list[tuple[int, int]] = []
         self.t0 = time.perf_counter()
+        self.rss0 = resident_mib()
+        self.memory_used = 0.0
 
     # -- hooks -----------------------------------------------------------------------
     def initial_items(self) -> tuple[WorkItems, str]:
@@ -223,6 +245,12 @@ class BranchAndBound:
         """
         raise NotImplementedError
 
+    def roots_partition(self) -> bool:
+        """True when the roots partition the parameter box of ``space`` (then the
+        linking checks the pairs of roots that share a facet only); default False.
+        """
+        return False
+
     def unsupported(self) -> dict[int, str]:
         """Objectives (index -> reason) that cannot be verified; none by default."""
         return {}
@@ -244,19 +272,64 @@ class BranchAndBound:
         el = time.perf_counter() - self.t0
         if el >= self.budget.max_time:
             return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
+        return self.over_memory()
+
+    def over_memory(self) -> str:
+        """'' while the memory added since the start is within ``max_memory``."""
+        used = resident_mib() - self.rss0
+        self.memory_used = max(self.memory_used, used)
+        if used > self.budget.max_memory:
+            return (f"budget exhausted: {used:.0f} MiB of memory "
+                    f"(limit {self.budget.max_memory:g} MiB)")
         return ""
+
+    def link_pair_budget(self) -> int:
+        """Pairs of roots the linking may take within the memory budget left."""
+        left = self.budget.max_memory - max(0.0, resident_mib() - self.rss0)
+        return max(0, int(left * 2**20 / LINK_BYTES_PER_PAIR))
+
+    def past_deadline(self) -> str:
+        """'' before the hard deadline of :meth:`Budget.deadline` and within the memory
+        budget, else the reason (for the work that ends a run).
+        """
+        el = time.perf_counter() - self.t0
+        if el >= self.budget.deadline():
+            return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
+        return self.over_memory()
 
     def run(self) -> VerificationResult:
         """The whole verification: every side's certificate."""
-        items, reason = self.initial_items()
         rounds = 0
+        try:
+            items, reason = self.initial_items()
+            items, reason, rounds = self._rounds(items, reason)
+        except MemoryError:
+            # an allocation the system refused: every side still open stays open
+            self.open_count[:, :] += 1
+            items, reason = WorkItems.empty(self.item_space.m, self.links), OUT_OF_MEMORY
+        np.add.at(self.open_count, (items.obj, items.side), 1)
+        return self.result(reason, rounds)
+
+    def _rounds(self, items: WorkItems, reason: str) -> tuple[WorkItems, str, int]:
+        """The rounds of :meth:`run` from ``items``: the items left open, the reason
+        they are and the number of rounds.
+        """
+        rounds = 0
+        per_item = 0.0                     # seconds per item of the last round
         while len(items):
             reason = self.over_budget()
             if reason:
                 break
             rounds += 1
-            # at most CHUNK items per round (the budget is checked between rounds)
-            batch, rest = items.select(slice(None, CHUNK)), items.select(slice(CHUNK, None))
+            # at most CHUNK items per round (the budget is checked between rounds), and
+            # near the end of max_time only as many as the last round's pace lets end
+            # in time (a run that ends well within its budget is not changed)
+            size = CHUNK
+            left = self.budget.max_time - (time.perf_counter() - self.t0)
+            if per_item * min(CHUNK, len(items)) > left:
+                size = max(1, int(left / per_item))
+            batch, rest = items.select(slice(None, size)), items.select(slice(size, None))
+            t_round = time.perf_counter()
             eids = self.enclose_items(batch)
             np.add.at(self.boxes_side, (batch.obj, batch.side), 1)
             failed = np.any(eids < 0, axis=1)
@@ -265,8 +338,8 @@ class BranchAndBound:
                 parts.append(self.bound_items(batch.select(~failed), eids[~failed]))
             new = WorkItems.concatenate(parts)
             items = WorkItems.concatenate([new, rest] if self.new_items_first else [rest, new])
-        np.add.at(self.open_count, (items.obj, items.side), 1)
-        return self.result(reason, rounds)
+            per_item = (time.perf_counter() - t_round) / len(batch)
+        return items, reason, rounds
 
     def split_failed(self, items: WorkItems) -> WorkItems:
         """Items whose enclosure failed, bisected in their two widest dimensions (the
@@ -383,7 +456,14 @@ class BranchAndBound:
             open_count[oi, si] += 1
             reason = reason or "a parameter point could not be proven on the branch"
         roots = self.paving.roots()
-        link_msg = self.paving.link_roots(roots, *self.start_point()) if roots else ""
+        try:
+            link_msg = (self.paving.link_roots(roots, *self.start_point(),
+                                               stop=self.past_deadline,
+                                               partition=self.roots_partition(),
+                                               max_pairs=self.link_pair_budget())
+                        if roots else "")
+        except MemoryError:
+            link_msg = f"{OUT_OF_MEMORY} (linking the enclosures)"
         unsupported = self.unsupported()
         el = time.perf_counter() - self.t0
         out: dict[str, tuple[SideCertificate, SideCertificate]] = {}
@@ -418,9 +498,11 @@ class BranchAndBound:
         why_all = "; ".join(w for w in (reason, link_msg) if w)
         if why_all:
             msg += f": {why_all}"
+        self.over_memory()
         stats = VerificationStats(self.boxes, self.paving.enclosures, rounds,
                                   len(self.paving.roots()), self.paving.link_pairs,
-                                  self.paving.cover_boxes, self.parameter_names(), el)
+                                  self.paving.cover_boxes, self.parameter_names(), el,
+                                  self.memory_used, peak_mib())
         return VerificationResult(bool(all_ok), msg, out, stats)
 
 
@@ -444,6 +526,10 @@ class ExtremaVerifier(BranchAndBound):
         self.unsupported_mask = np.array([o.kind == "pose" and rot_nominal and o.index >= 3
                                           for o in self.objs], dtype=bool)
         self.ascent = GradientAscent(self.res, space, self.objs, self.nominal)
+
+    def roots_partition(self) -> bool:
+        """The roots are the cover, a partition of the box once it is complete."""
+        return self.paving.cover_boxes > 0
 
     def value(self, obj: Objective, t: IA, p: np.ndarray) -> IA:
         """Enclosure (B,) of ``obj`` at the proven solutions ``t`` (B, N) at points p."""

@@ -111,7 +111,8 @@ def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
     try:
         rep = analyze(scenario.robot, scenario.uncertainty, pose=pose,
                       redundancy=scenario.nominal.redundancy, alpha=alpha, certify=certify,
-                      budget=Budget(max_time=max_time, max_boxes=scenario.analysis.max_boxes),
+                      budget=Budget(max_time=max_time, max_boxes=scenario.analysis.max_boxes,
+                                    max_memory=scenario.analysis.max_memory),
                       walk=scenario.analysis.walk)
     except Exception as exc:  # noqa: BLE001 - a cell never takes the run down
         rep = AnalysisReport.failed(f"internal error: {type(exc).__name__}: {exc}",

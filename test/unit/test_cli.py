@@ -94,7 +94,7 @@ def test_json_exit_code_and_streams(planar_run):
 
 def test_json_defaults_come_from_the_scenario(planar_run):
     assert planar_run["kwargs"] == {"alpha": None, "certify": None, "max_time": None,
-                                   "walk": None}
+                                   "walk": None, "max_memory": None}
     assert planar_run["scenario"].source == "config/merlet2019_planar.yaml"
 
 

@@ -225,7 +225,7 @@ def test_zero_exact_pair_operations(mode):
             assert same(za, (bl, bh) if c == 0.0 else (c, c) if bl == bh == 0.0 else zref)
             if math.isfinite(c):
                 for y in points(bl, bh):
-                    assert encloses(*got, lambda y=y: arb(c) * arb(y)), (mode, c, y, got)
+                    assert encloses(*got, lambda y=y, c=c: arb(c) * arb(y)), (mode, c, y, got)
                     checked += 1
     assert checked > 500
 

@@ -36,6 +36,7 @@ EXPECTED = {
     "certify": (bool, True, None),
     "max_time": (float, 0.0, (0.0, 86400.0)),
     "max_boxes": (int, 0, (0, 1_000_000_000)),
+    "max_memory": (float, 0.0, (0.0, 1.0e7)),
     "publish_estimate": (bool, True, None),
     "queue_policy": (str, "latest", None),
     "queue_size": (int, 1, (1, 10000)),

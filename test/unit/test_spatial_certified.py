@@ -103,6 +103,10 @@ def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
     assert rep.continuation_stats.certificates_skipped
     assert sum(len(s) for s in rep.certificates.values()) == 44
     assert rep.verification_stats.roots > 1          # the cover path was taken
+    # the cover partitions the box: only the roots that share a facet are linked (all
+    # 256 roots of the first bisection meet at the centre: 32 640 intersecting pairs)
+    vs = rep.verification_stats
+    assert vs.roots - 1 <= vs.link_pairs <= 16 * vs.roots < vs.roots * (vs.roots - 1) // 2
     for sides in rep.certificates.values():
         for c in sides.values():
             assert c.certified and abs(c.bound - c.best) <= rep.alpha

@@ -287,7 +287,8 @@ def test_verification_stats_in_the_report_json(published):
     assert isinstance(st_, VerificationStats) and st_.roots >= 1
     d = rep.to_dict()["verification_stats"]
     assert list(d) == ["boxes", "enclosures", "rounds", "roots", "link_pairs", "cover_boxes",
-                       "elapsed"]
+                       "memory_mib", "peak_memory_mib", "elapsed"]
+    assert 0 < d["peak_memory_mib"] < 4096 and d["memory_mib"] <= d["peak_memory_mib"]
     assert d["boxes"] == st_.boxes and d["elapsed"] == st_.elapsed
     lengths = list(VerificationStats(parameters=["l_a"]).to_dict())
     assert lengths[-1] == "parameters"
