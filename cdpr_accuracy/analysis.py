@@ -236,11 +236,13 @@ def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             if hi.certified:
                 maxs[i] = hi.bound
     rep.certified = vr.certified
+    rep.alpha = vr.alpha
+    warning = [f"step 2: {vr.warning}"] if vr.warning else []
     if vr.certified:
         rep.status = Status.OK
-        return []
+        return warning
     rep.status = Status.NOT_CERTIFIED
-    return [f"step 2: {vr.message}"]
+    return [f"step 2: {vr.message}"] + warning
 
 
 def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
@@ -334,8 +336,10 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
         platform_min=[side(vr.sides[f"platform_{c}"][0]) for c in names],
         platform_max=[side(vr.sides[f"platform_{c}"][1]) for c in names])
     rep.certified = vr.certified
+    rep.alpha = vr.alpha
     rep.status = Status.OK if vr.certified else Status.NOT_CERTIFIED
-    rep.message = "" if vr.certified else f"step 2: {vr.message}"
+    rep.message = "; ".join(([] if vr.certified else [f"step 2: {vr.message}"])
+                            + ([f"step 2: {vr.warning}"] if vr.warning else []))
     rep.timings["step2"] = vr.elapsed
     rep.timings["total"] = time.perf_counter() - t0
     return rep

@@ -1,17 +1,21 @@
 """Command line tool ``cdpr-accuracy`` (README, "Command line").
 
-``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A] [--max-time S]``
+``cdpr-accuracy analyze SCENARIO.yaml [--json] [--no-certify] [--alpha A] [--max-time S]
+[--max-memory MIB] [--walk auto|all|predicted]``
 ``cdpr-accuracy replay INPUT_BAG --output OUTPUT_BAG [--scenario SCENARIO.yaml] [--csv FILE]
 [--topic /cable_lengths] [--storage mcap|sqlite3] [--no-certify] [--alpha A] [--max-time S]``
 ``cdpr-accuracy workspace SCENARIO.yaml --grid x=LO:HI:N,z=LO:HI:N --output DIR
 [--workers N | --scheduler ADDRESS] [--no-certify] [--alpha A] [--max-time S] [--quiet]``
 ``cdpr-accuracy warmup`` (compile or load the compiled kernels; docs/method.md §12)
 
-Exit status: 0 analysis done (replay: every input has its output, FAILED ones
-included; workspace: every cell analysed), 1 analysis failed (the report says why;
-workspace: some cells failed, the outputs hold them with the reason), 2 bad scenario
-file, bad bag, bad grid or bad arguments, 130 workspace interrupted by Ctrl-C (SIGINT:
-the running cells finish, the outputs hold every cell, those not run as canceled).
+Exit status: 0 analysis done (analyze: every side certified, or step 1 only when asked;
+replay: every input has its output, FAILED ones included; workspace: every cell
+analysed), 1 analysis failed or out of memory (the report says why; workspace: some
+cells failed, the outputs hold them with the reason), 2 bad scenario file, bad bag, bad
+grid or bad arguments, 3 (analyze) some side not certified (the report says which and
+why; its values there are candidates, not bounds), 130 workspace interrupted by Ctrl-C
+(SIGINT: the running cells finish, the outputs hold every cell, those not run as
+canceled).
 """
 
 from __future__ import annotations
@@ -21,7 +25,10 @@ import math
 import signal
 import sys
 
-__all__ = ["main"]
+__all__ = ["EXIT_NOT_CERTIFIED", "main"]
+
+#: exit status of ``analyze`` when step 2 ran and some side is not certified
+EXIT_NOT_CERTIFIED = 3
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
@@ -46,6 +53,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if not report.success:
         print(f"cdpr-accuracy: analysis failed: {report.message}", file=sys.stderr)
         return 1
+    if report.status == "not_certified":
+        return EXIT_NOT_CERTIFIED
     return 0
 
 

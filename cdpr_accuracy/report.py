@@ -94,7 +94,10 @@ class AnalysisReport:
     only, ``not_certified``: step 2 could not prove every side, see ``certificates``,
     ``failed``: no result, ``message`` says why).
     ``lower``/``upper``: bounds of ``X_r - X_n`` per dof: the certified bounds where a
-    side is proven, else the step-1 candidate; ``certified`` is true only when every
+    side is proven, else the step-1 candidate (an attained value, not a bound: the
+    JSON's ``lower_certified``/``upper_certified`` and ``min_certified``/
+    ``max_certified`` of the tensions, and a ``*`` in the table, mark which is which;
+    :meth:`proven`); ``certified`` is true only when every
     side (pose and tensions) was proven to accuracy ``alpha``. ``certificates``: per
     objective (dof name, ``winch_<cable>``, ``platform_<cable>``) and side
     (``"min"``/``"max"``) a :class:`SideCertificate`. ``lengths_box``: the box of
@@ -146,6 +149,14 @@ class AnalysisReport:
                    cable_names=list(robot.cable_names) if robot else [],
                    alpha=float(alpha), lengths=[float(v) for v in lengths])
 
+    def proven(self, objective: str, side: str) -> bool:
+        """True when the value of ``objective`` (a dof name, ``winch_<cable>``,
+        ``platform_<cable>``) on ``side`` (``"min"``/``"max"``) is a certified bound;
+        False for a step-1 candidate or an unproven side.
+        """
+        c = self.certificates.get(objective, {}).get(side)
+        return bool(c is not None and c.certified)
+
     @property
     def certificate_list(self) -> list[SideCertificate]:
         """Every side's certificate, objective by objective (min, then max)."""
@@ -156,6 +167,13 @@ class AnalysisReport:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["status"] = str(self.status)
         d["tensions"] = self.tensions.to_dict() if self.tensions else None
+        d["lower_certified"] = [self.proven(n, "min") for n in self.dof_names]
+        d["upper_certified"] = [self.proven(n, "max") for n in self.dof_names]
+        if self.tensions:
+            for kind in ("winch", "platform"):
+                for side in ("min", "max"):
+                    d["tensions"][kind][f"{side}_certified"] = [
+                        self.proven(f"{kind}_{c}", side) for c in self.tensions.cable_names]
         d["continuation_stats"] = (self.continuation_stats.to_dict()
                                    if self.continuation_stats else {})
         vs = self.verification_stats
@@ -218,11 +236,17 @@ class AnalysisReport:
               f"  {'max X_r - X_n':>{fw}}  code"
         lines.append(hdr)
         lines.append("-" * len(hdr))
+        def cell(value: float, objective: str, side: str, width: int, fmt: str) -> str:
+            """A value, ``*`` after it when it is a candidate (not a proven bound)."""
+            mark = " " if self.proven(objective, side) else "*"
+            return f"{value:>{width}{fmt}}{mark}"
+
         for i, name in enumerate(self.dof_names):
             lo_c = format_code(self.lower_codes[i]) if self.lower_codes else "-"
             hi_c = format_code(self.upper_codes[i]) if self.upper_codes else "-"
-            lines.append(f"{name:<{w}}  {self.lower[i]:>{fw}.{dec}f}  {lo_c:<{cw}}"
-                         f"  {self.upper[i]:>{fw}.{dec}f}  {hi_c}")
+            lines.append(f"{name:<{w}}  {cell(self.lower[i], name, 'min', fw, f'.{dec}f')} "
+                         f"{lo_c:<{cw}}  {cell(self.upper[i], name, 'max', fw, f'.{dec}f')} "
+                         f"{hi_c}")
         missing = [f"{c.objective} {c.side}: {c.reason}"
                    for c in self.certificate_list if not c.certified]
         if missing:
@@ -231,12 +255,20 @@ class AnalysisReport:
         if self.tensions:
             t = self.tensions
             lines.append("")
-            lines.append(f"{'cable':<10} {'winch (A) nominal':>18} {'min':>10} {'max':>10}"
-                         f"   {'platform (B) nominal':>20} {'min':>10} {'max':>10}  [N]")
+            lines.append(f"{'cable':<10} {'winch (A) nominal':>18} {'min':>10}  {'max':>10} "
+                         f"  {'platform (B) nominal':>20} {'min':>10}  {'max':>10}  [N]")
             for i, name in enumerate(t.cable_names):
-                lines.append(f"{name:<10} {t.winch_nominal[i]:>18.4f} {t.winch_min[i]:>10.4f} "
-                             f"{t.winch_max[i]:>10.4f}   {t.platform_nominal[i]:>20.4f} "
-                             f"{t.platform_min[i]:>10.4f} {t.platform_max[i]:>10.4f}")
+                wn, pn = f"winch_{name}", f"platform_{name}"
+                lines.append(f"{name:<10} {t.winch_nominal[i]:>18.4f} "
+                             f"{cell(t.winch_min[i], wn, 'min', 10, '.4f')}"
+                             f"{cell(t.winch_max[i], wn, 'max', 10, '.4f')}  "
+                             f"{t.platform_nominal[i]:>20.4f} "
+                             f"{cell(t.platform_min[i], pn, 'min', 10, '.4f')}"
+                             f"{cell(t.platform_max[i], pn, 'max', 10, '.4f')}")
+        if not all(c.certified for c in self.certificate_list) or not self.certificate_list:
+            lines.append("")
+            lines.append("* a candidate (a value attained at that code or parameter point), "
+                         "not a proven bound: the extremum may lie beyond it")
         if self.timings:
             lines.append("")
             lines.append("timings: " + ", ".join(f"{k} {v * 1e3:.2f} ms"

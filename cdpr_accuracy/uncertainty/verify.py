@@ -12,6 +12,7 @@ of rest lengths (:mod:`.length_box`, §9) reuse it.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -135,13 +136,19 @@ class VerificationStats:
 @dataclass
 class VerificationResult:
     """Per objective ``name``: ``sides[name] = (min certificate, max certificate)``;
-    ``certified``: every side is; ``message`` says why not.
+    ``certified``: every side is; ``message`` says why not. ``alpha``: the accuracy
+    every certified side really meets: the requested alpha, or more where a side's
+    bound lies farther than that from its best proven value (a box closed at a
+    parameter point, whose interval value is as wide as the arithmetic makes it);
+    ``warning`` says so then.
     """
 
     certified: bool
     message: str
     sides: dict[str, tuple[SideCertificate, SideCertificate]]
     stats: VerificationStats = field(default_factory=VerificationStats)
+    alpha: float = math.nan
+    warning: str = ""
 
     @property
     def elapsed(self) -> float:
@@ -492,6 +499,14 @@ class BranchAndBound:
                                             int(self.boxes_side[oi, si]), el, why))
                 all_ok &= cert
             out[obj.name] = (pair[0], pair[1])
+        # the accuracy really met: |bound - best| of every certified side, rounded up
+        gaps = [abs(c.bound - c.best) for pair in out.values() for c in pair if c.certified]
+        met = float(round_up(np.array(max(gaps)))) if gaps else self.alpha
+        alpha_met, warning = self.alpha, ""
+        if met > self.alpha:
+            alpha_met = met
+            warning = (f"alpha {self.alpha:g} is below what the arithmetic resolves at "
+                       f"these magnitudes: the bounds are certified to alpha = {met:.3g}")
         msg = "all sides certified" if all_ok else "some sides not certified"
         # the budget (or a stuck point) first: with an incomplete cover the roots need
         # not reach the start of the branch, and that link failure is only a consequence
@@ -503,7 +518,7 @@ class BranchAndBound:
                                   len(self.paving.roots()), self.paving.link_pairs,
                                   self.paving.cover_boxes, self.parameter_names(), el,
                                   self.memory_used, peak_mib())
-        return VerificationResult(bool(all_ok), msg, out, stats)
+        return VerificationResult(bool(all_ok), msg, out, stats, alpha_met, warning)
 
 
 class ExtremaVerifier(BranchAndBound):

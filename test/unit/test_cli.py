@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import io
 import json
 import math
@@ -325,6 +326,52 @@ def test_analysis_failed_json(quick_scenario):
     assert j["lower"] == [] and j["tensions"] is None and j["certified"] is False
     assert j["dof_names"] == ["x", "z", "theta"]
     assert "analysis failed" in err
+
+
+def test_not_certified_exits_3_and_marks_the_candidates(repo_root):
+    """A box budget too small for the modulus case: exit status 3, the sides not proven
+    marked as candidates in the JSON and with a ``*`` in the table."""
+    argv = ["analyze", "config/merlet2019_planar.yaml"]
+    with pytest.MonkeyPatch.context() as mp:
+        real = analysis_module.analyze_scenario
+
+        def small_budget(scenario, **kw):
+            an = dataclasses.replace(scenario.analysis, max_boxes=40)
+            return real(dataclasses.replace(scenario, analysis=an), **kw)
+
+        mp.setattr(analysis_module, "analyze_scenario", small_budget)
+        code, out, err = _run(argv + ["--json"], cwd=repo_root)
+        code_t, table, _ = _run(argv, cwd=repo_root)
+    assert code == 3 and code_t == 3, err
+    j = _strict_json(out)
+    assert j["status"] == "not_certified" and j["certified"] is False
+    flags = (j["lower_certified"] + j["upper_certified"]
+             + [f for kind in ("winch", "platform") for side in ("min", "max")
+                for f in j["tensions"][kind][f"{side}_certified"]])
+    proven = [c["certified"] for name in j["dof_names"] for c in
+              (j["certificates"][name]["min"], j["certificates"][name]["max"])]
+    assert False in flags and True in flags
+    assert j["lower_certified"] == proven[0::2] and j["upper_certified"] == proven[1::2]
+    marked = sum(line.count("*") for line in table.splitlines()
+                 if line.startswith(("x ", "z ", "theta", "cable_")))
+    assert marked == flags.count(False) > 0
+    assert "* a candidate" in table
+
+
+def test_estimates_are_marked_as_candidates(quick_scenario):
+    code, out, _ = _run(["analyze", str(quick_scenario()), "--no-certify"])
+    assert code == 0
+    rows = [line for line in out.splitlines() if line.startswith(("x ", "z ", "theta"))]
+    assert len(rows) == 3 and all(line.count("*") == 2 for line in rows)
+    code, out, _ = _run(["analyze", str(quick_scenario()), "--no-certify", "--json"])
+    j = _strict_json(out)
+    assert j["lower_certified"] == [False] * 3 and j["upper_certified"] == [False] * 3
+
+
+def test_certified_tables_have_no_candidate_marks(planar_run):
+    assert planar_run["json"]["lower_certified"] == [True] * 3
+    table = planar_run["report"].format_table()
+    assert "*" not in table and planar_run["code"] == 0
 
 
 # -- the module entry point in a subprocess -------------------------------------------------

@@ -88,6 +88,22 @@ def test_combined_modulus_and_length_case_is_certified():
     check_certified_against_step1(rep)
 
 
+@pytest.mark.parametrize("alpha", [1e-15, 1e-300])
+def test_an_alpha_below_the_arithmetic_is_raised_to_the_one_met(alpha):
+    """Boxes closed at parameter points have bounds as wide as the arithmetic makes
+    them (about 1e-12 here): the report's alpha is the accuracy really met (every
+    side's bound within it of a value proven attained), with a warning."""
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    rep = analyze_scenario(sc, alpha=alpha)
+    assert rep.certified and rep.status == "ok"
+    assert rep.alpha > alpha and f"alpha {alpha:g} is below what the arithmetic" in rep.message
+    gaps = [abs(c.bound - c.best) for c in rep.certificate_list]
+    assert max(gaps) <= rep.alpha < 1e-9
+    # a reachable alpha is kept as asked, without a warning
+    rep = analyze_scenario(sc, alpha=1e-9)
+    assert rep.alpha == 1e-9 and "arithmetic" not in rep.message
+
+
 def test_too_small_budget_is_not_certified():
     # the modulus case needs a few dozen boxes (the length case is proven on its root
     # box alone, so no box budget can be too small for it)
