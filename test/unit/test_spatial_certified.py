@@ -1,19 +1,17 @@
 """Certified bounds on the real 6-DOF robots (second-order spatial enclosures): the
-certified intervals contain the pose errors and tensions of interior parameter
-vectors solved independently of the certificate (batched float continuation from
-the nominal state)."""
+certified intervals contain the pose errors and tensions of parameter vectors of the
+box solved by an independent formulation and solver (:mod:`independent_statics`,
+sharing no code with the library's statics or solvers)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from independent_statics import branch_samples
 
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
 from cdpr_accuracy.kinematics.residual import Residual
-from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
-from cdpr_accuracy.uncertainty.continuation import continue_batch
-from cdpr_accuracy.uncertainty.walk import pose_error
 
 
 def _cogiro(config_dir, moduli: dict | None = None):
@@ -25,32 +23,21 @@ def _cogiro(config_dir, moduli: dict | None = None):
 
 
 def _check_samples(sc, rep, count: int, seed: int) -> int:
-    """Solve ``count`` random interior parameter vectors (plus the box centre) and check
-    them against the certified bounds; returns how many were checked."""
-    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
-    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
-    res = Residual(sc.robot)
-    rng = np.random.default_rng(seed)
-    lo, hi = space.lower, space.upper
-    p = np.vstack([0.5 * (lo + hi), lo + (hi - lo) * rng.uniform(size=(count, space.m))])
-    y0 = np.repeat(nom.y[None], len(p), axis=0)
-    cr = continue_batch(res, space, y0, space.nominal_vector(), p, None)
-    assert cr.success.all(), cr.message
-    err = pose_error(res, res.split(cr.y)[0], nom.pose)
-    l0, e = space.cable_parameters(p)
-    cab = res.evaluate(cr.y, l0, e, jacobian=False).cable
+    """Solve ``count`` parameter vectors of the box (uniform, near faces, near and at
+    vertices; every vertex for up to 4 parameters) with the independent formulation
+    of :mod:`independent_statics` and check them against the certified bounds;
+    returns how many were checked."""
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, count,
+                                       np.random.default_rng(seed))
     lower, upper = np.array(rep.lower), np.array(rep.upper)
     slack = 1e-12 + 1e-9 * np.abs(err)          # the float solutions' own accuracy
     assert np.all(err >= lower - slack) and np.all(err <= upper + slack)
     t = rep.tensions
-    for got, a, b in ((cab.tau_a, t.winch_min, t.winch_max),
-                      (cab.tau_b, t.platform_min, t.platform_max)):
+    for got, a, b in ((tau_a, t.winch_min, t.winch_max),
+                      (tau_b, t.platform_min, t.platform_max)):
         tol = 1e-9 * np.abs(got)
         assert np.all(got >= np.array(a) - tol) and np.all(got <= np.array(b) + tol)
-    # the bounds are attained to alpha (interior samples never exceed, the extremal
-    # codes reach them): sampled extremes lie within the certified intervals
-    assert np.all(err.min(axis=0) >= lower - slack)
-    return len(p)
+    return len(err)
 
 
 def test_cogiro_with_three_uncertain_moduli_is_certified_and_sound(config_dir):
@@ -60,7 +47,7 @@ def test_cogiro_with_three_uncertain_moduli_is_certified_and_sound(config_dir):
     rep = analyze_scenario(sc, certify=True, max_time=120)
     assert rep.success and rep.continuation_certified, rep.message
     assert rep.certified, rep.message
-    assert _check_samples(sc, rep, 60, seed=1) == 61
+    assert _check_samples(sc, rep, 60, seed=1) == 60 + 2 ** 3
 
 
 def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(config_dir):
@@ -85,7 +72,7 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
         for c in sides.values():
             assert c.certified and c.best_point is not None
             assert abs(c.bound - c.best) <= rep.alpha
-    assert _check_samples(sc, rep, 300, seed=2) == 301
+    assert _check_samples(sc, rep, 300, seed=2) == 300
 
 
 def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
@@ -112,7 +99,7 @@ def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
             assert c.certified and abs(c.bound - c.best) <= rep.alpha
     # the length tolerance widens the bounds beyond the modulus-only case
     assert np.all(np.array(rep.upper) - np.array(rep.lower) > 0)
-    assert _check_samples(sc, rep, 200, seed=6) == 201
+    assert _check_samples(sc, rep, 200, seed=6) == 200
 
 
 @pytest.mark.slow
@@ -168,7 +155,7 @@ def test_rotated_nominal_pose_is_certified_and_sound(config_dir):
     from dataclasses import replace as dc_replace
 
     sc_pose = dc_replace(sc, nominal=dc_replace(sc.nominal, pose=tuple(pose)))
-    assert _check_samples(sc_pose, rep, 60, seed=4) == 61
+    assert _check_samples(sc_pose, rep, 60, seed=4) == 60 + 2 ** 3
 
 
 def test_interval_residual_encloses_attachment_boxes(config_dir):

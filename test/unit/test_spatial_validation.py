@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import root
+from independent_statics import Independent, ea_of, rodrigues
 
 from cdpr_accuracy.kinematics.inverse import solve_inverse_kinematics
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
@@ -38,121 +38,6 @@ from cdpr_accuracy.model.scenario import Redundancy, load_scenario
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 POSE_TOL = 1e-8        # m, rad (absolute)
 FORCE_RTOL = 1e-8      # relative to the largest force
-
-
-# -- the independent formulation ------------------------------------------------------
-def irvine(fx, fz, l0, ea, w):
-    """(x, z) of B in the cable plane (docs/method.md §2, closed form); w > 0."""
-    x = fx * l0 / ea + fx / w * (np.arcsinh(fz / fx) - np.arcsinh((fz - w * l0) / fx))
-    z = (fz * l0 / ea - w * l0 ** 2 / (2 * ea)
-         + (np.sqrt(fx ** 2 + fz ** 2) - np.sqrt(fx ** 2 + (fz - w * l0) ** 2)) / w)
-    return x, z
-
-
-def rodrigues(r):
-    """Rotation matrix of a rotation vector (rad); works on complex input (complex step)."""
-    th2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
-    k = np.array([[0 * r[0], -r[2], r[1]], [r[2], 0 * r[0], -r[0]], [-r[1], r[0], 0 * r[0]]])
-    if abs(th2) < 1e-6:
-        s1 = 1 - th2 / 6 + th2 ** 2 / 120 - th2 ** 3 / 5040
-        s2 = 0.5 - th2 / 24 + th2 ** 2 / 720 - th2 ** 3 / 40320
-    else:
-        th = np.sqrt(th2)
-        s1, s2 = np.sin(th) / th, (1 - np.cos(th)) / th2
-    return np.eye(3) + s1 * k + s2 * (k @ k)
-
-
-class Independent:
-    """Robot data as plain arrays, and the statics written from docs/method.md §3."""
-
-    def __init__(self, robot: RobotModel):
-        self.a = np.array(robot.anchors, dtype=float)
-        self.b = np.array(robot.attachments, dtype=float)
-        self.ea = np.array([c.young_modulus * np.pi * c.diameter ** 2 / 4 for c in robot.cables])
-        self.w = np.array([c.linear_density * robot.gravity for c in robot.cables])
-        self.mg = robot.mass * robot.gravity
-        self.n = len(self.a)
-
-    def plane_coordinates(self, pose):
-        """(x_i, z_i) of every B_i in its cable plane (complex-safe)."""
-        rot = rodrigues(pose[3:6])
-        bw = pose[0:3] + self.b @ rot.T
-        d = bw - self.a
-        return np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), d[:, 2]
-
-    def virtual_work(self, pose, fx, fz):
-        """grad_X of m g z_C + sum(Fx x_i(X) + Fz z_i(X)) at fixed forces (complex step)."""
-        h = 1e-30
-        g = np.empty(6)
-        for k in range(6):
-            p = pose.astype(complex)
-            p[k] += 1j * h
-            xi, zi = self.plane_coordinates(p)
-            phi = self.mg * p[2] + np.sum(fx * xi + fz * zi)
-            g[k] = phi.imag / h
-        return g
-
-    def equations(self, pose, fx, fz, l0, ea):
-        xi, zi = self.plane_coordinates(pose)
-        xc, zc = irvine(fx, fz, l0, ea, self.w)
-        return np.concatenate([xc - xi, zc - zi, self.virtual_work(pose, fx, fz) / self.mg])
-
-    def dk(self, l0, ea, pose0, fx0, fz0):
-        n = self.n
-
-        def fun(u):
-            return self.equations(u[:6], u[6:6 + n], u[6 + n:], l0, ea)
-
-        sol = root(fun, np.concatenate([pose0, fx0, fz0]), method="hybr",
-                   options={"xtol": 1e-14})
-        assert np.max(np.abs(fun(sol.x))) < 1e-11, sol.message
-        return sol.x[:6], sol.x[6:6 + n], sol.x[6 + n:]
-
-    def ik(self, pose, ea, fixed, values, l00, fx0, fz0):
-        """IK with the vertical forces at B of the cables ``fixed`` set to ``values``."""
-        n = self.n
-
-        def fun(u):
-            l0, fx, fz = u[:n], u[n:2 * n], u[2 * n:]
-            return np.concatenate([self.equations(pose, fx, fz, l0, ea),
-                                   (fz[fixed] - values) / self.mg])
-
-        sol = root(fun, np.concatenate([l00, fx0, fz0]), method="hybr",
-                   options={"xtol": 1e-14})
-        assert np.max(np.abs(fun(sol.x))) < 1e-11, sol.message
-        return sol.x[:n], sol.x[n:2 * n], sol.x[2 * n:]
-
-    # -- potential energy (for the minimum check) --------------------------------------
-    def cable_energy(self, i, x, z, l0, ea, f_guess):
-        """Potential energy (J) of cable i with its end B at (x, z) of its plane: weight
-        plus elastic strain energy, the shape solved from the closed form; also the
-        forces (Fx, Fz) that hold it there."""
-        w = self.w[i]
-        f = root(lambda f: np.array(irvine(f[0], f[1], l0, ea, w)) - [x, z], f_guess,
-                 method="hybr", options={"xtol": 1e-15}).x
-        fx, fz = f
-        # s from A (0) to B (l0), unstretched coordinate; V(s) = fz - w (l0 - s)
-        nodes, weights = np.polynomial.legendre.leggauss(40)
-        s = 0.5 * l0 * (nodes + 1)
-        ws = 0.5 * l0 * weights
-        v = fz - w * (l0 - s)
-        tension = np.sqrt(fx ** 2 + v ** 2)
-        dz_ds = v / tension + v / ea                 # dz/ds of the stretched cable
-        gravity = w * np.sum(ws * (l0 - s) * dz_ds)  # w * int_0^l0 z(s) ds, z(0) = 0
-        strain = np.sum(ws * tension ** 2) / (2 * ea)
-        return gravity + strain, f
-
-    def total_energy(self, pose, l0, ea, f_guess):
-        xi, zi = self.plane_coordinates(pose)
-        e = self.mg * pose[2]
-        for i in range(self.n):
-            ei, _ = self.cable_energy(i, xi[i], zi[i], l0[i], ea[i], f_guess[i])
-            e += ei
-        return e
-
-
-def ea_of(robot: RobotModel, young) -> np.ndarray:
-    return np.asarray(young, float) * np.array([np.pi * c.diameter ** 2 / 4 for c in robot.cables])
 
 
 def straight_fz(robot: RobotModel, pose, cables) -> np.ndarray:

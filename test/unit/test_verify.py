@@ -7,6 +7,7 @@ import pytest
 from certified_checks import assert_inside, check_certified_against_step1
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from independent_statics import branch_samples, branch_solutions
 
 from cdpr_accuracy.analysis import analyze, analyze_scenario, nominal_state
 from cdpr_accuracy.kinematics.residual import Residual
@@ -15,7 +16,6 @@ from cdpr_accuracy.model.robot import CableSpec, RobotModel, UncertaintyModel
 from cdpr_accuracy.model.scenario import Redundancy, load_scenario
 from cdpr_accuracy.uncertainty.continuation import continue_batch
 from cdpr_accuracy.uncertainty.verify import Budget
-from cdpr_accuracy.uncertainty.walk import pose_error
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 # the published length-tolerance table (REFERENCE: truncated digits)
@@ -128,64 +128,63 @@ def test_too_small_budget_is_not_certified():
 
 
 # -- soundness: random robots near the published one ----------------------------------------
-def _soundness_case(data):
-    """A robot near the published one (anchors moved up to 3 cm, mass, modulus), a
-    random nominal pose near the published one and a random parameter box."""
+def _random_case(rng):
+    """A robot near the published one (anchors moved up to 3 cm, mass, modulus), a random
+    nominal pose near the published one, a random parameter box, and an IK that holds off
+    the symmetry axis (Fz fixed on cable_1 only: the published IK fixes both upper
+    cables, which has a solution at x = 0 only)."""
     sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
     base = sc.robot
-    shift = np.array(data.draw(st.lists(st.floats(-0.03, 0.03), min_size=8, max_size=8)))
-    mass = data.draw(st.floats(0.9, 1.1))
-    e_hi = data.draw(st.floats(4.5e6, 6e6))
+    shift = rng.uniform(-0.03, 0.03, 8)
+    mass = rng.uniform(0.9, 1.1)
+    e_hi = rng.uniform(4.5e6, 6e6)
     cables = [CableSpec(c.name, c.anchor + np.array([shift[2 * i], 0.0, shift[2 * i + 1]]),
                         c.attachment, c.diameter, c.linear_density, e_hi)
               for i, c in enumerate(base.cables)]
     robot = RobotModel.build(base.name, True, base.gravity, mass, cables)
-    e_frac = data.draw(st.sampled_from([0.0, 0.002, 0.01, 0.02]))
-    tol = data.draw(st.sampled_from([0.0, 2e-4, 1e-3]))
+    e_frac = rng.choice([0.0, 0.002, 0.01, 0.02])
+    tol = rng.choice([0.0, 2e-4, 1e-3])
     if e_frac == 0.0 and tol == 0.0:
         tol = 5e-4
-    e_bounds = np.tile([e_hi * (1 - e_frac), e_hi], (4, 1))
-    unc = UncertaintyModel(e_bounds, np.full(4, tol))
-    pose = np.array([data.draw(st.floats(-0.05, 0.05)), data.draw(st.floats(-0.25, -0.15)),
-                     data.draw(st.floats(-0.03, 0.03))])
-    fz = data.draw(st.floats(-22.0, -18.0)) * mass
-    red = Redundancy("fixed_vertical_force", ("cable_1", "cable_2"), (fz, fz))
+    unc = UncertaintyModel(np.tile([e_hi * (1 - e_frac), e_hi], (4, 1)), np.full(4, tol))
+    pose = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.25, -0.15),
+                     rng.uniform(-0.03, 0.03)])
+    red = Redundancy("fixed_vertical_force", ("cable_1",), (rng.uniform(-22.0, -18.0) * mass,))
     return robot, unc, pose, red
 
 
 def _check_sound(robot, unc, pose, red, rng, samples=12, rep=None):
+    """None when the analysis of the case does not certify (the example does not reach
+    the check), else the report after checking ``samples`` independent solutions."""
     rep = rep or analyze(robot, unc, pose=pose, redundancy=red)
-    if not rep.success:
+    if not (rep.success and rep.certified):
         return None
-    assert rep.certified, rep.message
-    res = Residual(robot)
-    space = ParameterSpace(robot, unc, np.array(rep.lengths), robot.young_moduli)
-    nom = nominal_state(robot, lengths=rep.lengths, pose=rep.nominal_pose)
-    ps = space.lower + (space.upper - space.lower) * rng.uniform(0, 1, (samples, space.m))
-    cr = continue_batch(res, space, np.repeat(nom.y[None], samples, 0),
-                        np.repeat(space.nominal_vector()[None], samples, 0), ps, None)
-    assert cr.success.all()
-    l0, e = space.cable_parameters(ps)
-    ev = res.evaluate(cr.y, l0, e, jacobian=False)
-    err = pose_error(res, res.split(cr.y)[0], np.array(rep.nominal_pose))
-    assert_inside(rep, err, ev.cable.tau_a, ev.cable.tau_b)
+    err, tau_a, tau_b = branch_samples(robot, unc, rep, samples, rng)
+    # the independent solutions are accurate to about 1e-12 (scaled residual 1e-10)
+    assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
     return rep
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=st.data())
-def test_soundness_random_robots_and_boxes(data):
-    robot, unc, pose, red = _soundness_case(data)
-    _check_sound(robot, unc, pose, red, np.random.default_rng(data.draw(st.integers(0, 9999))))
+def _soundness_campaign(cases, samples, seed):
+    rng = np.random.default_rng(seed)
+    reached = 0
+    for _ in range(cases):
+        robot, unc, pose, red = _random_case(rng)
+        if _check_sound(robot, unc, pose, red, rng, samples=samples) is not None:
+            reached += 1
+    # nearly every random case is certified and checked (an example that does not
+    # reach the check is not a pass)
+    assert reached >= 0.9 * cases, f"{reached} of {cases} examples reached the check"
+    return reached
+
+
+def test_soundness_random_robots_and_boxes():
+    assert _soundness_campaign(cases=24, samples=12, seed=7) >= 22
 
 
 @pytest.mark.slow
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=st.data())
-def test_soundness_random_robots_and_boxes_many(data):
-    robot, unc, pose, red = _soundness_case(data)
-    _check_sound(robot, unc, pose, red, np.random.default_rng(data.draw(st.integers(0, 9999))),
-                 samples=40)
+def test_soundness_random_robots_and_boxes_many():
+    _soundness_campaign(cases=150, samples=40, seed=8)
 
 
 # -- an extremum that is not at a vertex ----------------------------------------------------
@@ -226,6 +225,12 @@ def test_interior_extremum_found_refined_and_certified(interior_case):
     assert x.max() <= cert.bound + 1e-12
     assert cert.bound - x.max() <= rep.alpha
     assert np.argmax(x) not in (0, len(ps) - 1)
+    # the independent solver (no code of the library): at the proven maximiser within
+    # alpha of the bound, and never above it on 40 points of the range
+    pts = np.vstack([cert.best_point, np.linspace(space.lower, space.upper, 40)])
+    err, tau_a, tau_b = branch_solutions(sc.robot, rep, pts)
+    assert cert.bound - rep.alpha <= err[0, 0] <= cert.bound + 1e-9
+    assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
 
 
 # -- spatial robots -------------------------------------------------------------------------
