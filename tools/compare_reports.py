@@ -4,6 +4,7 @@ Usage::
 
     python tools/compare_reports.py --base REV [--out DIR] [--case NAME ...]
                                     [--extra-certified] [--current TREE] [--rerun-base]
+                                    [--allow-added]
 
 For every shipped scenario ``config/*.yaml`` of the current tree except ``*_node.yaml``
 (``--case`` selects some of them by file stem), ``cdpr-accuracy analyze FILE --json`` is run
@@ -38,7 +39,8 @@ Excluded values (wall-clock durations; the keys must still be present on both si
 
 - ``timings`` (the whole dict: ``nominal``, ``step1``, ``step2``, ``total``);
 - ``certificates.<objective>.<min|max>.time``;
-- ``verification_stats.elapsed``;
+- ``verification_stats.elapsed`` and the memory figures ``memory_mib``,
+  ``peak_memory_mib``;
 - ``continuation_stats.certify_time`` and ``continuation_stats.redo_time`` (the rule:
   any key ``elapsed`` or ending in ``time`` directly inside ``verification_stats`` or
   ``continuation_stats``).
@@ -165,6 +167,8 @@ class Comparison:
     excluded: int = 0
     diffs: list[tuple[str, str, str]] = field(default_factory=list)
     n_diffs: int = 0
+    allow_added: bool = False
+    added: list[str] = field(default_factory=list)
 
 
 # -- git / trees -----------------------------------------------------------------------------
@@ -318,7 +322,7 @@ def is_excluded(path: PathT) -> bool:
         return True
     if len(path) == 2 and path[0] in ("verification_stats", "continuation_stats"):
         key = str(path[1])
-        return key == "elapsed" or key.endswith("time")
+        return key == "elapsed" or key.endswith("time") or key.endswith("memory_mib")
     return False
 
 
@@ -368,6 +372,9 @@ def compare(a: Any, b: Any, path: PathT, res: Comparison) -> None:
             if len(res.diffs) < MAX_SHOWN:
                 res.diffs.append((fmt_path((*path, k)), short(a[k]), "<missing>"))
         for k in b.keys() - a.keys():
+            if res.allow_added:
+                res.added.append(fmt_path((*path, k)))
+                continue
             res.n_diffs += 1
             if len(res.diffs) < MAX_SHOWN:
                 res.diffs.append((fmt_path((*path, k)), "<missing>", short(b[k])))
@@ -463,7 +470,8 @@ def parse_report(res: RunResult, label: str) -> tuple[Any, str]:
                       + tail(res.stderr))
 
 
-def compare_case(case: Case, base_res: RunResult, cur_res: RunResult, width: int) -> bool:
+def compare_case(case: Case, base_res: RunResult, cur_res: RunResult, width: int,
+                 allow_added: bool = False) -> bool:
     rc_match = base_res.rc == cur_res.rc and not base_res.error and not cur_res.error
     rc_text = (f"exit code {base_res.rc} == {cur_res.rc} (match)" if rc_match
                else f"exit code base {base_res.rc} != current {cur_res.rc} (MISMATCH)")
@@ -477,12 +485,15 @@ def compare_case(case: Case, base_res: RunResult, cur_res: RunResult, width: int
             if err:
                 print("    " + err.replace("\n", "\n    "))
         return False
-    res = Comparison()
+    res = Comparison(allow_added=allow_added)
     compare(a, b, (), res)
     ok = res.n_diffs == 0 and rc_match
     if ok:
         print(f"{case.name:<{width}}  OK  ({res.floats} floats compared, max rel diff "
               f"{res.max_rel:.3g})  {rc_text}  {times}")
+        if res.added:
+            print(f"    added keys (current only): {', '.join(sorted(set(res.added))[:12])}"
+                  + (" ..." if len(set(res.added)) > 12 else ""))
     else:
         print(f"{case.name:<{width}}  DIFF  ({res.n_diffs} differing path(s); {res.floats} "
               f"floats compared, max rel diff {res.max_rel:.3g})  {rc_text}  {times}")
@@ -511,6 +522,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="interpreter for both trees (default: <repo>/.venv/bin/python)")
     p.add_argument("--rerun-base", action="store_true",
                    help="recompute the base runs even when cached")
+    p.add_argument("--allow-added", action="store_true",
+                   help="keys present in the current reports only are listed, not DIFFs "
+                        "(a report that gained fields)")
     p.add_argument("--timeout", type=float, default=1800.0,
                    help="time limit of one CLI run in seconds (default 1800)")
     return p.parse_args(argv)
@@ -561,7 +575,7 @@ def main(argv: list[str] | None = None) -> int:
         n_ok = 0
         for case, b, c in iter_runs(cases, base, cur, out / f"results-{sha[:12]}",
                                     out / "current", python, sha, args.rerun_base):
-            n_ok += compare_case(case, b, c, width)
+            n_ok += compare_case(case, b, c, width, args.allow_added)
     except UsageError as exc:
         print(f"compare_reports: error: {exc}", file=sys.stderr)
         return 2
