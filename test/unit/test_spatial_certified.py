@@ -75,6 +75,23 @@ def test_cogiro_modulus_case_is_certified_and_contains_300_interior_samples(conf
     assert _check_samples(sc, rep, 300, seed=2) == 300
 
 
+def test_ipanema3_modulus_case_is_certified_and_contains_300_samples(config_dir):
+    """The shipped IPAnema 3 scenario (8 uncertain moduli of its steel ropes, 44 sides)
+    certified, and 300 parameter vectors of the box (uniform, near faces, near and at
+    vertices), solved by the independent formulation, inside every interval."""
+    d = parse_yaml((config_dir / "ipanema3.yaml").read_text())
+    sc = scenario_from_dict(d, "ipanema3")
+    assert len(sc.uncertainty.young_modulus_bounds) == 8
+    rep = analyze_scenario(sc, certify=True, max_time=300)
+    assert rep.success and rep.certified, rep.message
+    assert len(rep.parameter_names) == 8
+    assert sum(len(s) for s in rep.certificates.values()) == 44
+    for sides in rep.certificates.values():
+        for c in sides.values():
+            assert c.certified and abs(c.bound - c.best) <= rep.alpha
+    assert _check_samples(sc, rep, 300, seed=9) == 300
+
+
 def test_cogiro_with_16_parameters_is_certified_and_sound(config_dir):
     """8 moduli and 8 rest lengths (+- 0.5 mm) uncertain: 65 536 codes. Step 1 takes
     the predicted walk (auto beyond 2^12 codes), step 2 certifies every side over the
