@@ -137,8 +137,10 @@ class LengthBoxVerifier(BranchAndBound):
         return top, t, bool(okp[0]), "the nominal solution at the centre of the length box"
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
-        """The nominal solution at the centre (the only step-free guess)."""
-        return self.nominal_y.copy()
+        """The nominal solution at the centre (the only step-free guess), per row of
+        ``p`` (K, m).
+        """
+        return np.repeat(self.nominal_y[None], len(np.atleast_2d(p)), 0)
 
     def parameter_names(self) -> list[str]:
         """The extended parameters: ``l_<cable>``, ``d_<cable>``, ``E_<cable>``."""

@@ -186,8 +186,8 @@ class Paving:
     """The enclosures of the branch over sub-boxes of ``space`` (one id each, in the
     order computed), their links to the branch, and cached point proofs.
 
-    ``root_guess(p)`` gives a float solution (N,) near the branch at the centre ``p``
-    (m,) of a box without an enclosed ancestor (Newton refines it). ``enclosures``
+    ``root_guess(p)`` gives float solutions (K, N) near the branch at the centres ``p``
+    (K, m) of boxes without an enclosed ancestor (Newton refines them). ``enclosures``
     counts the enclosures computed (each is one sub-box evaluation of the budget).
     """
 
@@ -325,11 +325,12 @@ class Paving:
             blo, bhi = lo[rows], hi[rows]
             pc = box_centres(self.space, blo, bhi)
             guess = np.empty((len(rows), self.res.size))
+            orphans = [j for j, r in enumerate(rows) if parent[r] < 0]
             for j, r in enumerate(rows):
                 if parent[r] >= 0:
                     guess[j] = self.predict(np.array([parent[r]]), pc[j:j + 1])[0]
-                else:
-                    guess[j] = self.root_guess(pc[j])
+            if orphans:
+                guess[orphans] = self.root_guess(pc[orphans])
             yc, _, _ = newton_batch(self.res, self.space, guess, pc, 1e-15, 10)
             conv = np.all(np.isfinite(yc), axis=1)
             enc = enclose_branch(self.space, yc, blo, bhi, res=self.res, ires=self.ires)

@@ -27,6 +27,7 @@ from ..model import defaults
 from ..model.parameters import ParameterSpace
 from ..model.resources import peak_mib, resident_mib
 from .ascent import GradientAscent
+from .continuation import continue_batch
 from .objectives import (
     Objective,
     objective_gradient,
@@ -247,7 +248,7 @@ class BranchAndBound:
         raise NotImplementedError
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
-        """A float solution (N,) near the branch at ``p`` (m,), the centre of a box
+        """Float solutions (K, N) near the branch at ``p`` (K, m), the centres of boxes
         without an enclosed ancestor.
         """
         raise NotImplementedError
@@ -559,15 +560,28 @@ class ExtremaVerifier(BranchAndBound):
         return {int(oi): why for oi in np.flatnonzero(self.unsupported_mask)}
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
-        """The step-1 solution at the vertex nearest to p (else at "all +1" or the
-        nominal solution).
+        """The branch through the nominal solution followed to each p (K, m) by the
+        float continuation from the nominal parameters (stiff cables move far between a
+        vertex and a box centre); where it fails or without a nominal solution, the
+        step-1 solution at the vertex nearest to p (else at "all +1").
         """
         sp = self.space
-        code = int(sum(1 << j for j in range(sp.m) if p[j] >= 0.5 * (sp.lower[j] + sp.upper[j])))
-        y = self.vertex_y[code]
-        if not np.all(np.isfinite(y)):
-            y = self.vertex_y[-1] if self.nominal_y is None else self.nominal_y
-        return y.copy()
+        p = np.atleast_2d(p)
+        mid = 0.5 * (sp.lower + sp.upper)
+        out = np.empty((len(p), self.vertex_y.shape[1]))
+        for k, pk in enumerate(p):
+            code = int(sum(1 << j for j in range(sp.m) if pk[j] >= mid[j]))
+            y = self.vertex_y[code]
+            if not np.all(np.isfinite(y)):
+                y = self.vertex_y[-1] if self.nominal_y is None else self.nominal_y
+            out[k] = y
+        if self.nominal_y is not None:
+            cr = continue_batch(self.res, sp, np.repeat(self.nominal_y[None], len(p), 0),
+                                sp.nominal_vector(), p, None,
+                                deadline=self.t0 + self.budget.max_time)
+            ok = cr.success & np.all(np.isfinite(cr.y), axis=1)
+            out[ok] = cr.y[ok]
+        return out
 
     def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
         """The nominal solution at the nominal parameters when given (and inside the

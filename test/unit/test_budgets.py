@@ -188,3 +188,48 @@ def test_max_memory_in_the_scenario_and_on_the_command_line(tmp_path, capsys, mo
     assert main(["analyze", path]) == 1
     err = capsys.readouterr().err
     assert "out of memory" in err and "Traceback" not in err
+
+
+def test_cover_guesses_follow_the_branch_of_stiff_cables():
+    """Table III of the paper (100 kg, E = 1e11 Pa, rest lengths +- 1 cm): between a
+    vertex and a box centre the forces move by kilonewtons, so the vertex solution is
+    no start for Newton there (the cover used to stop at "a parameter point could not
+    be enclosed"). The root guesses follow the branch from the nominal solution: Newton
+    converges from each, to the solution of the independent solver."""
+    from independent_statics import branch_solutions
+
+    from cdpr_accuracy.analysis import analyze, nominal_state
+    from cdpr_accuracy.kinematics.newton import newton_batch
+    from cdpr_accuracy.model.parameters import ParameterSpace
+    from cdpr_accuracy.uncertainty.objectives import objectives_for
+    from cdpr_accuracy.uncertainty.walk import ExtremalWalk
+
+    d = parse_yaml((CONFIG / "merlet2019_planar_lengths.yaml").read_text())
+    d["robot"]["platform"]["mass"] = 100.0
+    for c in d["robot"]["cables"]:
+        c["young_modulus"] = 1e11
+    d["uncertainty"] = {"young_modulus": [1e11, 1e11], "length_tolerance": 0.01}
+    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+    sc = scenario_from_dict(d, "table3")
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    walk = ExtremalWalk(space, nom, None).run()
+    vertex_y, vertex_ok = walk.vertex_arrays()
+    ver = verify.ExtremaVerifier(space, nom.pose, vertex_y, vertex_ok, 1e-5, Budget(),
+                                 objectives_for(sc.robot), nominal_y=nom.y)
+    rng = np.random.default_rng(4)
+    p = space.lower + (space.upper - space.lower) * rng.uniform(size=(12, space.m))
+    guess = ver.root_guess(p)
+    y, conv, _ = newton_batch(ver.res, space, guess.copy(), p, 1e-15, 10)
+    assert conv.all()
+    rep = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
+                  redundancy=sc.nominal.redundancy, certify=False)
+    err, _, tau_b = branch_solutions(sc.robot, rep, p)
+    assert np.max(np.abs(y[:, :3] - nom.pose - err)) < 1e-8
+    assert np.max(np.abs(np.hypot(y[:, 3:7], y[:, 7:11]) - tau_b) / tau_b) < 1e-8
+    # from the nearest vertex solutions Newton lands elsewhere or nowhere for some
+    mid = 0.5 * (space.lower + space.upper)
+    codes = ((p >= mid) * (1 << np.arange(space.m))).sum(axis=1)
+    y_v, conv_v, _ = newton_batch(ver.res, space, vertex_y[codes].copy(), p, 1e-15, 10)
+    off = ~conv_v | (np.max(np.abs(y_v - y), axis=1) > 1e-6 * np.max(np.abs(y)))
+    assert off.any()
