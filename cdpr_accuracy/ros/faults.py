@@ -3,6 +3,7 @@
 ``CDPR_ACCURACY_FAULT_INJECTION`` is read once at node start; unset or empty, every hook
 is a no-op. A comma-separated list of ``raise@S`` (the sample with stamp ``sec == S``
 raises before its analysis), ``raise_after_estimate@S`` (after its estimate),
+``oom@S`` (the sample raises ``MemoryError``, an allocation the system refused),
 ``hold@S:T`` (the worker sleeps ``T`` s first) and ``service_raise@N`` (the ``N``-th
 ``~/analyze_pose`` call raises). See docs/ros.md.
 """
@@ -15,7 +16,7 @@ import time
 __all__ = ["ENV", "InjectedFault", "FaultInjection", "from_environment"]
 
 ENV = "CDPR_ACCURACY_FAULT_INJECTION"
-_KINDS = ("raise", "raise_after_estimate", "hold", "service_raise")
+_KINDS = ("raise", "raise_after_estimate", "oom", "hold", "service_raise")
 
 
 class InjectedFault(RuntimeError):
@@ -57,6 +58,8 @@ class FaultInjection:
             time.sleep(hold)
         if ("raise", stamp_sec) in self._faults:
             raise InjectedFault(f"injected fault before the analysis of sample {stamp_sec}")
+        if ("oom", stamp_sec) in self._faults:
+            raise MemoryError
 
     def after_estimate(self, stamp_sec: int) -> None:
         """Hook right after a sample's estimate was published (worker thread)."""

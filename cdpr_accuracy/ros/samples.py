@@ -153,6 +153,9 @@ class SamplePipeline:
         """A job's exception: log, count and publish a FAILED result naming it."""
         host = self._host
         text = f'internal error while analysing: {type(exc).__name__}: {exc}'
+        if isinstance(exc, MemoryError):
+            text = ('out of memory while analysing: the system refused an allocation '
+                    '(lower max_memory or the uncertainty, or free memory)')
         host.get_logger().error(text)
         with host.lock:
             host.counts['samples_failed'] += 1

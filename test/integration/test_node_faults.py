@@ -98,6 +98,25 @@ def test_worker_exception_gives_an_error_result_and_the_worker_recovers(
     assert node.proc.poll() is None
 
 
+def test_out_of_memory_in_an_analysis_is_a_failed_result_and_the_node_goes_on(
+        start_node, probe, library, faults):
+    from cdpr_accuracy_msgs.msg import PoseErrorBounds
+
+    sc, lengths, rep, _ = library
+    faults('oom@710')
+    node, nut = started(start_node, probe)
+    names = sc.robot.cable_names
+    nut.send(joint_state(names, lengths, sec=710))
+    failed = nut.wait_result((710, 0))
+    assert failed.status == PoseErrorBounds.FAILED and not failed.certified
+    assert failed.message.startswith('out of memory while analysing')
+    nut.send(joint_state(names, lengths, sec=711))
+    ok = nut.wait_result((711, 0))
+    assert ok.status == PoseErrorBounds.OK and ok.certified
+    assert list(ok.upper) == rep.upper and list(ok.lower) == rep.lower
+    assert node.proc.poll() is None and 'Traceback' not in node.output()
+
+
 def test_a_certification_past_its_time_out_is_not_certified_with_the_reason(
         start_node, probe, library):
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
