@@ -464,15 +464,19 @@ class BranchAndBound:
             open_count[oi, si] += 1
             reason = reason or "a parameter point could not be proven on the branch"
         roots = self.paving.roots()
+        unsupported = self.unsupported()
+        # the links matter only to a side that has no open box: without one (e.g. an
+        # incomplete cover) nothing can be certified, and the linking is skipped
+        closable = any(not open_count[oi, si] and oi not in unsupported
+                       for oi in range(len(self.objs)) for si in (0, 1))
         try:
             link_msg = (self.paving.link_roots(roots, *self.start_point(),
                                                stop=self.past_deadline,
                                                partition=self.roots_partition(),
                                                max_pairs=self.link_pair_budget())
-                        if roots else "")
+                        if roots and closable else "")
         except MemoryError:
             link_msg = f"{OUT_OF_MEMORY} (linking the enclosures)"
-        unsupported = self.unsupported()
         el = time.perf_counter() - self.t0
         out: dict[str, tuple[SideCertificate, SideCertificate]] = {}
         all_ok = True

@@ -1,0 +1,122 @@
+"""The hard cases of real robots (stiff cables, millimetre to centimetre length errors,
+the paper's 10 cm box) against dense sampling, with time and memory.
+
+Each case runs in its own child process (so that its peak resident memory is its own):
+- baseline: dense sampling of the parameter box (a regular grid of ``--grid`` points per
+  parameter, float continuation from the nominal state, batched): inner estimates of
+  the extrema that prove nothing;
+- the certified analysis (``analyze_scenario``) with the budget ``--max-time`` (s) and
+  the default memory budget (2 GiB).
+Printed per case: both times, their ratio, the peak resident memory of the child, the
+target of the case, the status, the sides proven, the roots of the cover and the
+reason when not certified.
+
+Cases: the paper's Table III (planar robot, 100 kg, E = 1e11 Pa, Fz = -2000 N on the
+upper cables; rest lengths +- 0.01 m and +- 0.02 m) and the paper's workspace box
+(every rest length in [L0n - 0.1, L0n] m, E in [4e6, 5e6] Pa, 1 kg; no dense baseline:
+12 parameters).
+Usage: python bench/bench_hard.py [--max-time S] [--grid N] [--case NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config"
+
+# name: (what, target in s)
+CASES = {
+    "table3_10mm": ("Table III, rest lengths +- 0.01 m", 10.0),
+    "table3_20mm": ("Table III, rest lengths +- 0.02 m", 10.0),
+    "box_10cm": ("the paper's 10 cm length box", 60.0),
+}
+
+CHILD = r"""
+import json, sys, time
+from pathlib import Path
+import numpy as np
+from cdpr_accuracy.analysis import analyze_scenario, nominal_state
+from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.resources import peak_mib
+from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+from cdpr_accuracy.uncertainty.continuation import continue_batch
+
+name, max_time, grid, config = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
+if name.startswith("table3"):
+    d = parse_yaml((config / "merlet2019_planar_lengths.yaml").read_text())
+    d["robot"]["platform"]["mass"] = 100.0
+    for c in d["robot"]["cables"]:
+        c["young_modulus"] = 1e11
+    d["uncertainty"] = {"young_modulus": [1e11, 1e11],
+                        "length_tolerance": 0.01 if name == "table3_10mm" else 0.02}
+    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+else:
+    d = parse_yaml((config / "merlet2019_planar_length_box.yaml").read_text())
+    up = [1.393880437, 1.393880437, 1.152156067, 1.152156067]
+    d["nominal"]["lengths_box"] = [[u - 0.1, u] for u in up]
+    d["uncertainty"]["young_modulus"] = [4e6, 5e6]
+sc = scenario_from_dict(d, name)
+base = None
+if name.startswith("table3"):
+    t = time.perf_counter()
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    axes = [np.linspace(a, b, grid) for a, b in zip(space.lower, space.upper, strict=True)]
+    ps = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, space.m)
+    res = Residual(sc.robot)
+    cr = continue_batch(res, space, np.repeat(nom.y[None], len(ps), 0),
+                        np.repeat(space.nominal_vector()[None], len(ps), 0), ps, None)
+    base = {"time": time.perf_counter() - t, "points": len(ps), "solved": int(cr.success.sum())}
+t = time.perf_counter()
+rep = analyze_scenario(sc, max_time=max_time)
+el = time.perf_counter() - t
+vs = rep.verification_stats
+print(json.dumps({"base": base, "time": el, "status": str(rep.status),
+                  "proven": sum(c.certified for c in rep.certificate_list),
+                  "sides": len(rep.certificate_list), "roots": vs.roots if vs else 0,
+                  "message": rep.message, "peak_mib": peak_mib()}))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--max-time", type=float, default=60.0, help="budget of each analysis (s)")
+    ap.add_argument("--grid", type=int, default=9, help="grid points per parameter (baseline)")
+    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
+    args = ap.parse_args()
+    print(f"certified analyses with max_time {args.max_time:g} s, the default memory budget; "
+          f"baseline: dense sampling, {args.grid} points per parameter")
+    print("| Case | Dense sampling (baseline) | Certified analysis | / baseline | target | "
+          "peak MiB | status | sides proven | roots |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    reasons = []
+    for name in args.case or list(CASES):
+        what, target = CASES[name]
+        out = subprocess.run([sys.executable, "-c", CHILD, name, str(args.max_time),
+                              str(args.grid), str(CONFIG)], capture_output=True, text=True,
+                             timeout=10 * args.max_time + 600)
+        if out.returncode != 0:
+            raise SystemExit(f"{name} failed:\n{out.stderr}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        base = r["base"]
+        btext = (f"{base['time']:.2f} s ({base['points']} points)" if base
+                 else "- (12 parameters)")
+        ratio = f"{r['time'] / base['time']:.1f}x" if base else "-"
+        met = "met" if r["status"] == "ok" and r["time"] <= target else "not met"
+        print(f"| {what} | {btext} | {r['time']:.1f} s | {ratio} | {target:g} s: {met} | "
+              f"{r['peak_mib']:.0f} | {r['status']} | {r['proven']}/{r['sides']} | "
+              f"{r['roots']} |", flush=True)
+        if r["status"] != "ok":
+            reasons.append(f"{what}: {r['message']}")
+    for line in reasons:
+        print("  " + line[:400])
+
+
+if __name__ == "__main__":
+    main()
