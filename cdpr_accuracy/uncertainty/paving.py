@@ -429,6 +429,11 @@ class Paving:
         # the whole (convex) intersection, and together they form one continuous
         # branch over the parameter box through the start (a spanning tree
         # alone would leave non-tree neighbours free to follow different branches)
+        def halted() -> str:
+            """``stop()``'s reason, said to come from the linking ('' to go on)."""
+            why = stop()
+            return f"{why} (linking the enclosures)" if why else ""
+
         active = self.space.upper > self.space.lower
         found = touching_pairs(lo, hi, stop=stop, facets=active if partition else None,
                                max_pairs=max_pairs)
@@ -448,9 +453,8 @@ class Paving:
         parts_inv: list[np.ndarray] = []
         n_u = 0
         for c0 in range(0, len(ea), PAIR_CHUNK):
-            why = stop()
-            if why:
-                return f"{why} (linking the enclosures)"
+            if why := halted():
+                return why
             a_c, b_c = ea[c0:c0 + PAIR_CHUNK], eb[c0:c0 + PAIR_CHUNK]
             pts = np.clip(hub, np.maximum(lo[a_c], lo[b_c]), np.minimum(hi[a_c], hi[b_c]))
             u_c, f_c, i_c = np.unique(pts, axis=0, return_index=True, return_inverse=True)
@@ -467,9 +471,8 @@ class Paving:
         tp_lo = np.empty((len(upts), self.res.size))
         tp_hi = np.empty((len(upts), self.res.size))
         for c0 in range(0, len(upts), LINK_CHUNK):
-            why = stop()
-            if why:
-                return f"{why} (linking the enclosures)"
+            if why := halted():
+                return why
             sl = slice(c0, c0 + LINK_CHUNK)
             _, okp[sl], t_c = self.prove(self.predict(rid[ea[first[sl]]], upts[sl]), upts[sl])
             tp_lo[sl], tp_hi[sl] = t_c.lo, t_c.hi
@@ -480,14 +483,12 @@ class Paving:
         keys = np.concatenate([ea * npt + p_of, eb * npt + p_of])
         ckeys, which = np.unique(keys, return_inverse=True)
         checks = np.stack([ckeys // npt, ckeys % npt], 1)
-        why = stop()
-        if why:
-            return f"{why} (linking the enclosures)"
+        if why := halted():
+            return why
         inside = np.empty(len(checks), dtype=bool)
         for c0 in range(0, len(checks), LINK_CHUNK):
-            why = stop()
-            if why:
-                return f"{why} (linking the enclosures)"
+            if why := halted():
+                return why
             root, pt = checks[c0:c0 + LINK_CHUNK, 0], checks[c0:c0 + LINK_CHUNK, 1]
             inside[c0:c0 + LINK_CHUNK] = okp[pt] & self.in_tube(rid[root], tp[pt], upts[pt])
         which = which.reshape(-1)

@@ -277,10 +277,16 @@ class BranchAndBound:
         """'' while the budget lasts, else the reason."""
         if self.boxes >= self.budget.max_boxes:
             return f"budget exhausted: {self.boxes} boxes (limit {self.budget.max_boxes})"
+        return self.over_time(self.budget.max_time) or self.over_memory()
+
+    def over_time(self, limit: float) -> str:
+        """'' before ``limit`` seconds since the start, else the reason (which names
+        ``max_time``, the budget the limit derives from).
+        """
         el = time.perf_counter() - self.t0
-        if el >= self.budget.max_time:
+        if el >= limit:
             return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
-        return self.over_memory()
+        return ""
 
     def over_memory(self) -> str:
         """'' while the memory added since the start is within ``max_memory``."""
@@ -300,10 +306,7 @@ class BranchAndBound:
         """'' before the hard deadline of :meth:`Budget.deadline` and within the memory
         budget, else the reason (for the work that ends a run).
         """
-        el = time.perf_counter() - self.t0
-        if el >= self.budget.deadline():
-            return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
-        return self.over_memory()
+        return self.over_time(self.budget.deadline()) or self.over_memory()
 
     def run(self) -> VerificationResult:
         """The whole verification: every side's certificate."""
