@@ -113,7 +113,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
             certify: bool = True, certified_continuation: bool | None = None,
             budget: Budget | None = None,
             on_estimate: Callable[[AnalysisReport], None] | None = None,
-            walk: str = defaults.WALK) -> AnalysisReport:
+            walk: str = defaults.WALK, shrink_on_failure: bool = False) -> AnalysisReport:
     """Bound the pose error and tension ranges of ``robot`` under ``uncertainty``.
 
     Exactly one of: ``lengths`` (rest lengths, m, cable order of the robot; DK, with
@@ -137,9 +137,17 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     ``certified`` false, ``continuation_certified`` false) right after the float walk,
     before its continuation certificates. ``walk``: the step-1 strategy, ``"all"``
     codes, the ``"predicted"`` extremal ones (:mod:`~cdpr_accuracy.uncertainty.walk`),
-    or ``"auto"``: all up to 2^12 codes, predicted beyond.
+    or ``"auto"``: all up to 2^12 codes, predicted beyond. ``shrink_on_failure``: when
+    step 1 stops short of some codes for a cause other than time (a fold, a slack
+    cable; the message names the codes and where), the failed report carries the
+    analysis of the box shrunk towards the nominal to 1/2, 1/4 or 1/8 of every range,
+    the first whose step 1 reaches every code (``reduced``, docs/method.md §6.5), within
+    what is left of the time budget.
     """
     t0 = time.perf_counter()
+    inputs = dict(robot=robot, pose=pose, lengths=lengths, redundancy=redundancy,
+                  alpha=alpha, certify=certify, certified_continuation=certified_continuation,
+                  walk=walk)
     timings: dict[str, float] = {}
     base = AnalysisReport.failed("", robot, alpha=alpha)
     if not (np.isfinite(alpha) and alpha > 0):
@@ -195,6 +203,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
                         ).run(on_float=hook)
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
+    if (not rep.success and shrink_on_failure and walk.failures
+            and all(f.cause != "time" for f in walk.failures.values())):
+        _shrink(rep, inputs, uncertainty, budget, t0)
     if skipped:
         rep.continuation_stats.certificates_skipped = True
     rep.nominal_pose = nominal_pose.tolist()
@@ -245,6 +256,69 @@ def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
     return [f"step 2: {vr.message}"] + warning
 
 
+SHRINK_SCALES = (0.5, 0.25, 0.125)
+
+
+def _shrink(rep: AnalysisReport, inputs: dict, uncertainty: UncertaintyModel,
+            budget: Budget | None, t0: float) -> None:
+    """Attach to the failed ``rep`` the analysis of the box shrunk towards the nominal
+    (``SHRINK_SCALES`` of every range, largest first) whose step 1 reaches every code,
+    within the time left of ``budget`` (docs/method.md §6.5)."""
+    robot: RobotModel = inputs["robot"]
+    e_n = np.asarray(robot.young_moduli, float)[:, None]
+    bounds = np.asarray(uncertainty.young_modulus_bounds, float)
+    for scale in SHRINK_SCALES:
+        sub_budget = budget
+        if budget is not None:
+            left = budget.max_time - (time.perf_counter() - t0)
+            if left <= 0:
+                rep.message += "; no time left to analyse a smaller box"
+                return
+            sub_budget = replace(budget, max_time=left)
+        sub_e = np.where(bounds[:, 1:] > bounds[:, :1], e_n + scale * (bounds - e_n), bounds)
+        smaller = UncertaintyModel(sub_e, scale * np.asarray(uncertainty.length_tolerance))
+        sub = analyze(uncertainty=smaller, budget=sub_budget, shrink_on_failure=False,
+                      **inputs)
+        if sub.success:
+            rep.reduced, rep.reduced_scale = sub, scale
+            ranges = ", ".join(
+                f"{n} in [{lo:.6g}, {hi:.6g}]" for n, lo, hi in zip(
+                    sub.parameter_names, *_ranges(sub, smaller, robot), strict=True))
+            rep.message += (f"; the box shrunk to {100 * scale:g} % of every range around "
+                            f"the nominal ({ranges}): {sub.status} (see 'reduced')")
+            return
+    rep.message += (f"; step 1 does not reach every code of the box shrunk to "
+                    f"{100 * SHRINK_SCALES[-1]:g} % either")
+
+
+def _ranges(rep: AnalysisReport, unc: UncertaintyModel, robot: RobotModel
+            ) -> tuple[list[float], list[float]]:
+    """Lower and upper ends (Pa, m) of the parameters of ``rep`` under ``unc``."""
+    lo, hi = [], []
+    for name in rep.parameter_names:
+        kind, cable = name.split("_", 1)
+        i = robot.cable_names.index(cable)
+        if kind == "E":
+            lo.append(float(unc.young_modulus_bounds[i][0]))
+            hi.append(float(unc.young_modulus_bounds[i][1]))
+        else:
+            lo.append(rep.lengths[i] - float(unc.length_tolerance[i]))
+            hi.append(rep.lengths[i] + float(unc.length_tolerance[i]))
+    return lo, hi
+
+
+def _code_failure(walk: WalkResult, code: int) -> dict:
+    """The ``failure`` and ``stopped_at`` fields of an unsolved code's result."""
+    if code in walk.failures:
+        stop = walk.failures[code]
+        return {"failure": f"{stop.text} (at {100 * stop.fraction:.3g} % of the path)",
+                "stopped_at": list(stop.parameters)}
+    if code in walk.unreached:
+        return {"failure": f"not attempted: code {walk.unreached[code]}, which it is "
+                           "continued from, is unknown"}
+    return {}
+
+
 def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
                       space: ParameterSpace, walk: WalkResult) -> AnalysisReport:
     rep = base
@@ -259,7 +333,8 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
     rep.per_code = [CodeResult(code=walk.signs[k].tolist(), solved=bool(walk.solved[k]),
                                certified_path=bool(walk.certified_codes[k]),
                                error=walk.error[k].tolist(), winch=walk.tau_a[k].tolist(),
-                               platform=walk.tau_b[k].tolist())
+                               platform=walk.tau_b[k].tolist(),
+                               **_code_failure(walk, int(walk.codes[k])))
                     for k in range(len(walk.codes))]
     if not walk.success:
         rep.status, rep.success = Status.FAILED, False
@@ -350,9 +425,12 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                      certified_continuation: bool | None = None,
                      max_time: float | None = None,
                      walk: str | None = None,
-                     max_memory: float | None = None) -> AnalysisReport:
+                     max_memory: float | None = None,
+                     shrink_on_failure: bool = True) -> AnalysisReport:
     """:func:`analyze` with everything taken from a scenario (overrides optional;
-    ``max_memory`` in MiB).
+    ``max_memory`` in MiB). Unlike :func:`analyze`, a step 1 that stops short of some
+    codes also analyses the shrunk box (``shrink_on_failure``, the command line's
+    ``analyze``; the node, replay and workspace maps do not spend time on it).
     """
     nom = scenario.nominal
     an = scenario.analysis
@@ -369,4 +447,5 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
                    alpha=scenario.analysis.alpha if alpha is None else alpha,
                    certify=scenario.analysis.certify if certify is None else certify,
                    certified_continuation=certified_continuation, budget=budget,
-                   walk=scenario.analysis.walk if walk is None else walk)
+                   walk=scenario.analysis.walk if walk is None else walk,
+                   shrink_on_failure=shrink_on_failure)

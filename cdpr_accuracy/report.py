@@ -76,6 +76,10 @@ class CodeResult:
     """One status code of step 1: ``code`` signs (+1 upper bound), ``solved``,
     ``certified_path`` (its continuation is certified), the pose ``error``
     ``X_r - X_n`` (m, rad) and the tensions ``winch`` (at A) / ``platform`` (at B), N.
+    An unsolved code says why in ``failure`` (its path stopped: a slack cable, a fold
+    of the branch, the corrector or the time budget; or the code it is continued from
+    is unknown) and, when its own path stopped, ``stopped_at``: the parameters (Pa, m)
+    of the last point reached.
     """
 
     code: list[int]
@@ -84,6 +88,8 @@ class CodeResult:
     error: list[float]
     winch: list[float]
     platform: list[float]
+    failure: str = ""
+    stopped_at: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -106,7 +112,11 @@ class AnalysisReport:
     codes (no step 1). ``per_code``: a :class:`CodeResult` per status code visited.
     ``verification_stats``: the step-2
     :class:`~cdpr_accuracy.uncertainty.verify.VerificationStats` (None when step 2
-    did not run).
+    did not run). ``reduced``: when step 1 could not reach every code (a fold of the
+    branch, a slack cable), the analysis of the largest box shrunk towards the nominal
+    (``reduced_scale`` of every range: 1/2, 1/4 or 1/8) whose step 1 reached every
+    code, or None; it is a separate result for a smaller box, never the bounds of this
+    one.
     """
 
     success: bool
@@ -137,6 +147,8 @@ class AnalysisReport:
     verification_stats: VerificationStats | None = None
     lengths_box: list[list[float]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    reduced: AnalysisReport | None = None
+    reduced_scale: float = math.nan
 
     @classmethod
     def failed(cls, message: str, robot: RobotModel | None = None,
@@ -179,6 +191,7 @@ class AnalysisReport:
         vs = self.verification_stats
         d["verification_stats"] = dict(vs.to_dict(), elapsed=vs.elapsed) if vs else {}
         d["per_code"] = [asdict(c) for c in self.per_code]
+        d["reduced"] = self.reduced.to_dict() if self.reduced is not None else None
         d["certificates"] = {name: {side: c.to_dict() for side, c in sides.items()}
                              for name, sides in self.certificates.items()}
         return copy.deepcopy(d)
@@ -192,6 +205,10 @@ class AnalysisReport:
         lines = [f"robot {self.robot}: {self.status.upper()}"
                  + (f" - {self.message}" if self.message else "")]
         if not self.success:
+            if self.reduced is not None:
+                lines += ["", f"the box shrunk to {100 * self.reduced_scale:g} % of every "
+                          "range around the nominal (a smaller box, not this one):",
+                          self.reduced.format_table()]
             return "\n".join(lines)
         lines.append(f"nominal pose ({', '.join(self.dof_names)}) = "
                      f"({', '.join(f'{v:.10g}' for v in self.nominal_pose)})")

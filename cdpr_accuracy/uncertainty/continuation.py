@@ -100,7 +100,10 @@ class ContinuationStats:
 class ContinuationResult:
     """``y`` (B, N) final unknowns, ``success`` (B,), ``steps`` accepted steps,
     ``halvings`` rejected steps, ``newton_iterations`` total corrector iterations,
-    ``certified_steps`` steps accepted with a certificate.
+    ``certified_steps`` steps accepted with a certificate. Where a path failed, ``y``
+    is its last accepted point, at the path fraction ``reached`` (B,) (1 on success;
+    the parameters there are ``p_from + reached (p_to - p_from)``); ``timed_out`` (B,)
+    marks the paths stopped by the deadline.
     """
 
     y: np.ndarray
@@ -111,6 +114,8 @@ class ContinuationResult:
     certified_steps: int
     message: str = ""
     segments: Segments | None = None
+    reached: np.ndarray | None = None
+    timed_out: np.ndarray | None = None
 
 
 @dataclass
@@ -175,7 +180,8 @@ def _continue_compiled(res: Residual, space: ParameterSpace, y0: np.ndarray,
     done = np.all(p_to - p_from == 0, axis=1)
     failed = np.zeros(batch, dtype=bool)
     geom = compiled.geometry(res.robot, space)
-    steps = halvings = newton_its = rounds = timed_out = 0
+    steps = halvings = newton_its = rounds = 0
+    timed_out = np.zeros(batch, dtype=bool)
     seg_parts = []
     while True:
         act = ~done & ~failed
@@ -186,7 +192,7 @@ def _continue_compiled(res: Residual, space: ParameterSpace, y0: np.ndarray,
             break
         if deadline is not None and time.perf_counter() > deadline:
             failed[act] = True
-            timed_out = int(act.sum())
+            timed_out[act] = True
             break
         r = min(COMPILED_ROUNDS, max_rounds - rounds)
         acc, (ya, yb, pa, pb), its = compiled.continue_rounds(
@@ -200,20 +206,21 @@ def _continue_compiled(res: Residual, space: ParameterSpace, y0: np.ndarray,
             seg_parts.append(Segments(own, ya[own, rnd], yb[own, rnd], pa[own, rnd],
                                       pb[own, rnd]))
     return _result(y, failed, steps, halvings, newton_its, 0, seg_parts, timed_out,
-                   min_step, space)
+                   min_step, space, s)
 
 
 def _result(y, failed, steps, halvings, newton_its, certified, seg_parts, timed_out,
-            min_step, space) -> ContinuationResult:
+            min_step, space, reached) -> ContinuationResult:
     msg = "" if not failed.any() else (f"{int(failed.sum())} continuation(s) failed: step "
                                        f"below {min_step:g} of the path")
-    if timed_out:
-        msg = (f"{timed_out} continuation(s) stopped: time budget exhausted"
-               + (f"; {msg}" if failed.sum() > timed_out else ""))
+    if timed_out.any():
+        msg = (f"{int(timed_out.sum())} continuation(s) stopped: time budget exhausted"
+               + (f"; {msg}" if failed.sum() > timed_out.sum() else ""))
     segs = (Segments.concatenate(seg_parts) if seg_parts else
             Segments(np.zeros(0, int), np.zeros((0, y.shape[1])), np.zeros((0, y.shape[1])),
                      np.zeros((0, space.m)), np.zeros((0, space.m))))
-    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs)
+    return ContinuationResult(y, ~failed, steps, halvings, newton_its, certified, msg, segs,
+                              np.where(failed, reached, 1.0), timed_out.copy())
 
 
 def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarray,
@@ -238,7 +245,7 @@ def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarra
     steps = halvings = newton_its = certified = 0
     seg_parts = []
     rounds = 0
-    timed_out = 0
+    timed_out = np.zeros(batch, dtype=bool)
     while True:
         act = np.flatnonzero(~done & ~failed)
         if act.size == 0:
@@ -249,7 +256,7 @@ def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarra
             break
         if deadline is not None and time.perf_counter() > deadline:
             failed[act] = True
-            timed_out = int(act.size)
+            timed_out[act] = True
             break
         e_step = np.minimum(eps[act], 1.0 - s[act])
         s_new = np.where(1.0 - s[act] - e_step <= 1e-15, 1.0, s[act] + e_step)
@@ -288,7 +295,7 @@ def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarra
         eps[rej] *= 0.5
         failed[rej[eps[rej] < min_step]] = True
     return _result(y, failed, steps, halvings, newton_its, certified, seg_parts, timed_out,
-                   min_step, space)
+                   min_step, space, s)
 
 
 def _cut(res, space, ya, yb, pa, pb, k, tol, max_newton):

@@ -22,7 +22,14 @@ from ..kinematics.newton import newton_batch
 from ..kinematics.residual import Residual, rotation_log, rotation_matrix
 from ..kinematics.solvers import MIN_FX, KinematicsResult
 from ..model.parameters import ParameterSpace
-from .continuation import Certifier, ContinuationStats, Segments, certify_segments, continue_batch
+from .continuation import (
+    Certifier,
+    ContinuationStats,
+    Segments,
+    certify_segments,
+    continue_batch,
+)
+from .stops import PathStop, classify_stops
 
 __all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS",
            "MAX_PREDICTED_PARAMETERS", "STRATEGIES"]
@@ -62,7 +69,9 @@ class WalkResult:
     ``tau_a``/``tau_b`` (K, n) tensions at the winch / platform ends; ``solved`` (K,).
     ``lower``/``upper`` (dof,) min/max of the error over solved codes and
     ``lower_code``/``upper_code`` the integer codes achieving them; the tension
-    extrema likewise (n,).
+    extrema likewise (n,). ``failures``: per code whose own path stopped, why and where
+    (:class:`~cdpr_accuracy.uncertainty.stops.PathStop`); ``unreached``: per code not
+    attempted because the code it is continued from is unknown, that code.
     """
 
     success: bool
@@ -89,6 +98,8 @@ class WalkResult:
     tau_b_max: np.ndarray
     stats: ContinuationStats = field(default_factory=lambda: ContinuationStats("all"))
     elapsed: float = 0.0
+    failures: dict[int, PathStop] = field(default_factory=dict)
+    unreached: dict[int, int] = field(default_factory=dict)
 
     def vertex_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Solutions (2^m, N) and continuation certificates (2^m,) indexed by code, NaN /
@@ -174,25 +185,31 @@ class ExtremalWalk:
         solved = np.zeros(n_codes, dtype=bool)
         attempted = np.zeros(n_codes, dtype=bool)
         stats = ContinuationStats(self.strategy)
-        messages = []
+        messages: list[str] = []
         parent_of = np.full(n_codes, -1)
         seg_parts: list[Segments] = []
+        stopped: list[tuple] = []
 
-        def account(cr, owner_codes):
+        def account(cr, owner_codes, y_from, p_from, p_to):
             s = cr.segments
             seg_parts.append(Segments(owner_codes[s.owner], s.y_a, s.y_b, s.p_a, s.p_b))
             stats.steps += cr.steps
             stats.halvings += cr.halvings
             stats.newton_iterations += cr.newton_iterations
-            if cr.message:
-                messages.append(cr.message)
+            bad = np.flatnonzero(~cr.success)
+            if bad.size:
+                # why and where each path stopped (classified after the walk)
+                frac = cr.reached[bad]
+                stopped.append((owner_codes[bad], y_from[bad], p_from[bad], cr.y[bad],
+                                p_from[bad] + frac[:, None] * (p_to[bad] - p_from[bad]),
+                                frac, cr.timed_out[bad]))
 
         # move the nominal parameters to the vertex "all +1"
         p_nom = space.nominal_vector()
         p_top = space.upper
         cr = continue_batch(res, space, self.nominal.y[None], p_nom[None], p_top[None],
                             None, deadline=self._deadline)
-        account(cr, np.array([full]))
+        account(cr, np.array([full]), self.nominal.y[None], p_nom[None], p_top[None])
         attempted[full] = True
         if cr.success[0]:
             y[full] = cr.y[0]
@@ -216,10 +233,10 @@ class ExtremalWalk:
                 layer, parent = layer[ok_parent], parent[ok_parent]
                 if layer.size == 0:
                     continue
-                cr = continue_batch(res, space, y[parent], space.values_at_codes(parent),
-                                    space.values_at_codes(layer), None,
+                p_par, p_lay = space.values_at_codes(parent), space.values_at_codes(layer)
+                cr = continue_batch(res, space, y[parent], p_par, p_lay, None,
                                     deadline=self._deadline)
-                account(cr, layer)
+                account(cr, layer, y[parent], p_par, p_lay)
                 parent_of[layer] = parent
                 y[layer[cr.success]] = cr.y[cr.success]
                 solved[layer[cr.success]] = True
@@ -229,9 +246,11 @@ class ExtremalWalk:
         elif solved[full]:
             self._predicted(solve, y, solved, attempted, codes, parent_all, stats)
         certified = np.zeros(n_codes, dtype=bool)
+        stops = self._stops(stopped, attempted, solved, parent_all)
         if on_float is not None:
             on_float(self._summarise(y.copy(), solved.copy(), certified.copy(), replace(stats),
-                                     list(messages), time.perf_counter() - t0, attempted))
+                                     list(messages), time.perf_counter() - t0, attempted,
+                                     stops))
         if self.certifier is not None:
             t_c = time.perf_counter()
             segs = Segments.concatenate(seg_parts)
@@ -270,7 +289,7 @@ class ExtremalWalk:
                                 f"a continuation certificate{why}: their values may belong to "
                                 "another solution branch")
         return self._summarise(y, solved, certified, stats, messages,
-                               time.perf_counter() - t0, attempted)
+                               time.perf_counter() - t0, attempted, stops)
 
     def _predicted(self, solve, y, solved, attempted, codes, parent_all, stats) -> None:
         """The ``predicted`` strategy (module doc): first-order extremal codes from the
@@ -390,12 +409,59 @@ class ExtremalWalk:
         stats.redo_codes = redone
         stats.redo_time = time.perf_counter() - t0
 
+    def _stops(self, stopped: list[tuple], attempted: np.ndarray, solved: np.ndarray,
+               parent_all: np.ndarray) -> tuple[dict[int, PathStop], dict[int, int]]:
+        """Why each stopped path stopped (:func:`classify_stops`, one batch), and the
+        codes attempted but never continued (their parent code unknown) with that parent.
+        """
+        failures: dict[int, PathStop] = {}
+        if stopped:
+            cols = [np.concatenate([part[k] for part in stopped]) for k in range(7)]
+            owner = cols[0]
+            for code, stop in zip(owner, classify_stops(self.res, self.space, *cols[1:]),
+                                  strict=True):
+                failures[int(code)] = stop
+        unreached = {int(c): int(parent_all[c]) for c in np.flatnonzero(attempted & ~solved)
+                     if int(c) not in failures}
+        return failures, unreached
+
+    def _stop_message(self, failures: dict[int, PathStop], unreached: dict[int, int]
+                      ) -> list[str]:
+        """The stops in words: one phrase per cause (and slack cable), with the first
+        code's parameters where its path stopped and the other codes of that cause.
+        """
+        names = self.space.names
+        m = self.space.m
+        groups: dict[tuple[str, str], list[int]] = {}
+        for code, stop in sorted(failures.items()):
+            groups.setdefault((stop.cause, stop.cable), []).append(code)
+        out = []
+        for codes in groups.values():
+            first = failures[codes[0]]
+            at = ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, first.parameters,
+                                                              strict=True))
+            signs = "".join("+" if (codes[0] >> j) & 1 else "-" for j in range(m))
+            text = (f"the path to code {codes[0]} ({signs}) stopped at "
+                    f"{100 * first.fraction:.3g} % ({at}): {first.text}")
+            if len(codes) > 1:
+                fr = [100 * failures[c].fraction for c in codes]
+                text += (f"; likewise for code(s) {', '.join(str(c) for c in codes[1:])} "
+                         f"({min(fr):.3g}-{max(fr):.3g} % of their paths)")
+            out.append(text)
+        if unreached:
+            out.append(f"{len(unreached)} code(s) not attempted: the code each is continued "
+                       f"from is unknown ({', '.join(str(c) for c in sorted(unreached))})")
+        return out
+
     def _summarise(self, y, solved, certified, stats, messages, elapsed,
-                   attempted: np.ndarray) -> WalkResult:
+                   attempted: np.ndarray,
+                   stops: tuple[dict[int, PathStop], dict[int, int]] | None = None
+                   ) -> WalkResult:
         """Per-code results and the extrema over the codes visited (all codes for the
         plain walk, the predicted ones otherwise: only those are returned).
         """
         space, res = self.space, self.res
+        failures, unreached = stops if stops is not None else ({}, {})
         codes = np.flatnonzero(attempted)
         y, solved, certified = y[codes], solved[codes], certified[codes]
         l0, e = space.cable_parameters(space.values_at_codes(codes))
@@ -429,7 +495,8 @@ class ExtremalWalk:
         else:
             status = "incomplete"
             message = (f"{int((~solved).sum())} of {len(codes)} codes unknown: "
-                       + "; ".join(dict.fromkeys(messages)))
+                       + "; ".join(self._stop_message(failures, unreached)
+                                   + list(dict.fromkeys(messages))))
         return WalkResult(
             success=success, status=status, message=message,
             parameter_names=space.names, codes=codes, signs=space.signs(codes), y=y,
@@ -438,4 +505,4 @@ class ExtremalWalk:
             certified_codes=certified,
             lower=lower, upper=upper, lower_code=codes[lo_i], upper_code=codes[hi_i],
             tau_a_min=ta_min, tau_a_max=ta_max, tau_b_min=tb_min, tau_b_max=tb_max,
-            stats=stats, elapsed=elapsed)
+            stats=stats, elapsed=elapsed, failures=dict(failures), unreached=dict(unreached))
