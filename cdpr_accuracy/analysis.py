@@ -263,7 +263,8 @@ def _shrink(rep: AnalysisReport, inputs: dict, uncertainty: UncertaintyModel,
             budget: Budget | None, t0: float) -> None:
     """Attach to the failed ``rep`` the analysis of the box shrunk towards the nominal
     (``SHRINK_SCALES`` of every range, largest first) whose step 1 reaches every code,
-    within the time left of ``budget`` (docs/method.md §6.5)."""
+    within the time left of ``budget`` (docs/method.md §6.5).
+    """
     robot: RobotModel = inputs["robot"]
     e_n = np.asarray(robot.young_moduli, float)[:, None]
     bounds = np.asarray(uncertainty.young_modulus_bounds, float)

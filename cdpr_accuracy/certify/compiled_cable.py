@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..model import kernel_cache
 from .interval import scalar as s
 from .interval.pairs import add as _add
 from .interval.pairs import div as _div
@@ -26,6 +27,8 @@ from .interval.pairs import point as _p
 from .interval.pairs import sqr as _sqr
 from .interval.pairs import sqrt as _sqrt
 from .interval.pairs import sub as _sub
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["N_NATURAL", "N_PARTS", "cache_directories", "cable_with_partials",
            "enclosure_with_partials", "means", "natural_enclosure", "second_means"]
@@ -160,9 +163,18 @@ def _phis(x):
 
 
 @njit(**_J)
-def second_means(a, b):
-    """second_derivative_means with its ranges: the four means over [b, a] and the
-    four ranges over the hull of [b, a], two tuples of (lo, hi).
+def _antiderivatives(x):
+    x2 = _sqr(x)
+    u = _add(x2, _p(1.0))
+    s3 = _mul(u, _sqrt(u))
+    return (_div(_mul(x2, x), _mul(_p(3.0), s3)), _div(x2, s3), _div(x, s3),
+            _neg(_div(_p(1.0), _mul(_p(3.0), s3))))
+
+
+@njit(**_J)
+def second_means(a, b, d):
+    """second_derivative_means with its ranges (and ``d``): the four means over [b, a]
+    and the four ranges over the hull of [b, a], two tuples of (lo, hi).
     """
     tl = _clip(b[0])
     th = _clip(a[1])
@@ -183,18 +195,24 @@ def second_means(a, b):
     c = _mul(_add(a, b), _p(0.5))
     rem = _div(_sqr(_sub(a, b)), _p(24.0))
     at_c = _phis(c)
-    return ((_mid_rule(ranges[0], at_c[0], second[0], rem),
-             _mid_rule(ranges[1], at_c[1], second[1], rem),
-             _mid_rule(ranges[2], at_c[2], second[2], rem),
-             _mid_rule(ranges[3], at_c[3], second[3], rem)), ranges)
+    f_a = _antiderivatives(a)
+    f_b = _antiderivatives(b)
+    return ((_mid_rule(ranges[0], at_c[0], second[0], rem, _div(_sub(f_a[0], f_b[0]), d)),
+             _mid_rule(ranges[1], at_c[1], second[1], rem, _div(_sub(f_a[1], f_b[1]), d)),
+             _mid_rule(ranges[2], at_c[2], second[2], rem, _div(_sub(f_a[2], f_b[2]), d)),
+             _mid_rule(ranges[3], at_c[3], second[3], rem, _div(_sub(f_a[3], f_b[3]), d))),
+            ranges)
 
 
 @njit(**_J)
-def _mid_rule(rg, at_c, d2, rem):
+def _mid_rule(rg, at_c, d2, rem, divided):
     both = _meet(rg, _add(at_c, _mul(d2, rem)))
     if both[0] != both[0] or both[1] != both[1]:
-        return rg
-    return both
+        both = rg
+    tight = _meet(both, divided)
+    if tight[0] != tight[0] or tight[1] != tight[1]:
+        return both
+    return tight
 
 
 @njit(**_J)
@@ -212,7 +230,7 @@ def enclosure_with_partials(fx, fz, l0, e, area, w, out):
     wl = _mul(w, l0)
     a = _div(fz, fx)
     b = _div(_sub(fz, wl), fx)
-    q2, q21, q12, q1 = second_means(a, b)[0]
+    q2, q21, q12, q1 = second_means(a, b, _div(wl, fx))[0]
     k = _div(l0, _sqr(fx))
     d_fx = (_mul(_mul(_p(-3.0), k), q2), _mul(k, q21), _neg(_mul(k, q12)))
     d_fz = (_mul(k, q21), _neg(_mul(k, q12)), _mul(_mul(_p(-3.0), k), q1))

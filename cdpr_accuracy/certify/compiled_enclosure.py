@@ -18,7 +18,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..model import kernel_cache
 from .interval.pairs import neg, pmul, point, sqr, zadd, zmul, zsub
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["enclosure_terms", "point_krawczyk_image"]
 

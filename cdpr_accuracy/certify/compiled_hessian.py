@@ -15,8 +15,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..model import kernel_cache
 from .compiled_cable import means, second_means
 from .interval.pairs import add, div, meet, mul, neg, point, sqr, sqrt, sub, zadd, zmul
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["cable_block", "rotate_and_meet"]
 
@@ -76,7 +79,7 @@ def _cable_block(fx, t, l0, e, area, w, col_l, col_k, dof, tau, with_tau, lo, hi
             sb2 = add(sqr(bb), one)
             inv_sb3 = div(one, mul(sb2, sqrt(sb2)))
             mm = means(tt, bb, d)
-            qs, rs = second_means(tt, bb)
+            qs, rs = second_means(tt, bb, d)
             wl2_fx2 = div(mul(ww, sqr(ll)), sqr(f))
             _sag(lo, hi, b, rx, cf, ct, cl, f, ll, ww, wl, wl2_fx2, neg(mul(bb, inv_sb3)),
                  neg(mm[3]), neg(qs[2]), neg(rs[2]))
@@ -87,6 +90,14 @@ def _cable_block(fx, t, l0, e, area, w, col_l, col_k, dof, tau, with_tau, lo, hi
                 ta = point(tau[b, i])
                 dphi_a = mul(sub(ta, bb), inv_sb3)
                 direct[b, i, 0] = neg(mul(div(wl2_fx2, f), dphi_a))
+                st2 = add(sqr(tt), one)
+                st = sqrt(st2)
+                phi_at = div(add(one, mul(ta, tt)), st)
+                phi_ab = div(add(one, mul(ta, bb)), sqrt(sb2))
+                dphi_at = mul(sub(ta, tt), div(one, mul(st2, st)))
+                direct[b, i, 4] = add(sub(div(sub(phi_at, phi_ab), ww),
+                                          mul(div(ll, f), dphi_a)), mul(mul(ta, ll), kap_a))
+                direct[b, i, 5] = mul(div(f, ww), sub(dphi_at, dphi_a))
                 if cl >= 0:
                     direct[b, i, 1] = add(mul(div(wl, sqr(f)), dphi_a),
                                           mul(kap_a, add(mul(tt, ta), one)))
@@ -121,8 +132,11 @@ def _rotate_and_meet(lo, hi, tau, n, dof, col_l, direct):
                     v = zadd((lo[b, i, a, c], hi[b, i, a, c]), zmul(z, ta))
                     lo[b, i, a, c], hi[b, i, a, c] = v
             cf, ct, cl = dof + i, dof + n + i, col_l[i]
-            entries = ((cf, cf, 0), (cf, cl, 1), (cl, cl, 2), (ct, cl, 3))
-            for k in range(4 if cl >= 0 else 1):
+            entries = ((cf, cf, 0), (cf, cl, 1), (cl, cl, 2), (ct, cl, 3), (cf, ct, 4),
+                       (ct, ct, 5))
+            for k in range(6):
+                if cl < 0 and 1 <= k <= 3:
+                    continue
                 p, q, j = entries[k]
                 cur = (lo[b, i, p, q], hi[b, i, p, q])
                 both = meet(cur, (direct[b, i, j, 0], direct[b, i, j, 1]))
@@ -140,11 +154,11 @@ def cable_block(fx: np.ndarray, t: np.ndarray, l0: np.ndarray, e: np.ndarray,
     where nothing is written yet): boxes ``fx`` (N), ``t``, ``l0`` (m), ``e`` (Pa) as
     bounds (B, n, 2), ``area`` (m^2), ``w`` (N/m) (n, 2); ``col_l``, ``col_k`` (n,) the
     columns of each cable's rest length and compliance among the parameters (-1 when
-    it has none). Returns the direct entries (B, n, 4, 2) of the rotated x rows
-    (FxFx, FxL0, L0L0, tL0) when ``tau`` (B, n) is given.
+    it has none). Returns the direct entries (B, n, 6, 2) of the rotated x rows
+    (FxFx, FxL0, L0L0, tL0, Fxt, tt) when ``tau`` (B, n) is given.
     """
     batch, n = fx.shape[0], fx.shape[1]
-    direct = np.zeros((batch, n, 4, 2))
+    direct = np.zeros((batch, n, 6, 2))
     taus = np.zeros((batch, n)) if tau is None else np.ascontiguousarray(tau, dtype=float)
     _cable_block(fx, t, l0, e, area, w, col_l, col_k, dof, taus, tau is not None, lo, hi,
                  direct)

@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..model import kernel_cache
 from .compiled_cable import N_NATURAL, N_PARTS, enclosure_with_partials, natural_enclosure
 from .interval import scalar as s
 from .interval.pairs import is_nan as _nan
@@ -38,6 +39,8 @@ from .interval.pairs import zmul as _mul
 from .interval.pairs import zsqr as _sqr
 from .interval.pairs import zsqrt as _sqrt
 from .interval.pairs import zsub as _sub
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["SERIES_TERMS", "evaluate_bounds", "rodrigues_table", "rotated_bounds"]
 

@@ -206,7 +206,17 @@ def interval_cable_position(fx: IA, fz: IA, l0: IA, e: IA, area: IA, w: IA) -> t
     return x, z
 
 
-def second_derivative_means(a: IA, b: IA, with_ranges: bool = False
+def _antiderivatives(x: IA) -> list[IA]:
+    """Antiderivatives of the four integrands of :func:`second_derivative_means` at x:
+    ``t^3/(3 s^3)``, ``t^2/s^3``, ``t/s^3``, ``-1/(3 s^3)``.
+    """
+    x2 = x.sqr()
+    u = x2 + 1.0
+    s3 = u * u.sqrt()
+    return [(x2 * x) / (3.0 * s3), x2 / s3, x / s3, -(1.0 / (3.0 * s3))]
+
+
+def second_derivative_means(a: IA, b: IA, d: IA | None = None, with_ranges: bool = False
                             ) -> tuple[IA, ...] | tuple[tuple[IA, ...], tuple[IA, ...]]:
     """Enclosures of the means over [b, a] of t^2/s^5, t(2 - t^2)/s^5, (1 - 2t^2)/s^5,
     t/s^5 (``s = sqrt(1 + t^2)``); with ``with_ranges`` also the four ranges of these
@@ -216,7 +226,11 @@ def second_derivative_means(a: IA, b: IA, with_ranges: bool = False
     (natural extension) with the midpoint rule and its remainder,
     ``mean_[b,a] phi = phi(c) + phi''(xi) (a - b)^2 / 24`` (``c = (a + b)/2``, ``xi``
     in [b, a]), which is tight when the box of forces is small: the remainder is of
-    the order of the squared slope change along the cable. The second derivatives are
+    the order of the squared slope change along the cable. With ``d`` (an enclosure of
+    ``a - b`` at every point of the box, ``w L0 / Fx``), also intersected with the
+    divided difference of the antiderivatives, ``(F(a) - F(b)) / d``, which is tight
+    when the slope changes much along the cable (a sagging cable, where the other two
+    are loose). The second derivatives are
     ``P(t) / (1 + t^2)^(9/2)`` with ``P`` = ``12t^4 - 21t^2 + 2``,
     ``-6t^5 + 63t^3 - 36t``, ``-24t^4 + 72t^2 - 9``, ``20t^3 - 15t`` respectively.
     """
@@ -241,12 +255,23 @@ def second_derivative_means(a: IA, b: IA, with_ranges: bool = False
               (20.0 * t3 - 15.0 * t) * inv_s9]
     c = (a + b) * 0.5
     rem = (a - b).sqr() / 24.0
+    if d is not None:
+        f_a, f_b = _antiderivatives(a), _antiderivatives(b)
+        divided: list[IA | None] = [(fa - fb) / d for fa, fb in zip(f_a, f_b, strict=True)]
+    else:
+        divided = [None] * 4
     out = []
-    for rg, at_c, d2 in zip(ranges, phis(c), second, strict=True):
+    for rg, at_c, d2, dv in zip(ranges, phis(c), second, divided, strict=True):
         mid_rule = at_c + d2 * rem
         both = rg.intersect(mid_rule)
         bad = np.isnan(both.lo) | np.isnan(both.hi)
-        out.append(IA(np.where(bad, rg.lo, both.lo), np.where(bad, rg.hi, both.hi)))
+        mean = IA(np.where(bad, rg.lo, both.lo), np.where(bad, rg.hi, both.hi))
+        if dv is not None:
+            # empty (NaN) where d contains 0 or an operand is NaN: keep the two others
+            tight = mean.intersect(dv)
+            bad = np.isnan(tight.lo) | np.isnan(tight.hi)
+            mean = IA(np.where(bad, mean.lo, tight.lo), np.where(bad, mean.hi, tight.hi))
+        out.append(mean)
     return (tuple(out), tuple(ranges)) if with_ranges else tuple(out)
 
 
@@ -278,7 +303,7 @@ def interval_cable_with_partials(fx: IA, fz: IA, l0: IA, e: IA, area: IA,
     wl = w * l0
     a = fz / fx
     b = (fz - wl) / fx
-    q2, q21, q12, q1 = second_derivative_means(a, b)
+    q2, q21, q12, q1 = second_derivative_means(a, b, wl / fx)
     k = l0 / fx.sqr()
     d_fx = [-3.0 * k * q2, k * q21, -(k * q12)]             # d/dFx of (x_Fx, x_Fz, z_Fz)
     d_fz = [k * q21, -(k * q12), -3.0 * k * q1]             # d/dFz

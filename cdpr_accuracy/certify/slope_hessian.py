@@ -81,7 +81,8 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
 
     With ``tau`` (B, n): also the direct forms of the entries of the rotated rows
     ``x_i + tau_i z_i`` whose sag part is ``phi'(b)`` (``phi = (1 + tau t)/s``,
-    ``phi'(b) = (tau - b)/s_b^3``), as ``(rows, a, b, value)`` for
+    ``phi'(b) = (tau - b)/s_b^3``), and of the (Fx, t) and (t, t) entries from
+    ``d/dt (x + tau z) = (Fx/w)(phi(t) - phi(b)) + ...``, as ``(rows, a, b, value)`` for
     :meth:`_HessianBuilder.intersect` after :meth:`_HessianBuilder.rotate`: the sum of
     the x and z entries loses their correlation, the direct form keeps it (it is
     small where ``tau`` is near ``b``).
@@ -106,7 +107,7 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
     _, _, m2, m3, _ = interval_means(t, b, d)
     # means of phi'' over [b, t], and its ranges over the hull of [b, t] (for
     # int_0^1 r phi'' = range / 2): phi_x'' = -(1 - 2t^2)/s^5, phi_z'' = -3 t/s^5
-    (_, _, q12, q1), (_, _, r12, r1) = second_derivative_means(t, b, with_ranges=True)
+    (_, _, q12, q1), (_, _, r12, r1) = second_derivative_means(t, b, d, with_ranges=True)
     qcol = {(kind, c): size + j for j, (kind, c) in enumerate(qvars)}
     l_cab = np.array([c for c in cab if ("L0", c) in qcol], dtype=int)
     k_cab = np.array([c for c in cab if ("E", c) in qcol], dtype=int)
@@ -136,6 +137,17 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
         # rotated x rows: sag with phi = (1 + tau t)/s, plus the elastic x + tau z parts
         dphi_a = (IA(tau) - b) * inv_sb3
         direct.append((rows_x, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_a))
+        # (Fx, t) and (t, t) from the sag's first derivative in t, (Fx/w)(phi(t) - phi(b)),
+        # with no division by d = w L0/Fx: tight where the slope changes much along the
+        # cable (a sagging cable), where the means over [b, t] are loose
+        st2 = t.sqr() + 1.0
+        st = st2.sqrt()
+        phi_at = (1.0 + IA(tau) * t) / st
+        phi_ab = (1.0 + IA(tau) * b) / sb2.sqrt()
+        dphi_at = (IA(tau) - t) * (1.0 / (st2 * st))
+        direct.append((rows_x, col_fx, col_t, ((phi_at - phi_ab) / w - (l0 / fx) * dphi_a)
+                       + (IA(tau) * l0) * kap_a))
+        direct.append((rows_x, col_t, col_t, (fx / w) * (dphi_at - dphi_a)))
         if l_cab.size:
             ka = kap_a[:, l_cab]
             tl = tau[:, l_cab]

@@ -19,8 +19,11 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from ..model import kernel_cache
 from ..model.parameters import ParameterSpace
 from ..model.robot import RobotModel
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["Geometry", "cache_directories", "continue_rounds", "geometry", "newton", "residual",
            "robot_geometry", "supports"]

@@ -95,3 +95,54 @@ def test_writable_package_caches_next_to_its_modules(tmp_path):
     assert first["misses"] >= 1 and second["hits"] >= 1 and second["misses"] == 0
     assert Path(first["path"]) == tree / "cdpr_accuracy" / "kinematics" / "__pycache__"
     assert not (home / ".cache" / "numba").exists()
+
+
+# -- stale callee caches (numba keys a kernel on its own source file only) ----------------
+def test_kernel_modules_list_every_module_with_kernels():
+    from cdpr_accuracy.model.kernel_cache import KERNEL_MODULES
+
+    found = sorted(str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
+                   if ("from numba import" in p.read_text()
+                       or "import numba\n" in p.read_text())
+                   and p.name != "kernel_cache.py")
+    assert sorted(KERNEL_MODULES) == found
+
+
+def test_refresh_directory_removes_the_stale_kernels_of_its_modules(tmp_path):
+    from cdpr_accuracy.model.kernel_cache import STAMP, refresh_directory
+
+    def files(*names):
+        for n in names:
+            (tmp_path / n).write_text("x")
+
+    files("pairs.add-34.py312.nbi", "pairs.add-34.py312.1.nbc", "other.f-1.py312.nbi",
+          "pairs.py")
+    assert refresh_directory(tmp_path, "aaa", ("pairs", "scalar"))          # no stamp yet
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted(["other.f-1.py312.nbi", "pairs.py", STAMP])
+    files("pairs.add-34.py312.nbi")
+    assert not refresh_directory(tmp_path, "aaa", ("pairs",))               # fresh: kept
+    assert (tmp_path / "pairs.add-34.py312.nbi").exists()
+    assert refresh_directory(tmp_path, "bbb", ("pairs",))                   # changed: gone
+    assert not (tmp_path / "pairs.add-34.py312.nbi").exists()
+    assert (tmp_path / STAMP).read_text().strip() == "bbb"
+    # a directory that does not exist yet is created with its stamp (the caches that
+    # numba writes next are then fresh, not wiped by the next process)
+    new = tmp_path / "sub" / "__pycache__"
+    assert refresh_directory(new, "ccc", ("pairs",))
+    assert (new / STAMP).read_text().strip() == "ccc"
+
+
+@pytest.mark.slow
+def test_a_change_of_another_kernel_module_recompiles_the_callers(tmp_path):
+    tree, home = _site(tmp_path)
+    first = _run(tree, home)
+    second = _run(tree, home)
+    assert first["misses"] >= 1 and second["hits"] >= 1 and second["misses"] == 0
+    # change a module the probed kernel does not live in: its cache must not be reused
+    pairs = tree / "cdpr_accuracy" / "certify" / "interval" / "pairs.py"
+    pairs.write_text(pairs.read_text() + "\n# changed\n")
+    third = _run(tree, home)
+    assert third["misses"] >= 1 and third["hits"] == 0
+    fourth = _run(tree, home)
+    assert fourth["hits"] >= 1 and fourth["misses"] == 0

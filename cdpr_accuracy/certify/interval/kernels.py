@@ -17,8 +17,11 @@ import os
 import numpy as np
 from numba import guvectorize
 
+from ...model import kernel_cache
 from . import scalar
 from .rounding import NEXTAFTER_MAX_SIZE, rd, ru
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["COMPILED", "add_bounds", "div_bounds", "mid_rad_bounds", "mul_bounds",
            "sub_bounds"]

@@ -21,9 +21,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from ...model import kernel_cache
 from . import kernels
 from .pairs import zadd, zmul
 from .rounding import ETA, midrad_constants, quiet, rd, ru
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 if TYPE_CHECKING:
     from .array import IntervalArray

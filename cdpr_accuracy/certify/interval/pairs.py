@@ -16,7 +16,10 @@ import math
 
 from numba import njit
 
+from ...model import kernel_cache
 from . import scalar as s
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["add", "div", "hull", "is_nan", "is_zero", "meet", "mul", "neg", "pmul", "point",
            "sqr", "sqrt", "sub", "zadd", "zdiv", "zmul", "zsqr", "zsqrt", "zsub"]

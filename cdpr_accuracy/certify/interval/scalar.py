@@ -18,7 +18,10 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from ...model import kernel_cache
 from .rounding import ETA, MAX_FLOAT, PHI, TRANSCENDENTAL_ULPS
+
+kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
 __all__ = ["iadd", "iasinh", "idiv", "ihull", "iintersect", "ilog1p_over_x", "imid",
            "imul", "ineg", "isqr", "isqrt", "isub", "rd", "ru"]
