@@ -137,6 +137,16 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
         # rotated x rows: sag with phi = (1 + tau t)/s, plus the elastic x + tau z parts
         dphi_a = (IA(tau) - b) * inv_sb3
         direct.append((rows_x, col_fx, col_fx, -(wl2_fx2 / fx) * dphi_a))
+        if l_cab.size:
+            ka = kap_a[:, l_cab]
+            tl = tau[:, l_cab]
+            da = dphi_a[:, l_cab]
+            direct.append((rows_x[l_cab], col_fx[l_cab], col_l,
+                           (wl[:, l_cab] / fx[:, l_cab].sqr()) * da
+                           + ka * (t[:, l_cab] * tl + 1.0)))
+            direct.append((rows_x[l_cab], col_l, col_l,
+                           -(w[l_cab] / fx[:, l_cab]) * da - (w[l_cab] * ka) * tl))
+            direct.append((rows_x[l_cab], col_t[l_cab], col_l, da + (fx[:, l_cab] * ka) * tl))
         # (Fx, t) and (t, t) from the sag's first derivative in t, (Fx/w)(phi(t) - phi(b)),
         # with no division by d = w L0/Fx: tight where the slope changes much along the
         # cable (a sagging cable), where the means over [b, t] are loose
@@ -148,16 +158,6 @@ def _cable_block(hb: _HessianBuilder, ires: IntervalResidual, fx: IA, t: IA, l0:
         direct.append((rows_x, col_fx, col_t, ((phi_at - phi_ab) / w - (l0 / fx) * dphi_a)
                        + (IA(tau) * l0) * kap_a))
         direct.append((rows_x, col_t, col_t, (fx / w) * (dphi_at - dphi_a)))
-        if l_cab.size:
-            ka = kap_a[:, l_cab]
-            tl = tau[:, l_cab]
-            da = dphi_a[:, l_cab]
-            direct.append((rows_x[l_cab], col_fx[l_cab], col_l,
-                           (wl[:, l_cab] / fx[:, l_cab].sqr()) * da
-                           + ka * (t[:, l_cab] * tl + 1.0)))
-            direct.append((rows_x[l_cab], col_l, col_l,
-                           -(w[l_cab] / fx[:, l_cab]) * da - (w[l_cab] * ka) * tl))
-            direct.append((rows_x[l_cab], col_t[l_cab], col_l, da + (fx[:, l_cab] * ka) * tl))
     # elastic parts: kappa L0 Fx / A and kappa L0 (Fx t - w L0 / 2) / A
     put(rows_z, col_fx, col_t, l0 * kap_a, add=True)
     if l_cab.size:

@@ -366,7 +366,7 @@ def test_rotated_hessian_is_that_of_the_rotated_residual_and_keeps_the_cancellat
                 IA(e)[None], qvars, dof, tau)
         direct = _cable_block(_HessianBuilder(1, size, len(qvars)),
                               IntervalResidual(sc.robot, compiled=False), *args)
-        assert len(direct) == 4
+        assert len(direct) == 6         # (Fx, Fx), (Fx, t), (t, t) and three with L0
         # the compiled kernel's direct forms are the numpy ones
         kernel = _cable_block(_HessianBuilder(1, size, len(qvars)),
                               IntervalResidual(sc.robot, compiled=True), *args)[0].values
