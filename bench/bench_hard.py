@@ -14,7 +14,8 @@ reason when not certified.
 Cases: the paper's Table III (planar robot, 100 kg, E = 1e11 Pa, Fz = -2000 N on the
 upper cables; rest lengths +- 0.01 m and +- 0.02 m) and the paper's workspace box
 (every rest length in [L0n - 0.1, L0n] m, E in [4e6, 5e6] Pa, 1 kg; no dense baseline:
-12 parameters).
+12 parameters), and the published robot with a 10 kg platform (its 4 moduli in
+[4e6, 5e6] Pa).
 Usage: python bench/bench_hard.py [--max-time S] [--grid N] [--case NAME ...]
 """
 
@@ -34,6 +35,7 @@ CASES = {
     "table3_10mm": ("Table III, rest lengths +- 0.01 m", 10.0),
     "table3_20mm": ("Table III, rest lengths +- 0.02 m", 10.0),
     "box_10cm": ("the paper's 10 cm length box", 60.0),
+    "planar_10kg": ("the published robot with 10 kg (config/merlet2019_planar_10kg.yaml)", 60.0),
 }
 
 CHILD = r"""
@@ -56,6 +58,8 @@ if name.startswith("table3"):
     d["uncertainty"] = {"young_modulus": [1e11, 1e11],
                         "length_tolerance": 0.01 if name == "table3_10mm" else 0.02}
     d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+elif name == "planar_10kg":
+    d = parse_yaml((config / "merlet2019_planar_10kg.yaml").read_text())
 else:
     d = parse_yaml((config / "merlet2019_planar_length_box.yaml").read_text())
     up = [1.393880437, 1.393880437, 1.152156067, 1.152156067]
@@ -63,7 +67,7 @@ else:
     d["uncertainty"]["young_modulus"] = [4e6, 5e6]
 sc = scenario_from_dict(d, name)
 base = None
-if name.startswith("table3"):
+if name != "box_10cm":
     t = time.perf_counter()
     nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
     space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)

@@ -21,6 +21,6 @@ MAX_TIME: Final[float] = 120.0
 #: memory (MiB) an analysis may add to the process's resident memory
 MAX_MEMORY: Final[float] = 2048.0
 #: sub-box evaluations step 2 may spend (enclosures and bound evaluations)
-MAX_BOXES: Final[int] = 200_000
+MAX_BOXES: Final[int] = 2_000_000
 #: the step-1 strategy: every code up to 2^12, the predicted extremal ones beyond
 WALK: Final[str] = "auto"

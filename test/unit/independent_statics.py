@@ -248,11 +248,12 @@ def box_of(robot: RobotModel, unc, rep) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lower), np.array(upper)
 
 
-def branch_solutions(robot: RobotModel, rep, ps):
+def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
     """Pose errors (K, dof) and tensions at A and B (K, n) at the parameter vectors
     ``ps`` (K, m) of the report's parameters, solved by the independent formulation of
     this module from the report's nominal state (pose, forces at B, rest lengths, at
-    the robot's nominal moduli), none by the library's solvers."""
+    the robot's nominal moduli), none by the library's solvers, in ``steps`` steps of
+    :func:`solve_branch` (more where the platform turns by tenths of a radian)."""
     spatial = RobotModel.build("independent", False, robot.gravity, robot.mass,
                                list(robot.cables))
     ind = Independent(spatial)
@@ -268,7 +269,7 @@ def branch_solutions(robot: RobotModel, rep, ps):
             kind, cable = name.split("_", 1)
             (e if kind == "E" else l0)[robot.cable_names.index(cable)] = v
         got = solve_branch(ind, pose0, np.asarray(rep.nominal_fx), np.asarray(rep.nominal_fz),
-                           l0_n, ea_of(robot, e_n), l0, ea_of(robot, e))
+                           l0_n, ea_of(robot, e_n), l0, ea_of(robot, e), steps=steps)
         assert got is not None, p
         pose, fx, fz = got
         if robot.planar:
@@ -282,12 +283,12 @@ def branch_solutions(robot: RobotModel, rep, ps):
     return np.array(errs), np.array(tau_a), np.array(tau_b)
 
 
-def branch_samples(robot: RobotModel, unc, rep, count: int, rng):
+def branch_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int = 4):
     """:func:`branch_solutions` at ``count`` parameter vectors of the report's box
     (:func:`sample_points`: uniform, near faces, near and at vertices; every vertex for
     up to 4 parameters)."""
     lower, upper = box_of(robot, unc, rep)
     ps = sample_points(lower, upper, count, rng, vertices=len(lower) <= 4)
-    out = branch_solutions(robot, rep, ps)
+    out = branch_solutions(robot, rep, ps, steps)
     assert len(out[0]) == len(ps) >= count
     return out
