@@ -30,6 +30,9 @@ from ..model.parameters import ParameterSpace
 # at most this many dimensions are bisected at once when the enclosure of the full
 # parameter box fails (2^ROOT_SPLIT children)
 ROOT_SPLIT = 8
+# the cover bisects a failed box in the parameters that move the branch most over it
+# (Paving.effects); False: in the widest ones relative to the parameter ranges
+SPLIT_BY_EFFECT = True
 
 # the root linking proves points and checks tubes in batches of this many, and
 # touching_pairs compares at most PAIR_CHUNK candidate pairs at once
@@ -40,7 +43,8 @@ PAIR_CHUNK = 1 << 18
 LINK_BYTES_PER_PAIR = 400
 
 __all__ = ["LINK_BYTES_PER_PAIR", "LINK_CHUNK", "PAIR_CHUNK", "ROOT_SPLIT", "Paving",
-           "WorkItems", "bisect", "bisect_dims", "split_widest", "touching_pairs"]
+           "SPLIT_BY_EFFECT", "WorkItems", "bisect", "bisect_dims", "split_by_effect", "split_widest",
+           "touching_pairs"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +121,20 @@ def split_widest(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray, dims: int = 
     """
     rel = (hi - lo) / np.maximum(scale, 1e-300)
     order = [int(d) for d in np.argsort(-rel)[:dims] if rel[d] > 0.5 * rel.max()]
+    return bisect_dims(lo, hi, order)
+
+
+def split_by_effect(lo: np.ndarray, hi: np.ndarray, effect: np.ndarray, dims: int = 2
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Bisect the (up to ``dims``) dimensions of largest ``effect`` (m,) at once, those
+    above half the largest: a parameter that barely moves the branch over the box is
+    not split (CoGiRo's moduli next to millimetres of rest length). A box without
+    width or effect gives itself back (one box).
+    """
+    eff = np.where(hi > lo, np.nan_to_num(effect, nan=0.0), 0.0)
+    if not eff.max() > 0.0:
+        return [(lo.copy(), hi.copy())]
+    order = [int(d) for d in np.argsort(-eff)[:dims] if eff[d] > 0.5 * eff.max()]
     return bisect_dims(lo, hi, order)
 
 
@@ -358,10 +376,37 @@ class Paving:
                     ids[k] = base + (-3 - ids[k])
         return np.array([i if self._ok[i] else -1 for i in ids])
 
+    def effects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+        """How much each parameter moves the branch over the box ``[lo, hi]`` (m,) whose
+        enclosure was attempted: ``max_i |S_ij| dq_j / s_i`` with S = dv/dq at the
+        box's centre (float, from that attempt), dq_j the box's width in q and s_i the
+        scale of the unknown (1 m or rad for the pose, ``|Fx|`` for the horizontal
+        forces, ``1 + |t|`` for the slopes ``t = Fz/Fx``, ``1 + |F|`` in plain
+        coordinates). None when the attempt is not cached or S is not finite.
+        """
+        idx = self._keys.get(np.concatenate([lo, hi]).tobytes())
+        if idx is None:
+            return None
+        enc, r = self._encs[idx]
+        sens, v = enc.sens[r], enc.y_c[r]
+        if not (np.all(np.isfinite(sens)) and np.all(np.isfinite(v))):
+            return None
+        dof, n = self.space.robot.dof, self.space.robot.n_cables
+        qb = q_box(self.space, lo[None], hi[None])
+        dq = (qb.hi - qb.lo)[0]
+        scale = np.ones(len(v))
+        if enc.slope:
+            scale[dof:dof + n] = np.maximum(np.abs(v[dof:dof + n]), 1e-300)
+            scale[dof + n:] = 1.0 + np.abs(v[dof + n:])
+        else:
+            scale[dof:] = 1.0 + np.abs(v[dof:])
+        return np.max(np.abs(sens) / scale[:, None], axis=0) * dq
+
     def cover(self, over_budget: Callable[[], str]) -> tuple[list[int], str]:
         """Partition the parameter box into boxes whose enclosures succeed (the roots,
         shared by every side; no enclosed ancestor, so :meth:`link_roots` links them).
-        A failed box is bisected in its widest dimensions: the full box in up to
+        A failed box is bisected in the dimensions of largest effect (:meth:`effects`;
+        the widest ones where it is not available): the full box in up to
         ``ROOT_SPLIT`` of them at once (a failure there usually means that every width
         must shrink), later boxes in two. ``over_budget()`` ('' or the reason) is
         checked between calls of ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS`` boxes. Returns
@@ -384,8 +429,10 @@ class Paving:
             roots += [int(e) for e in eids if e >= 0]
             split = []
             for k in np.flatnonzero(eids < 0):
-                halves = split_widest(blo[k], bhi[k], sp.upper - sp.lower,
-                                      ROOT_SPLIT if first else 2)
+                dims = ROOT_SPLIT if first else 2
+                effect = self.effects(blo[k], bhi[k]) if SPLIT_BY_EFFECT else None
+                halves = (split_widest(blo[k], bhi[k], sp.upper - sp.lower, dims)
+                          if effect is None else split_by_effect(blo[k], bhi[k], effect, dims))
                 if len(halves) < 2:
                     return roots, "a parameter point could not be enclosed on the branch"
                 split += halves
