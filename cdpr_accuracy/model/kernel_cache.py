@@ -75,7 +75,7 @@ def _cache_directory(py_file: Path) -> Path | None:
         return None
     for cls in CacheImpl._locator_classes:
         try:
-            loc = cls.from_function(refresh, str(py_file))
+            loc = cls.from_function(refresh, str(py_file))  # type: ignore[attr-defined]
         except Exception:                    # noqa: BLE001 (a locator that does not apply)
             loc = None
         if loc is not None:

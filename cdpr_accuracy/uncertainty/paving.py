@@ -42,8 +42,8 @@ PAIR_CHUNK = 1 << 18
 # margin: pair indices, common points, their sorting, the (root, point) keys)
 LINK_BYTES_PER_PAIR = 400
 
-__all__ = ["LINK_BYTES_PER_PAIR", "LINK_CHUNK", "PAIR_CHUNK", "ROOT_SPLIT", "Paving",
-           "SPLIT_BY_EFFECT", "WorkItems", "bisect", "bisect_dims", "split_by_effect", "split_widest",
+__all__ = ["LINK_BYTES_PER_PAIR", "LINK_CHUNK", "PAIR_CHUNK", "ROOT_SPLIT", "SPLIT_BY_EFFECT",
+           "Paving", "WorkItems", "bisect", "bisect_dims", "split_by_effect", "split_widest",
            "touching_pairs"]
 
 
