@@ -120,9 +120,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     ``pose`` as its optional initial guess, see :func:`nominal_state`), or ``pose`` +
     ``redundancy`` (IK). ``certify`` runs step 2, the interval verification
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
-    (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` also bounds step 1
-    (its own budget: a walk not done in time is incomplete, a report with status
-    ``failed``). ``certified_continuation``: certify the step-1 continuation paths
+    (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` bounds the whole
+    analysis: step 1 gets what the nominal state left (a walk not done in time is
+    incomplete, a report with status ``failed``), step 2 what step 1 left. ``certified_continuation``: certify the step-1 continuation paths
     (Krawczyk branch enclosures along the walk). ``None`` (default): certify them only
     where step 2 relies on them, i.e. step 2 runs and the robot has at most
     ``CERTIFY_WALK_MAX_PARAMETERS`` uncertain parameters (the published method: step 2
@@ -198,8 +198,11 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         on_estimate(est)
 
     hook = float_estimate if (on_estimate is not None and certify) else None
+    # one time budget for the whole analysis: step 1 gets what the nominal state left,
+    # step 2 what step 1 left (Budget.since)
     walk = ExtremalWalk(space, nom, certifier, strategy=strategy,
-                        max_time=None if budget is None else budget.max_time
+                        max_time=None if budget is None
+                        else max(0.0, budget.max_time - (time.perf_counter() - t0))
                         ).run(on_float=hook)
     timings["step1"] = time.perf_counter() - t1
     rep = _report_from_walk(base, robot, nom, space, walk)
@@ -215,7 +218,8 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         notes.append(f"step 1: {walk.message}")
     if rep.success and certify:
         t2 = time.perf_counter()
-        notes += _verify(rep, space, nom, walk, alpha, budget)
+        notes += _verify(rep, space, nom, walk, alpha,
+                         replace(budget or Budget(), since=t0))
         timings["step2"] = time.perf_counter() - t2
     if notes:
         rep.message = "; ".join(notes)
@@ -387,7 +391,8 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
     base.nominal_fx, base.nominal_fz = nom.fx.tolist(), nom.fz.tolist()
     base.redundancy_resolution = "none (box of rest lengths given)"
     try:
-        vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha, budget)
+        vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha,
+                               replace(budget or Budget(), since=t0))
     except ValueError as exc:
         base.message = f"length box: {exc}"
         return base

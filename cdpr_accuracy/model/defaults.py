@@ -16,7 +16,7 @@ __all__ = ["ALPHA", "CERTIFY", "MAX_BOXES", "MAX_MEMORY", "MAX_TIME", "WALK"]
 ALPHA: Final[float] = 1e-5
 #: run step 2 (the interval verification) after step 1
 CERTIFY: Final[bool] = True
-#: time budget (s) of step 2, and separately of step 1
+#: time budget (s) of the whole analysis (step 1, then step 2 with what is left)
 MAX_TIME: Final[float] = 120.0
 #: memory (MiB) an analysis may add to the process's resident memory
 MAX_MEMORY: Final[float] = 2048.0

@@ -58,9 +58,10 @@ PARAMETERS: dict[str, ParameterSpec] = {p.name: p for p in (
     _p('alpha', 0.0, 'accuracy of the certified bounds (m, rad, N); 0: the scenario value',
        (0.0, 1.0)),
     _p('certify', defaults.CERTIFY, 'run step 2 (certification) after the fast step-1 estimate'),
-    _p('max_time', 0.0, 'time-out (s) of step 1 and of the certification of one sample, '
-                        'each; 0: the scenario value (a side not proven in time is reported '
-                        'not certified, a walk not done in time FAILED, with the reason)',
+    _p('max_time', 0.0, 'time-out (s) of the whole analysis of one sample (step 1 and the '
+                        'certification); 0: the scenario value (a side not proven in time '
+                        'is reported not certified, a walk not done in time FAILED, with '
+                        'the reason)',
        (0.0, 86400.0)),
     _p('max_boxes', 0, 'box budget of one certification; 0: the scenario value',
        (0, 1_000_000_000)),

@@ -53,16 +53,21 @@ __all__ = ["Objective", "SideCertificate", "VerificationResult", "VerificationSt
 @dataclass
 class Budget:
     """Limits of one verification: ``max_boxes`` sub-box evaluations (enclosures and
-    bound evaluations), ``max_time`` (s; :func:`~cdpr_accuracy.analysis.
-    analyze` gives step 1 the same time budget of its own) and ``max_memory`` (MiB the
-    verification may add to the process's resident memory). The budget is checked
-    between rounds of at most :data:`CHUNK` items; the linking of the roots at the end
-    may run on to :meth:`deadline`.
+    bound evaluations), ``max_time`` (s, counted from ``since``) and ``max_memory``
+    (MiB the verification may add to the process's resident memory). The budget is
+    checked between rounds of at most :data:`CHUNK` items; the linking of the roots at
+    the end may run on to :meth:`deadline`.
+
+    ``since``: the ``time.perf_counter()`` instant the time budget counts from; None,
+    the start of the verification. :func:`~cdpr_accuracy.analysis.analyze` sets it to
+    the start of the analysis, so that ``max_time`` bounds the whole run (nominal
+    state, step 1 and step 2), not each step on its own.
     """
 
     max_boxes: int = defaults.MAX_BOXES
     max_time: float = defaults.MAX_TIME
     max_memory: float = defaults.MAX_MEMORY
+    since: float | None = None
 
     def deadline(self) -> float:
         """The hard time limit (s): ``max_time`` plus 5 % and 0.5 s, for the work that
@@ -220,6 +225,8 @@ class BranchAndBound:
         self.bounded = 0                      # bound evaluations
         self.stuck: list[tuple[int, int]] = []
         self.t0 = time.perf_counter()
+        # the time budget's clock: the start of the analysis when the budget says so
+        self.clock0 = self.t0 if self.budget.since is None else min(self.budget.since, self.t0)
         self.rss0 = resident_mib()
         self.memory_used = 0.0
 
@@ -280,10 +287,10 @@ class BranchAndBound:
         return self.over_time(self.budget.max_time) or self.over_memory()
 
     def over_time(self, limit: float) -> str:
-        """'' before ``limit`` seconds since the start, else the reason (which names
-        ``max_time``, the budget the limit derives from).
+        """'' before ``limit`` seconds since the budget's start (``clock0``), else the
+        reason (which names ``max_time``, the budget the limit derives from).
         """
-        el = time.perf_counter() - self.t0
+        el = time.perf_counter() - self.clock0
         if el >= limit:
             return f"budget exhausted: {el:.2f} s (limit {self.budget.max_time:g} s)"
         return ""
@@ -336,7 +343,7 @@ class BranchAndBound:
             # near the end of max_time only as many as the last round's pace lets end
             # in time (a run that ends well within its budget is not changed)
             size = CHUNK
-            left = self.budget.max_time - (time.perf_counter() - self.t0)
+            left = self.budget.max_time - (time.perf_counter() - self.clock0)
             if per_item * min(CHUNK, len(items)) > left:
                 size = max(1, int(left / per_item))
             batch, rest = items.select(slice(None, size)), items.select(slice(size, None))
@@ -585,7 +592,7 @@ class ExtremaVerifier(BranchAndBound):
         if self.nominal_y is not None:
             cr = continue_batch(self.res, sp, np.repeat(self.nominal_y[None], len(p), 0),
                                 sp.nominal_vector(), p, None,
-                                deadline=self.t0 + self.budget.max_time)
+                                deadline=self.clock0 + self.budget.max_time)
             ok = cr.success & np.all(np.isfinite(cr.y), axis=1)
             out[ok] = cr.y[ok]
         return out

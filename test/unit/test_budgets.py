@@ -233,3 +233,55 @@ def test_cover_guesses_follow_the_branch_of_stiff_cables():
     y_v, conv_v, _ = newton_batch(ver.res, space, vertex_y[codes].copy(), p, 1e-15, 10)
     off = ~conv_v | (np.max(np.abs(y_v - y), axis=1) > 1e-6 * np.max(np.abs(y)))
     assert off.any()
+
+
+def test_max_time_bounds_the_whole_analysis_not_each_step(monkeypatch):
+    """Step 2 gets what step 1 left of ``max_time`` (``Budget.since`` is the start of
+    the analysis): a walk that takes longer than the budget leaves step 2 nothing, and
+    step 2 stops at once with the analysis's elapsed time in the reason. Before, each
+    step had ``max_time`` of its own and a run could take twice the budget."""
+    import time
+
+    from cdpr_accuracy.uncertainty import walk as walk_module
+
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    run = walk_module.ExtremalWalk.run
+
+    def slow_run(self, *args, **kwargs):
+        out = run(self, *args, **kwargs)
+        time.sleep(1.2)                       # step 1 overran a 1 s budget
+        return out
+
+    monkeypatch.setattr(walk_module.ExtremalWalk, "run", slow_run)
+    rep = analyze_scenario(sc, max_time=1.0)
+    assert rep.success and not rep.certified and rep.status == "not_certified"
+    assert "budget exhausted" in rep.message and "(limit 1 s)" in rep.message
+    elapsed = float(rep.message.split("budget exhausted: ")[1].split(" s")[0])
+    assert elapsed >= 1.2                     # counted from the start of the analysis
+    assert all(not c.certified for c in rep.certificate_list)
+    # with the budget to spare, the same analysis is certified
+    monkeypatch.setattr(walk_module.ExtremalWalk, "run", run)
+    assert analyze_scenario(sc, max_time=60.0).certified
+
+
+def test_budget_since_is_the_start_of_the_clock():
+    """``verify_extrema`` with a budget whose clock started 10 s ago and ``max_time``
+    5 s proves nothing and says so; without ``since`` it has its 5 s."""
+    import time
+
+    from cdpr_accuracy.analysis import nominal_state
+    from cdpr_accuracy.model.parameters import ParameterSpace
+    from cdpr_accuracy.uncertainty.walk import ExtremalWalk
+
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    walk = ExtremalWalk(space, nom).run()
+    vy, vok = walk.vertex_arrays()
+    late = verify.verify_extrema(space, nom.pose, vy, vok, 1e-5,
+                                 Budget(max_time=5.0, since=time.perf_counter() - 10.0),
+                                 nominal_y=nom.y)
+    assert not late.certified
+    fresh = verify.verify_extrema(space, nom.pose, vy, vok, 1e-5, Budget(max_time=5.0),
+                                  nominal_y=nom.y)
+    assert fresh.certified
