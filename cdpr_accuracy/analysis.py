@@ -122,8 +122,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     of every pose-error and tension extremum to accuracy ``alpha`` within ``budget``
     (:mod:`cdpr_accuracy.uncertainty.verify`); ``budget.max_time`` bounds the whole
     analysis: step 1 gets what the nominal state left (a walk not done in time is
-    incomplete, a report with status ``failed``), step 2 what step 1 left. ``certified_continuation``: certify the step-1 continuation paths
-    (Krawczyk branch enclosures along the walk). ``None`` (default): certify them only
+    incomplete, a report with status ``failed``), step 2 what step 1 left.
+    ``certified_continuation``: certify the step-1 continuation paths (Krawczyk branch
+    enclosures along the walk). ``None`` (default): certify them only
     where step 2 relies on them, i.e. step 2 runs and the robot has at most
     ``CERTIFY_WALK_MAX_PARAMETERS`` uncertain parameters (the published method: step 2
     starts from the certified vertices). Beyond, step 2 proves the branch through the
