@@ -125,8 +125,15 @@ def test_a_certification_past_its_time_out_is_not_certified_with_the_reason(
     node, nut = started(start_node, probe, 'max_time:=0.01')
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=720))
     msg = nut.wait_result((720, 0))
-    assert msg.status == PoseErrorBounds.NOT_CERTIFIED and not msg.certified
-    assert 'budget exhausted' in msg.message and 'limit 0.01 s' in msg.message, msg.message
+    # max_time bounds the whole analysis: 10 ms run out in step 2 (NOT_CERTIFIED, the
+    # sides not proven) or, on a slow machine, already in step 1 (FAILED, the codes
+    # whose paths the time stopped); never certified, always with the reason
+    assert not msg.certified, msg.message
+    if msg.status == PoseErrorBounds.NOT_CERTIFIED:
+        assert 'budget exhausted' in msg.message and 'limit 0.01 s' in msg.message, msg.message
+    else:
+        assert msg.status == PoseErrorBounds.FAILED, (msg.status, msg.message)
+        assert 'time budget exhausted' in msg.message, msg.message
     tens = probe.wait_for(lambda: [m for m in probe.messages(nut.tensions)
                                    if stamp_of(m) == (720, 0) and m.status != m.ESTIMATE],
                           10.0, 'the final tension ranges')
