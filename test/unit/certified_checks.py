@@ -25,13 +25,12 @@ def check_certified_against_step1(rep):
         assert np.all(np.array(maxs) - vals.max(axis=0) <= alpha)
 
 
-def assert_inside(rep, err, tau_a, tau_b, slack: float = SAMPLE_SLACK):
+def assert_inside(rep, err, tau_a, tau_b, slack: float = SAMPLE_SLACK, rel: float = 0.0):
     """Sampled pose errors (K, dof) and tensions at A and B (K, n) lie in the report's
-    bounds, up to the float error ``slack`` of the sampled solutions."""
-    assert np.all(np.array(rep.lower) - slack <= err)
-    assert np.all(err <= np.array(rep.upper) + slack)
-    t = rep.tensions
-    assert np.all(np.array(t.winch_min) - slack <= tau_a)
-    assert np.all(tau_a <= np.array(t.winch_max) + slack)
-    assert np.all(np.array(t.platform_min) - slack <= tau_b)
-    assert np.all(tau_b <= np.array(t.platform_max) + slack)
+    bounds, up to the float error ``slack + rel |value|`` of the sampled solutions."""
+    for got, lo, hi in ((err, rep.lower, rep.upper),
+                        (tau_a, rep.tensions.winch_min, rep.tensions.winch_max),
+                        (tau_b, rep.tensions.platform_min, rep.tensions.platform_max)):
+        tol = slack + rel * np.abs(got)
+        assert np.all(np.array(lo) - tol <= got), (got.min(axis=0), lo)
+        assert np.all(got <= np.array(hi) + tol), (got.max(axis=0), hi)

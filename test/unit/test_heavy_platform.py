@@ -6,6 +6,7 @@ certified to alpha with the default budgets, and 300 parameter vectors of the bo
 """
 
 import numpy as np
+from certified_checks import assert_inside
 from independent_statics import branch_samples
 
 from cdpr_accuracy.analysis import analyze_scenario
@@ -31,14 +32,9 @@ def test_ten_kilogram_platform_is_certified_and_contains_300_samples(config_dir)
     err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 300,
                                        np.random.default_rng(10), steps=16)
     reached = len(err)
-    lower, upper = np.array(rep.lower), np.array(rep.upper)
-    slack = 1e-12 + 1e-9 * np.abs(err)
-    assert np.all(err >= lower - slack) and np.all(err <= upper + slack)
-    t = rep.tensions
-    for got, a, b in ((tau_a, t.winch_min, t.winch_max), (tau_b, t.platform_min, t.platform_max)):
-        tol = 1e-9 * np.abs(got)
-        assert np.all(got >= np.array(a) - tol) and np.all(got <= np.array(b) + tol)
+    assert_inside(rep, err, tau_a, tau_b, rel=1e-9)
     assert reached >= 300
+    lower, upper = np.array(rep.lower), np.array(rep.upper)
     # the samples reach into the bounds: each pose interval is at most 1.2 times as
     # wide as the samples' spread (the bounds are sound and not loose)
     spread = err.max(axis=0) - err.min(axis=0)

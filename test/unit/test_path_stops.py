@@ -15,6 +15,7 @@
 
 import numpy as np
 import pytest
+from certified_checks import assert_inside
 from independent_statics import Independent, branch_samples, ea_of, embed_planar, solve_branch
 
 from cdpr_accuracy.analysis import analyze
@@ -171,13 +172,7 @@ def test_failed_analysis_certifies_the_shrunk_box(wide):
                             np.zeros(sc.robot.n_cables))
     err, tau_a, tau_b = branch_samples(sc.robot, half, sub, 300, np.random.default_rng(7))
     reached = len(err)
-    lower, upper = np.array(sub.lower), np.array(sub.upper)
-    slack = 1e-12 + 1e-9 * np.abs(err)
-    assert np.all(err >= lower - slack) and np.all(err <= upper + slack)
-    t = sub.tensions
-    for got, a, b in ((tau_a, t.winch_min, t.winch_max), (tau_b, t.platform_min, t.platform_max)):
-        tol = 1e-9 * np.abs(got)
-        assert np.all(got >= np.array(a) - tol) and np.all(got <= np.array(b) + tol)
+    assert_inside(sub, err, tau_a, tau_b, rel=1e-9)
     assert reached >= 300
     # without the shrink (the default of analyze), nothing is attached
     plain = analyze(sc.robot, wide_model(sc.robot.n_cables), lengths=ik.lengths,
