@@ -30,6 +30,8 @@ from ..model.parameters import ParameterSpace
 # at most this many dimensions are bisected at once when the enclosure of the full
 # parameter box fails (2^ROOT_SPLIT children)
 ROOT_SPLIT = 8
+# an incomplete cover describes its open boxes from the branch at this many of them
+DESCRIBE_POINTS = 64
 # the cover bisects a failed box in the parameters that move the branch most over it
 # (Paving.effects); False: in the widest ones relative to the parameter ranges
 SPLIT_BY_EFFECT = True
@@ -402,6 +404,52 @@ class Paving:
             scale[dof:] = 1.0 + np.abs(v[dof:])
         return np.max(np.abs(sens) / scale[:, None], axis=0) * dq
 
+    def describe_open(self, lo: np.ndarray, hi: np.ndarray, roots: int) -> str:
+        """Where an incomplete cover stopped, for the reason: the boxes ``[lo, hi]``
+        (K, m) not enclosed yet, their narrowest side (a fraction of that parameter's
+        range), their hull where it is narrower than the box, and at up to
+        ``DESCRIBE_POINTS`` of their centres (float solutions on the branch, from
+        :attr:`root_guess` and Newton) the lowest end tension of a cable and how much
+        the horizontal forces vary: near-slack cables and fast-changing forces are what
+        need small boxes.
+        """
+        sp = self.space
+        if not len(lo):
+            return ""
+        rng = np.maximum(sp.upper - sp.lower, 1e-300)
+        rel = (hi - lo) / rng
+        smallest = float(np.min(np.where(rng > 1e-300, rel, np.inf)))
+        h_lo, h_hi = lo.min(axis=0), hi.max(axis=0)
+        narrow = [f"{name} in [{a:.6g}, {b:.6g}]"
+                  for name, a, b, r in zip(sp.names, h_lo, h_hi, rng, strict=True)
+                  if b - a < 0.999 * r]
+        text = (f"; the cover is incomplete: {roots} root enclosures, {len(lo)} boxes "
+                f"open, their sides down to 1/{1.0 / max(smallest, 1e-300):.0f} of the "
+                f"parameter ranges")
+        if narrow:
+            text += ", within " + ", ".join(narrow[:6]) + (", ..." if len(narrow) > 6 else "")
+        try:
+            sel = np.unique(np.linspace(0, len(lo) - 1, min(len(lo), DESCRIBE_POINTS)
+                                        ).astype(int))
+            pc = box_centres(sp, lo[sel], hi[sel])
+            y, _, _ = newton_batch(self.res, sp, self.root_guess(pc), pc, 1e-15, 10)
+            dof, n = sp.robot.dof, sp.robot.n_cables
+            fx, fz = y[:, dof:dof + n], y[:, dof + n:]
+            l0, _ = sp.cable_parameters(pc)
+            w = self.ires.weight.mid()
+            tau = np.minimum(np.hypot(fx, fz), np.hypot(fx, fz - w * l0))
+            ok = np.all(np.isfinite(tau), axis=1) & np.all(fx > 0, axis=1)
+            if ok.any():
+                tau, fx = tau[ok], fx[ok]
+                k = np.unravel_index(int(np.argmin(tau)), tau.shape)
+                spread = float(np.max(fx.max(axis=0) / fx.min(axis=0)))
+                text += (f"; at {int(ok.sum())} of their centres the lowest end tension is "
+                         f"{tau[k]:.4g} N ({sp.robot.cable_names[k[1]]}) and the horizontal "
+                         f"forces vary by up to a factor {spread:.3g}")
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            pass                                 # the summary is a courtesy: keep the reason
+        return text
+
     def cover(self, over_budget: Callable[[], str]) -> tuple[list[int], str]:
         """Partition the parameter box into boxes whose enclosures succeed (the roots,
         shared by every side; no enclosed ancestor, so :meth:`link_roots` links them).
@@ -420,7 +468,7 @@ class Paving:
         while len(lo):
             reason = over_budget()
             if reason:
-                return roots, reason
+                return roots, reason + self.describe_open(lo, hi, len(roots))
             # a few enclosure chunks per call: the budget is checked between calls (an
             # enclosure of a 16-dimensional box takes ~15 ms)
             step = ENCLOSURE_CHUNK * ENCLOSURE_THREADS

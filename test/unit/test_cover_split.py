@@ -82,3 +82,34 @@ def test_split_by_effect_needs_fewer_roots_with_the_same_bounds(ipanema, monkeyp
                  (by_effect.tensions.winch_min, widest.tensions.winch_min),
                  (by_effect.tensions.platform_max, widest.tensions.platform_max)):
         assert np.allclose(a, b, atol=2 * alpha, rtol=0)
+
+
+def test_an_incomplete_cover_says_where_it_stopped_and_why(config_dir):
+    """The paper's Table III setting (100 kg, E = 1e11 Pa) at +-1 mm with a 3 s
+    budget: the cover cannot finish near the knee where the lower cables go slack; the
+    reason names the open boxes, their region and the near-slack cable there."""
+    import re
+
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+
+    d = parse_yaml((config_dir / "merlet2019_planar_lengths.yaml").read_text())
+    d["robot"]["platform"]["mass"] = 100.0
+    for c in d["robot"]["cables"]:
+        c["young_modulus"] = 1e11
+    d["uncertainty"] = {"young_modulus": [1e11, 1e11], "length_tolerance": 0.001}
+    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+    sc = scenario_from_dict(d, "table 3 setting")
+    rep = analyze_scenario(sc, max_time=3.0)
+    assert rep.status == "not_certified", rep.message
+    msg = rep.message
+    assert "budget exhausted" in msg and "the cover is incomplete" in msg, msg
+    found = re.search(r"(\d+) root enclosures, (\d+) boxes open, their sides down to "
+                      r"1/(\d+) of the parameter ranges", msg)
+    assert found, msg
+    assert int(found.group(1)) > 0 and int(found.group(2)) > 0 and int(found.group(3)) >= 2
+    low = re.search(r"the lowest end tension is ([0-9.e+]+) N \((cable_\d)\)", msg)
+    assert low, msg
+    # near the knee: a lower cable (3 or 4) nearly slack, far below its nominal 1.85 kN
+    assert float(low.group(1)) < 500.0 and low.group(2) in ("cable_3", "cable_4"), msg
+    # every side carries the same reason
+    assert all("the cover is incomplete" in c.reason for c in rep.certificate_list)
