@@ -166,16 +166,33 @@ def test_continuation_stops_at_its_deadline(published):
 
 
 def test_step1_has_a_time_budget(published):
+    """The time budget covers step 1: with 1 ms (less than the nominal state takes) the
+    walk of the published sample stops at once and the analysis ends failed, saying
+    why; with a budget to spare the same sample is certified."""
+    from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.uncertainty.verify import Budget
+
+    sc, ik = published
+    rep = analyze(sc.robot, sc.uncertainty, lengths=ik.lengths, budget=Budget(max_time=1e-3))
+    assert not rep.success and rep.status == "failed"
+    assert "time budget exhausted" in rep.message, rep.message
+    ok = analyze(sc.robot, sc.uncertainty, lengths=ik.lengths, budget=Budget(max_time=60.0))
+    assert ok.success and ok.certified, ok.message
+
+
+def test_a_far_off_sample_fails_for_its_fold_not_its_budget(published):
     """A valid but far-off sample (cable 1 at 1.5 times its length: near slack) whose
-    walk cannot finish: with a small budget the analysis ends failed, saying why. (Its
-    walk and continuation certificates take about 2.2 s unbounded, the float walk alone
-    about 0.05 s: 0.2 s cuts the certificates on any machine speed of the CI's range.)"""
+    walk cannot finish: its paths fold (the branch turns back), whatever the budget,
+    and the analysis ends failed naming the fold and the codes."""
     from cdpr_accuracy.analysis import analyze
     from cdpr_accuracy.uncertainty.verify import Budget
 
     sc, ik = published
     lengths = ik.lengths.copy()
     lengths[0] *= 1.5
-    rep = analyze(sc.robot, sc.uncertainty, lengths=lengths, budget=Budget(max_time=0.2))
-    assert not rep.success and rep.status == "failed"
-    assert "time budget exhausted" in rep.message
+    for budget in (0.5, 5.0):
+        rep = analyze(sc.robot, sc.uncertainty, lengths=lengths,
+                      budget=Budget(max_time=budget))
+        assert not rep.success and rep.status == "failed"
+        assert "the equilibrium branch folds" in rep.message, rep.message
+        assert "time budget exhausted" not in rep.message, rep.message
