@@ -51,13 +51,8 @@ from cdpr_accuracy.uncertainty.continuation import continue_batch
 
 name, max_time, grid, config = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
 if name.startswith("table3"):
-    d = parse_yaml((config / "merlet2019_planar_lengths.yaml").read_text())
-    d["robot"]["platform"]["mass"] = 100.0
-    for c in d["robot"]["cables"]:
-        c["young_modulus"] = 1e11
-    d["uncertainty"] = {"young_modulus": [1e11, 1e11],
-                        "length_tolerance": 0.01 if name == "table3_10mm" else 0.02}
-    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+    d = parse_yaml((config / "merlet2019_planar_table3.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = 0.01 if name == "table3_10mm" else 0.02
 elif name == "planar_10kg":
     d = parse_yaml((config / "merlet2019_planar_10kg.yaml").read_text())
 else:

@@ -272,16 +272,18 @@ class AnalysisReport:
         if self.tensions:
             t = self.tensions
             lines.append("")
-            lines.append(f"{'cable':<10} {'winch (A) nominal':>18} {'min':>10}  {'max':>10} "
-                         f"  {'platform (B) nominal':>20} {'min':>10}  {'max':>10}  [N]")
+            # each value in 11 columns and its mark (a space or ``*``) in the 12th, so
+            # that tensions of tens of kilonewtons keep their columns apart
+            lines.append(f"{'cable':<10} {'winch (A) nominal':>18} {'min':>11} {'max':>11} "
+                         f"  {'platform (B) nominal':>20} {'min':>11} {'max':>11}  [N]")
             for i, name in enumerate(t.cable_names):
                 wn, pn = f"winch_{name}", f"platform_{name}"
                 lines.append(f"{name:<10} {t.winch_nominal[i]:>18.4f} "
-                             f"{cell(t.winch_min[i], wn, 'min', 10, '.4f')}"
-                             f"{cell(t.winch_max[i], wn, 'max', 10, '.4f')}  "
+                             f"{cell(t.winch_min[i], wn, 'min', 11, '.4f')}"
+                             f"{cell(t.winch_max[i], wn, 'max', 11, '.4f')}  "
                              f"{t.platform_nominal[i]:>20.4f} "
-                             f"{cell(t.platform_min[i], pn, 'min', 10, '.4f')}"
-                             f"{cell(t.platform_max[i], pn, 'max', 10, '.4f')}")
+                             f"{cell(t.platform_min[i], pn, 'min', 11, '.4f')}"
+                             f"{cell(t.platform_max[i], pn, 'max', 11, '.4f')}")
         if not all(c.certified for c in self.certificate_list) or not self.certificate_list:
             lines.append("")
             lines.append("* a candidate (a value attained at that code or parameter point), "

@@ -204,12 +204,8 @@ def test_cover_guesses_follow_the_branch_of_stiff_cables():
     from cdpr_accuracy.uncertainty.objectives import objectives_for
     from cdpr_accuracy.uncertainty.walk import ExtremalWalk
 
-    d = parse_yaml((CONFIG / "merlet2019_planar_lengths.yaml").read_text())
-    d["robot"]["platform"]["mass"] = 100.0
-    for c in d["robot"]["cables"]:
-        c["young_modulus"] = 1e11
-    d["uncertainty"] = {"young_modulus": [1e11, 1e11], "length_tolerance": 0.01}
-    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+    d = parse_yaml((CONFIG / "merlet2019_planar_table3.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = 0.01
     sc = scenario_from_dict(d, "table3")
     nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
     space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)

@@ -92,12 +92,8 @@ def test_an_incomplete_cover_says_where_it_stopped_and_why(config_dir):
 
     from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 
-    d = parse_yaml((config_dir / "merlet2019_planar_lengths.yaml").read_text())
-    d["robot"]["platform"]["mass"] = 100.0
-    for c in d["robot"]["cables"]:
-        c["young_modulus"] = 1e11
-    d["uncertainty"] = {"young_modulus": [1e11, 1e11], "length_tolerance": 0.001}
-    d["nominal"]["inverse_kinematics"]["value"] = -2000.0
+    d = parse_yaml((config_dir / "merlet2019_planar_table3.yaml").read_text())
+    d["uncertainty"]["length_tolerance"] = 0.001
     sc = scenario_from_dict(d, "table 3 setting")
     rep = analyze_scenario(sc, max_time=3.0)
     assert rep.status == "not_certified", rep.message
