@@ -638,11 +638,29 @@ class ExtremaVerifier(BranchAndBound):
         sp, m = self.space, self.space.m
         dof, n = self.dof, self.n
         sides = np.array([-1.0, 1.0])
-        k_n = len(items)
         enc = eids[:, 0]
-        # gradients over the enclosures, one batched evaluation per objective
         yh, dyh = self.paving.hulls(enc)
         l0_lo, l0_hi = rest_length_boxes(sp, items.lo, items.hi)
+        # the bound over the hull of each enclosure first (no point proof): a box whose
+        # hull bound lies below the best proven value holds nothing above it and closes
+        # without changing the side's bound (closing every box within alpha of the best
+        # this way would be valid too, but would loosen the reported bounds by up to
+        # alpha where the proof's mean-value bound is tighter)
+        hv_hi = self._hull_bounds(items, yh, l0_lo, l0_hi)
+        done = hv_hi <= self.best[items.obj, items.side]
+        if done.any():
+            for j in np.flatnonzero(done):
+                oi, si = items.obj[j], items.side[j]
+                self.ub_max[oi, si] = max(self.ub_max[oi, si], float(hv_hi[j]))
+            self.bounded += int(done.sum())
+            keep = ~done
+            if not keep.any():
+                return WorkItems.empty(self.item_space.m, self.links)
+            items, eids, enc = items.select(keep), eids[keep], enc[keep]
+            yh, dyh = yh[keep], dyh[keep]
+            l0_lo, l0_hi, hv_hi = l0_lo[keep], l0_hi[keep], hv_hi[keep]
+        k_n = len(items)
+        # gradients over the enclosures, one batched evaluation per objective
         g_lo = np.empty((k_n, m))
         g_hi = np.empty((k_n, m))
         objs_k = items.obj
@@ -667,18 +685,26 @@ class ExtremaVerifier(BranchAndBound):
             big = ~(rotation_magnitude(yh) < 3.0)
             linked &= ~(spatial_rot & big)
         pv_lo, pv_hi = np.empty(k_n), np.empty(k_n)
-        hv_hi = np.empty(k_n)
         for oi in np.unique(objs_k):
             sel = np.flatnonzero(objs_k == oi)
-            obj = self.objs[oi]
-            v = self.value(obj, t[sel], pe[sel]) * sign_k[sel]
+            v = self.value(self.objs[oi], t[sel], pe[sel]) * sign_k[sel]
             pv_lo[sel], pv_hi[sel] = v.lo, v.hi
-            vh = objective_value(obj, yh[sel], IA(l0_lo[sel], l0_hi[sel]), self.ires.weight,
-                                 self.nominal, dof, n) * sign_k[sel]
-            hv_hi[sel] = vh.hi
         out, improved = self.settle(items, eids, mvb, linked, pv_lo, pv_hi, hv_hi)
         if improved:
             self.refine(np.array(improved), items, enc, ye)
+        return out
+
+    def _hull_bounds(self, items: WorkItems, yh: IA, l0_lo: np.ndarray,
+                     l0_hi: np.ndarray) -> np.ndarray:
+        """Side-signed upper bounds (K,) of each item's objective over the hull ``yh``
+        of its enclosure (rest lengths in ``[l0_lo, l0_hi]``), batched per objective."""
+        sides = np.array([-1.0, 1.0])
+        out = np.empty(len(items))
+        for oi in np.unique(items.obj):
+            sel = np.flatnonzero(items.obj == oi)
+            vh = objective_value(self.objs[oi], yh[sel], IA(l0_lo[sel], l0_hi[sel]),
+                                 self.ires.weight, self.nominal, self.dof, self.n)
+            out[sel] = (vh * sides[items.side[sel]]).hi
         return out
 
     def refine(self, js: np.ndarray, items: WorkItems, enc: np.ndarray,
