@@ -697,7 +697,8 @@ class ExtremaVerifier(BranchAndBound):
     def _hull_bounds(self, items: WorkItems, yh: IA, l0_lo: np.ndarray,
                      l0_hi: np.ndarray) -> np.ndarray:
         """Side-signed upper bounds (K,) of each item's objective over the hull ``yh``
-        of its enclosure (rest lengths in ``[l0_lo, l0_hi]``), batched per objective."""
+        of its enclosure (rest lengths in ``[l0_lo, l0_hi]``), batched per objective.
+        """
         sides = np.array([-1.0, 1.0])
         out = np.empty(len(items))
         for oi in np.unique(items.obj):
