@@ -287,30 +287,16 @@ def _shrink(rep: AnalysisReport, inputs: dict, uncertainty: UncertaintyModel,
                       **inputs)
         if sub.success:
             rep.reduced, rep.reduced_scale = sub, scale
-            ranges = ", ".join(
-                f"{n} in [{lo:.6g}, {hi:.6g}]" for n, lo, hi in zip(
-                    sub.parameter_names, *_ranges(sub, smaller, robot), strict=True))
+            box = ParameterSpace(robot, smaller, np.asarray(sub.lengths, float),
+                                 robot.young_moduli)
+            ranges = ", ".join(f"{n} in [{lo:.6g}, {hi:.6g}]"
+                               for n, lo, hi in zip(box.names, box.lower, box.upper,
+                                                    strict=True))
             rep.message += (f"; the box shrunk to {100 * scale:g} % of every range around "
                             f"the nominal ({ranges}): {sub.status} (see 'reduced')")
             return
     rep.message += (f"; step 1 does not reach every code of the box shrunk to "
                     f"{100 * SHRINK_SCALES[-1]:g} % either")
-
-
-def _ranges(rep: AnalysisReport, unc: UncertaintyModel, robot: RobotModel
-            ) -> tuple[list[float], list[float]]:
-    """Lower and upper ends (Pa, m) of the parameters of ``rep`` under ``unc``."""
-    lo, hi = [], []
-    for name in rep.parameter_names:
-        kind, cable = name.split("_", 1)
-        i = robot.cable_names.index(cable)
-        if kind == "E":
-            lo.append(float(unc.young_modulus_bounds[i][0]))
-            hi.append(float(unc.young_modulus_bounds[i][1]))
-        else:
-            lo.append(rep.lengths[i] - float(unc.length_tolerance[i]))
-            hi.append(rep.lengths[i] + float(unc.length_tolerance[i]))
-    return lo, hi
 
 
 def _code_failure(walk: WalkResult, code: int) -> dict:

@@ -87,12 +87,19 @@ def test_read_only_package_caches_in_the_user_cache_directory(tmp_path):
     assert not written, written                               # nothing in the package
 
 
-@pytest.mark.slow
-def test_writable_package_caches_next_to_its_modules(tmp_path):
+def _compiled_then_loaded(tmp_path):
+    """A fresh copy of the package (``_site``) run twice: the first run compiles the
+    probed kernel, the second loads it from the cache. Returns (tree, home, first)."""
     tree, home = _site(tmp_path)
     first = _run(tree, home)
     second = _run(tree, home)
     assert first["misses"] >= 1 and second["hits"] >= 1 and second["misses"] == 0
+    return tree, home, first
+
+
+@pytest.mark.slow
+def test_writable_package_caches_next_to_its_modules(tmp_path):
+    tree, home, first = _compiled_then_loaded(tmp_path)
     assert Path(first["path"]) == tree / "cdpr_accuracy" / "kinematics" / "__pycache__"
     assert not (home / ".cache" / "numba").exists()
 
@@ -135,10 +142,7 @@ def test_refresh_directory_removes_the_stale_kernels_of_its_modules(tmp_path):
 
 @pytest.mark.slow
 def test_a_change_of_another_kernel_module_recompiles_the_callers(tmp_path):
-    tree, home = _site(tmp_path)
-    first = _run(tree, home)
-    second = _run(tree, home)
-    assert first["misses"] >= 1 and second["hits"] >= 1 and second["misses"] == 0
+    tree, home, _ = _compiled_then_loaded(tmp_path)
     # change a module the probed kernel does not live in: its cache must not be reused
     pairs = tree / "cdpr_accuracy" / "certify" / "interval" / "pairs.py"
     pairs.write_text(pairs.read_text() + "\n# changed\n")
