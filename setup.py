@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
+        ('share/' + package_name + '/rviz', sorted(glob('rviz/*.rviz'))),
     ],
     python_requires='>=3.10',
     install_requires=['setuptools'],

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 
@@ -214,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cdpr-accuracy",
         description="Guaranteed pose-error and tension bounds of cable-driven parallel "
                     "robots with uncertain cable modulus and rest lengths.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("analyze", help="analyse the scenario of a YAML file")
     p.add_argument("scenario", help="scenario YAML file (see README: Scenario file)")
@@ -279,12 +283,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()              # a closed pipe shows here, not at exit
+        return code
     except MemoryError:
         print("cdpr-accuracy: error: out of memory (the system refused an allocation); "
               "lower analysis.max_memory or the uncertainty, or free memory",
               file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # the reader went away (`cdpr-accuracy analyze ... | head`): stop quietly, as
+        # a program ended by SIGPIPE does; stdout goes to /dev/null so that the
+        # interpreter's final flush does not raise again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + 13
 
 
 if __name__ == "__main__":

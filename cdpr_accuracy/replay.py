@@ -31,8 +31,7 @@ import numpy as np
 
 from . import messages as mf
 from .analysis import analyze
-from .model.scenario import Scenario
-from .report import AnalysisReport
+from .model.scenario import Scenario, load_scenario
 from .uncertainty.verify import Budget
 
 __all__ = ["ReplayError", "ReplaySummary", "replay", "msg_definitions", "typestore",
@@ -125,7 +124,8 @@ def _stamp(msg, log_time: int) -> tuple[int, int]:
     return s
 
 
-def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | None = None,
+def replay(input_bag: str | Path, output_bag: str | Path,
+           scenario: Scenario | str | Path | None = None,
            topic: str = "/cable_lengths", csv_path: str | Path | None = None,
            alpha: float | None = None, certify: bool | None = None,
            max_time: float | None = None, storage: str = "mcap", frame_id: str = "world",
@@ -135,9 +135,12 @@ def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | N
 
     ``scenario`` gives the robot description (``alpha``, ``certify``, ``max_time``
     override its analysis settings); without it the bag must hold a RobotParameters
-    message before the first sample (on ``/robot_parameters``), over a minimal base.
-    Raises :class:`ReplayError` when the replay cannot start.
+    message before the first sample (on ``/robot_parameters``), over a minimal base;
+    a path is loaded as a scenario file. Raises :class:`ReplayError` when the replay
+    cannot start (ScenarioError for a bad scenario file).
     """
+    if isinstance(scenario, (str, Path)):
+        scenario = load_scenario(scenario)
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -167,6 +170,9 @@ def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | N
                               f"{JOINT_STATE_TYPE}")
         pconns = [c for c in reader.connections
                   if c.topic == PARAMS_TOPIC and c.msgtype == PARAMS_TYPE]
+        if scenario is None and not pconns:
+            raise ReplayError(f"no robot description: give a scenario (--scenario) or "
+                              f"record {PARAMS_TOPIC} in the bag (it has none)")
         total = sum(c.msgcount for c in conns)
         # the analysis settings given here win over the description's
         overrides = {k: v for k, v in (("alpha", alpha), ("certify", certify),
@@ -195,13 +201,15 @@ def replay(input_bag: str | Path, output_bag: str | Path, scenario: Scenario | N
                     fields_b["lengths"] = [float(v) for v in lengths]
                 writer.write(wb, log_time, store.serialize_cdr(
                     _message(store, BOUNDS_TYPE, fields_b, stamp, frame_id), BOUNDS_TYPE))
+                fields_t = mf.tension_fields(rep)
                 writer.write(wt, log_time, store.serialize_cdr(
-                    _message(store, TENSIONS_TYPE, mf.tension_fields(rep), stamp, frame_id),
+                    _message(store, TENSIONS_TYPE, fields_t, stamp, frame_id),
                     TENSIONS_TYPE))
                 summary.outputs += 1
                 name = _STATUS_NAMES[fields_b["status"]]
                 summary.by_status[name] = summary.by_status.get(name, 0) + 1
-                rows.append(_csv_row(summary.inputs - 1, log_time, stamp, rep, fields_b))
+                rows.append(_csv_row(summary.inputs - 1, log_time, stamp, fields_b,
+                                     fields_t))
                 bar(summary.inputs)
         finally:
             writer.close()
@@ -270,7 +278,8 @@ def _analyse_raw(reader, conn, raw, log_time: int, scenario: Scenario | None,
         return mf.failed_report(None, "no robot description yet (give --scenario or record "
                                 f"{PARAMS_TOPIC} before the samples)"), stamp, None
     try:
-        lengths = mf.lengths_from_joint_state(list(msg.name), list(msg.position), robot)
+        lengths, _ = mf.cable_lengths_from_joint_state(list(msg.name), list(msg.position),
+                                                       robot)
     except mf.InputError as exc:
         return mf.failed_report(robot, f"cable_lengths: {exc}", alpha,
                                 [float(v) for v in msg.position]
@@ -293,7 +302,12 @@ def _analyse_raw(reader, conn, raw, log_time: int, scenario: Scenario | None,
     return rep, stamp, lengths
 
 
-def _csv_row(index: int, log_time: int, stamp, rep: AnalysisReport, fields: dict) -> dict:
+def _csv_row(index: int, log_time: int, stamp, fields: dict, tensions: dict) -> dict:
+    """One CSV row: the sample, its status, rest lengths (m), bounds of ``X_r - X_n``
+    per dof (m, rad) and the tension ranges at both ends of every cable (N:
+    ``winch_min_<cable>``, ``winch_max_<cable>``, ``platform_min_<cable>``,
+    ``platform_max_<cable>``; the bounds and tensions are certified when ``certified``).
+    """
     row = {"index": index, "log_time_ns": log_time, "stamp_sec": stamp[0],
            "stamp_nanosec": stamp[1], "status": _STATUS_NAMES[fields["status"]],
            "certified": fields["certified"], "alpha": fields["alpha"],
@@ -304,6 +318,9 @@ def _csv_row(index: int, log_time: int, stamp, rep: AnalysisReport, fields: dict
         if k < len(fields["lower"]):
             row[f"lower_{name}"] = repr(fields["lower"][k])
             row[f"upper_{name}"] = repr(fields["upper"][k])
+    for key in ("winch_min", "winch_max", "platform_min", "platform_max"):
+        for name, v in zip(tensions["cable_names"], tensions[key], strict=False):
+            row[f"{key}_{name}"] = repr(v)
     return row
 
 

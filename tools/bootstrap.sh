@@ -177,6 +177,7 @@ if ! stamp_ok pkg "$PKG_HASH"; then
     ln -sfn "$ROOT/package.xml" "$VENV/share/cdpr_accuracy/package.xml"
     ln -sfn "$ROOT/config" "$VENV/share/cdpr_accuracy/config"
     ln -sfn "$ROOT/launch" "$VENV/share/cdpr_accuracy/launch"
+    ln -sfn "$ROOT/rviz" "$VENV/share/cdpr_accuracy/rviz"
     stamp_set pkg "$PKG_HASH"
     CHANGED=1
 fi
@@ -202,8 +203,11 @@ import cdpr_accuracy  # noqa: F401
 import cdpr_accuracy_msgs.msg
 from rclpy.context import Context
 
+import os
+
 ctx = Context()
-rclpy.init(context=ctx, domain_id=0)
+# the caller's domain (a CI run isolates itself with ROS_DOMAIN_ID), else 0
+rclpy.init(context=ctx, domain_id=int(os.environ.get('ROS_DOMAIN_ID') or 0))
 try:
     node = rclpy.create_node('cdpr_bootstrap_check', context=ctx,
                              start_parameter_services=False)

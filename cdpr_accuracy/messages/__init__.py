@@ -33,12 +33,13 @@ from .fields import (
     workspace_result_fields,
     workspace_status,
 )
-from .markers import cable_curves, error_box
+from .markers import cable_curves, error_box, platform_transform
 from .validation import (
     CERTIFY_DEFAULT,
     CERTIFY_NO,
     CERTIFY_YES,
     InputError,
+    cable_lengths_from_joint_state,
     certify_choice,
     finite_number,
     lengths_from_joint_state,
@@ -50,8 +51,9 @@ from .validation import (
 
 __all__ = ["OK", "ESTIMATE", "NOT_CERTIFIED", "FAILED", "InputError", "status_code",
            "failed_report", "bounds_fields", "tension_fields", "lengths_from_joint_state",
-           "scenario_from_robot_parameters", "uncertainty_override", "target_pose",
-           "cable_curves", "error_box", "WS_OK", "WS_PARTIAL", "WS_FAILED", "WS_CANCELED",
+           "cable_lengths_from_joint_state", "scenario_from_robot_parameters",
+           "uncertainty_override", "target_pose", "cable_curves", "error_box",
+           "platform_transform", "WS_OK", "WS_PARTIAL", "WS_FAILED", "WS_CANCELED",
            "workspace_grid", "workspace_status", "workspace_result_fields",
            "workspace_feedback_fields", "CERTIFY_DEFAULT", "CERTIFY_YES", "CERTIFY_NO",
            "certify_choice", "finite_number", "STATUS_CODES"]

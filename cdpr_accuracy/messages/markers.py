@@ -1,5 +1,5 @@
 """The geometry of the node's markers, ROS-free: the sagging cable curves and the box
-of positions that the bounds allow.
+of positions that the bounds allow, and the platform frame of a pose.
 
 Inputs are a robot model, a solved state ``y = (pose, Fx, Fz)`` (m, rad, N) and rest
 lengths (m), or an :class:`~cdpr_accuracy.report.AnalysisReport`; outputs are points
@@ -11,6 +11,7 @@ Irvine elastic catenary (docs/method.md section 2). The node turns them into a
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from ..model.cable import evaluate_cable
 from ..model.robot import RobotModel
 from ..report import AnalysisReport
 
-__all__ = ["cable_curves", "error_box"]
+__all__ = ["cable_curves", "error_box", "platform_transform"]
 
 
 def cable_curves(robot: RobotModel, y: np.ndarray, lengths: np.ndarray,
@@ -67,3 +68,24 @@ def error_box(report: AnalysisReport) -> tuple[np.ndarray, np.ndarray] | None:
             j = names.index(axis)
             lo[k], hi[k], nominal[k] = report.lower[j], report.upper[j], report.nominal_pose[j]
     return nominal + 0.5 * (lo + hi), hi - lo
+
+
+def platform_transform(robot: RobotModel, pose: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The platform frame of a pose in the world frame (REP-103, z up): its translation
+    (3,) (m) and its rotation as a unit quaternion ``(x, y, z, w)``. Planar poses
+    ``(x, z, theta)`` lie in the x-z plane, ``theta`` about -y; spatial poses
+    ``(x, y, z, rx, ry, rz)`` carry a rotation vector (rad).
+    """
+    p = np.asarray(pose, dtype=float)
+    if p.shape != (robot.dof,):
+        raise ValueError(f"pose: need {robot.dof} values, got {p.shape}")
+    if robot.planar:
+        t, r = np.array([p[0], 0.0, p[1]]), np.array([0.0, -p[2], 0.0])
+    else:
+        t, r = p[:3].copy(), p[3:].copy()
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        q = np.array([0.5 * r[0], 0.5 * r[1], 0.5 * r[2], 1.0])
+    else:
+        q = np.concatenate([r / angle * np.sin(0.5 * angle), [np.cos(0.5 * angle)]])
+    return t, q / np.linalg.norm(q)

@@ -1,8 +1,9 @@
 """Validation of incoming messages and requests (no ROS import): every check names
 the problem in an :class:`InputError`, and a valid input comes back as model values.
 
-- :func:`lengths_from_joint_state`: rest lengths (m) in the robot's cable order from
-  the ``name``/``position`` arrays of a ``sensor_msgs/JointState``;
+- :func:`lengths_from_joint_state`, :func:`cable_lengths_from_joint_state`: rest lengths
+  (m) in the robot's cable order from the ``name``/``position`` arrays of a
+  ``sensor_msgs/JointState`` (the second ignores joints that are not cables);
 - :func:`scenario_from_robot_parameters`: a validated scenario from a
   ``cdpr_accuracy_msgs/RobotParameters`` (any object with its attributes);
 - ``AnalyzePose`` requests: :func:`uncertainty_override`, :func:`target_pose` (m, rad,
@@ -42,16 +43,39 @@ def lengths_from_joint_state(names: Sequence[str], positions: Sequence[float],
     """Rest lengths (m) in the robot's cable order from JointState ``name``/``position``.
 
     Names are matched (any order); every cable exactly once, no other name; lengths
-    finite and positive. Raises :class:`InputError` naming the problem.
+    finite and positive. Raises :class:`InputError` naming the problem. (The
+    ``~/analyze_pose`` request; samples use :func:`cable_lengths_from_joint_state`.)
     """
+    return _lengths(names, positions, robot, ignore_others=False)[0]
+
+
+def cable_lengths_from_joint_state(names: Sequence[str], positions: Sequence[float],
+                                   robot: RobotModel) -> tuple[np.ndarray, list[str]]:
+    """Rest lengths (m) in the robot's cable order from a JointState that may hold other
+    joints too (a robot's combined ``/joint_states``), and the names ignored.
+
+    Only the robot's cable names are read (any order, each exactly once, finite and
+    positive); other joints and their values are ignored. A missing cable is an
+    :class:`InputError` naming it (and the names that were ignored).
+    """
+    return _lengths(names, positions, robot, ignore_others=True)
+
+
+def _lengths(names: Sequence[str], positions: Sequence[float], robot: RobotModel,
+             ignore_others: bool) -> tuple[np.ndarray, list[str]]:
     names = [str(n) for n in names]
     pos = list(positions)
     if len(names) != len(pos):
         raise InputError(f"JointState has {len(names)} names but {len(pos)} positions")
     known = robot.cable_names
+    known_set = set(known)
     seen: dict[str, float] = {}
+    ignored: list[str] = []
     for name, value in zip(names, pos, strict=True):
-        if name not in known:
+        if name not in known_set:
+            if ignore_others:
+                ignored.append(name)
+                continue
             raise InputError(f"unknown cable name {name!r} (the robot {robot.name!r} has "
                              f"{', '.join(known)})")
         if name in seen:
@@ -64,8 +88,14 @@ def lengths_from_joint_state(names: Sequence[str], positions: Sequence[float],
         seen[name] = v
     missing = [c for c in known if c not in seen]
     if missing:
-        raise InputError(f"missing cable length(s): {', '.join(missing)}")
-    return np.array([seen[c] for c in known])
+        text = f"missing cable length(s): {', '.join(missing)}"
+        if ignored:
+            shown = ', '.join(repr(n) for n in ignored[:8]) + (', ...' if len(ignored) > 8
+                                                               else '')
+            text += (f" (the robot {robot.name!r} has {', '.join(known)}; ignored joints: "
+                     f"{shown})")
+        raise InputError(text)
+    return np.array([seen[c] for c in known]), ignored
 
 
 def _per_cable(values: Sequence[float], n: int, what: str) -> list[float] | None:

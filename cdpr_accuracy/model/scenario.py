@@ -378,5 +378,7 @@ def load_scenario(path: str | Path) -> Scenario:
     try:
         data = parse_yaml(text)
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{p}: invalid YAML: {exc}") from None
+        # the YAML error names its stream "<unicode string>": name the file instead
+        where = str(exc).replace('"<unicode string>"', repr(str(p)).replace("'", '"'))
+        raise ScenarioError(f"{p}: invalid YAML: {where}") from None
     return scenario_from_dict(data, source=str(p))

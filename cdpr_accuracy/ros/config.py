@@ -20,11 +20,13 @@ from ..model.scenario import Scenario, ScenarioError, load_scenario
 from ..uncertainty.verify import Budget
 from .worker import QUEUE_POLICIES
 
-__all__ = ["PACKAGE_NAME", "PARAMETERS", "ConfigError", "NodeConfig", "ParameterSpec",
-           "build_config", "check_value", "default_values", "package_share_directory",
-           "resolve_scenario_file"]
+__all__ = ["DIAGNOSTICS_PERIOD", "PACKAGE_NAME", "PARAMETERS", "ConfigError", "NodeConfig",
+           "ParameterSpec", "build_config", "check_value", "default_values",
+           "package_share_directory", "resolve_scenario_file"]
 
 PACKAGE_NAME = "cdpr_accuracy"
+#: the period parameter, named as diagnostic_updater names it
+DIAGNOSTICS_PERIOD = 'diagnostic_updater.period'
 #: relative tolerance at the ends of a float range (rclpy's Node.PARAM_REL_TOL)
 RANGE_REL_TOL = 1e-6
 
@@ -78,8 +80,13 @@ PARAMETERS: dict[str, ParameterSpec] = {p.name: p for p in (
                                  'at start): samples beyond it in a burst are lost before the '
                                  'node sees them', (1, 100000)),
     _p('frame_id', 'world', 'frame of the published headers and markers'),
-    _p('diagnostics_period', 1.0, 'period of /diagnostics (s)', (0.05, 60.0)),
+    _p('platform_frame_id', 'platform', 'child frame of the nominal platform pose on /tf '
+                                        '(where tf2_msgs is installed)'),
+    _p(DIAGNOSTICS_PERIOD, 1.0, 'period of /diagnostics (s), as diagnostic_updater names it',
+       (0.05, 60.0)),
     _p('marker_points', 30, 'points per cable LINE_STRIP in ~/markers', (2, 1000)),
+    _p('marker_lifetime', 10.0, 'lifetime (s) of the markers in ~/markers (RViz drops them '
+                                'when no newer result comes); 0: forever', (0.0, 86400.0)),
     _p('workspace_workers', 1, 'processes that run the cells of ~/analyze_workspace (1: in '
                                "the node's process, one cell after the other, leaving the "
                                'other cores to the samples)', (1, 256)),
@@ -97,8 +104,8 @@ class NodeConfig:
     """Immutable snapshot of everything one analysis depends on (SI units).
 
     ``alpha``, ``max_time``, ``max_boxes`` and ``max_memory`` (MiB) are the effective
-    values (a parameter 0
-    replaced by the scenario's); ``version`` counts the descriptions (1 at start).
+    values (a parameter 0 replaced by the scenario's); ``version`` counts the
+    descriptions (1 at start).
     """
 
     scenario: Scenario
@@ -110,10 +117,14 @@ class NodeConfig:
     max_memory: float
     publish_estimate: bool
     frame_id: str
+    platform_frame_id: str
     marker_points: int
+    marker_lifetime: float
     workspace_workers: int
     workspace_max_cells: int
     version: int = 1
+    #: where the description came from: '' (the scenario file) or 'robot_parameters'
+    description_source: str = ''
 
     @property
     def budget(self) -> Budget:
@@ -185,8 +196,9 @@ def build_config(values: Mapping[str, Any], old: NodeConfig | None = None) -> No
     for name, value in values.items():
         check_value(name, value)
     path = resolve_scenario_file(values['scenario_file'])
+    source = ''
     if old is not None and path == old.scenario_file:
-        scenario = old.scenario
+        scenario, source = old.scenario, old.description_source
     else:
         if not path:
             raise ConfigError('parameter scenario_file is empty: give a robot scenario '
@@ -210,8 +222,12 @@ def build_config(values: Mapping[str, Any], old: NodeConfig | None = None) -> No
     if values['queue_policy'] not in QUEUE_POLICIES:
         raise ConfigError(f"queue_policy must be one of {', '.join(QUEUE_POLICIES)}, "
                           f"got {values['queue_policy']!r}")
-    if not values['frame_id']:
-        raise ConfigError('frame_id must not be empty')
+    for key in ('frame_id', 'platform_frame_id'):
+        if not values[key]:
+            raise ConfigError(f'{key} must not be empty')
+    if values['frame_id'] == values['platform_frame_id']:
+        raise ConfigError(f"platform_frame_id must differ from frame_id "
+                          f"({values['frame_id']!r})")
     an = scenario.analysis
     return NodeConfig(
         scenario=scenario, scenario_file=path,
@@ -220,7 +236,9 @@ def build_config(values: Mapping[str, Any], old: NodeConfig | None = None) -> No
         max_boxes=int(values['max_boxes']) or an.max_boxes,
         max_memory=max_memory if max_memory > 0 else an.max_memory,
         publish_estimate=bool(values['publish_estimate']), frame_id=values['frame_id'],
+        platform_frame_id=values['platform_frame_id'],
         marker_points=int(values['marker_points']),
+        marker_lifetime=float(values['marker_lifetime']),
         workspace_workers=int(values['workspace_workers']),
         workspace_max_cells=int(values['workspace_max_cells']),
-        version=1 if old is None else old.version + 1)
+        version=1 if old is None else old.version + 1, description_source=source)

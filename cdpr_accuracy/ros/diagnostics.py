@@ -1,10 +1,13 @@
-"""The node's /diagnostics status: one DiagnosticStatus from the counters of the node and
-its sample worker (see docs/ros.md for the keys).
+"""The node's /diagnostics: one DiagnosticStatus per concern (see docs/ros.md).
 
-Input: the worker's :meth:`~cdpr_accuracy.ros.worker.Worker.state`, the node's counters,
-last error and compute times, the configuration; output: a
-``diagnostic_msgs/DiagnosticStatus`` (level ERROR when the worker thread stopped, WARN
-while an error is remembered, else OK).
+Input: the :class:`~.health.Health` of the node, the sample worker's
+:meth:`~cdpr_accuracy.ros.worker.Worker.state`, the workspace progress, the kernels'
+warm-up state and the configuration; output: four ``diagnostic_msgs/DiagnosticStatus``
+named ``<node>: samples``, ``<node>: service``, ``<node>: workspace action`` and
+``<node>: robot description`` (diagnostic_updater's ``node_name: task`` convention;
+hardware_id the robot). Each has its own level: ERROR when the sample worker thread
+stopped, WARN while the concern's latest input was rejected or failed (back to OK after
+a good one), else OK. Every key is distinct across the four statuses.
 """
 
 from __future__ import annotations
@@ -16,74 +19,95 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from .config import NodeConfig
+from .health import Health
 
-__all__ = ["COUNTERS", "TIMES", "diagnostic_status", "diagnostic_values"]
+__all__ = ["TASKS", "diagnostic_statuses", "status_values"]
 
-#: the node's event counters (all reported)
-COUNTERS = ('samples_received', 'samples_invalid', 'samples_analysed', 'samples_failed',
-            'robot_parameters_accepted', 'robot_parameters_rejected', 'service_calls',
-            'service_failed', 'workspace_goals', 'workspace_rejected', 'workspace_failed')
-#: the compute times (s) the node remembers, reported as last_<key>_time
-TIMES = ('estimate', 'result', 'service', 'workspace')
+#: the task name of each concern's status
+TASKS = {'samples': 'samples', 'service': 'service', 'workspace': 'workspace action',
+         'description': 'robot description'}
 
 
-def diagnostic_values(worker_state: Mapping[str, Any], counts: Mapping[str, int],
-                      times: Mapping[str, float], last_error: str, workspace_state: str,
-                      cfg: NodeConfig, kernels: Mapping[str, Any] | None = None
-                      ) -> dict[str, Any]:
-    """The key-values of the status, in their published order (values not yet strings).
-    ``kernels``: ``{'state': 'warming' | 'ready' | 'failed: ...', 'time': s}`` of the
-    compiled kernels' warm-up (None: not reported yet, shown as ``warming``).
+def _t(value: float) -> str:
+    return f'{value:.4f}'
+
+
+def status_values(health: Health, worker_alive: bool, worker_state: Mapping[str, Any],
+                  workspace_state: str, cfg: NodeConfig, kernels: Mapping[str, Any] | None = None
+                  ) -> dict[str, tuple[int, str, dict[str, str]]]:
+    """Per concern: (level, message, key-values) in their published order. ``kernels``:
+    ``{'state': 'warming' | 'ready' | 'failed: ...', 'time': s}`` of the compiled
+    kernels' warm-up (None: not reported yet, shown as ``warming``).
     """
-    st = worker_state
+    OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
     kernels = kernels or {'state': 'warming', 'time': math.nan}
-    return {
-        'kernels': kernels['state'], 'kernels_warmup_time': f"{kernels['time']:.3f}",
-        'worker_state': st['state'], 'running_for': f"{st['running_for']:.3f}",
-        'queue_depth': st['waiting'], 'queue_policy': st['policy'],
-        'samples_received': counts['samples_received'],
-        'samples_invalid': counts['samples_invalid'],
-        'samples_analysed': counts['samples_analysed'],
-        'samples_replaced': st['replaced'],
-        'samples_failed': counts['samples_failed'],
-        'worker_exceptions': st['failed'],
-        'robot_parameters_accepted': counts['robot_parameters_accepted'],
-        'robot_parameters_rejected': counts['robot_parameters_rejected'],
-        'service_calls': counts['service_calls'], 'service_failed': counts['service_failed'],
-        'workspace_goals': counts['workspace_goals'],
-        'workspace_rejected': counts['workspace_rejected'],
-        'workspace_failed': counts['workspace_failed'],
-        'workspace_state': workspace_state or 'idle',
-        'last_estimate_time': f"{times['estimate']:.4f}",
-        'last_result_time': f"{times['result']:.4f}",
-        'last_service_time': f"{times['service']:.4f}",
-        'last_workspace_time': f"{times['workspace']:.4f}",
-        'last_error': last_error, 'robot': cfg.scenario.robot.name,
-        'description_version': cfg.version, 'alpha': f'{cfg.alpha:g}',
-        'certify': cfg.certify,
+    window = f'{health.window:g}'
+    out: dict[str, tuple[int, str, dict[str, str]]] = {}
+    s = health.state('samples')
+    st = worker_state
+    values = {
+        'kernels': str(kernels['state']), 'kernels_warmup_time': f"{kernels['time']:.3f}",
+        'worker_state': str(st['state']), 'running_for': f"{st['running_for']:.3f}",
+        'queue_depth': str(st['waiting']), 'queue_policy': str(st['policy']),
+        **{k: str(v) for k, v in s.counts.items()},
+        'samples_replaced': str(st['replaced']), 'worker_exceptions': str(st['failed']),
+        'input_rate': f'{s.input_rate:.3f}', 'recent_window': window,
+        'samples_rejected_recent': str(s.recent_failures),
+        'last_estimate_time': _t(s.times['estimate']),
+        'last_result_time': _t(s.times['result']),
+        'last_sample_error': s.error, 'alpha': f'{cfg.alpha:g}', 'certify': str(cfg.certify),
     }
-
-
-def diagnostic_status(node_name: str, worker_alive: bool, worker_state: Mapping[str, Any],
-                      counts: Mapping[str, int], times: Mapping[str, float], last_error: str,
-                      workspace_state: str, cfg: NodeConfig,
-                      kernels: Mapping[str, Any] | None = None) -> DiagnosticStatus:
-    """The status ``'<node_name>: analysis worker'`` of the robot (hardware_id); the
-    message is ``warming kernels`` until the compiled kernels are loaded.
-    """
-    values = diagnostic_values(worker_state, counts, times, last_error, workspace_state, cfg,
-                               kernels)
-    status = DiagnosticStatus(name=f'{node_name}: analysis worker',
-                              hardware_id=cfg.scenario.robot.name)
     if not worker_alive:
-        status.level, status.message = DiagnosticStatus.ERROR, 'worker thread stopped'
-    elif last_error:
-        status.level, status.message = DiagnosticStatus.WARN, last_error[:200]
-    elif values['kernels'] == 'warming':
-        status.level, status.message = DiagnosticStatus.OK, 'warming kernels'
-    elif values['kernels'] != 'ready':
-        status.level, status.message = DiagnosticStatus.WARN, str(values['kernels'])[:200]
+        level, message = ERROR, 'worker thread stopped'
+    elif s.error:
+        level, message = WARN, s.error[:200]
+    elif kernels['state'] == 'warming':
+        level, message = OK, 'warming kernels'
+    elif kernels['state'] != 'ready':
+        level, message = WARN, str(kernels['state'])[:200]
     else:
-        status.level, status.message = DiagnosticStatus.OK, worker_state['state']
-    status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-    return status
+        level, message = OK, str(st['state'])
+    out['samples'] = (level, message, values)
+
+    s = health.state('service')
+    values = {**{k: str(v) for k, v in s.counts.items()},
+              'service_rate': f'{s.input_rate:.3f}',
+              'service_failed_recent': str(s.recent_failures),
+              'last_service_time': _t(s.times['service']), 'last_service_error': s.error}
+    out['service'] = (WARN, s.error[:200]) if s.error else (OK, 'ready')
+    out['service'] = (*out['service'], values)
+
+    s = health.state('workspace')
+    values = {**{k: str(v) for k, v in s.counts.items()},
+              'workspace_state': workspace_state or 'idle',
+              'workspace_failed_recent': str(s.recent_failures),
+              'last_workspace_time': _t(s.times['workspace']),
+              'last_workspace_error': s.error}
+    out['workspace'] = (WARN, s.error[:200]) if s.error else (OK, workspace_state or 'idle')
+    out['workspace'] = (*out['workspace'], values)
+
+    s = health.state('description')
+    values = {'robot': cfg.scenario.robot.name, 'description_version': str(cfg.version),
+              'description_source': cfg.description_source or cfg.scenario_file,
+              **{k: str(v) for k, v in s.counts.items()},
+              'robot_parameters_rejected_recent': str(s.recent_failures),
+              'last_description_error': s.error}
+    text = (f"'{cfg.scenario.robot.name}', {cfg.scenario.robot.n_cables} cables, "
+            f'version {cfg.version}')
+    out['description'] = (WARN, s.error[:200]) if s.error else (OK, text)
+    out['description'] = (*out['description'], values)
+    return out
+
+
+def diagnostic_statuses(node_name: str, health: Health, worker_alive: bool,
+                        worker_state: Mapping[str, Any], workspace_state: str, cfg: NodeConfig,
+                        kernels: Mapping[str, Any] | None = None) -> list[DiagnosticStatus]:
+    """The four statuses ``'<node_name>: <task>'`` (:data:`TASKS`) of the robot."""
+    out = []
+    for concern, (level, message, values) in status_values(
+            health, worker_alive, worker_state, workspace_state, cfg, kernels).items():
+        status = DiagnosticStatus(name=f'{node_name}: {TASKS[concern]}', level=level,
+                                  message=message, hardware_id=cfg.scenario.robot.name)
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        out.append(status)
+    return out

@@ -2,7 +2,9 @@
 
 Inputs: ``cable_lengths`` (JointState) and ``robot_parameters``; outputs:
 ``~/pose_error_bounds``, ``~/tension_ranges``, ``~/markers`` (:mod:`.markers`) and
-``/diagnostics`` (:mod:`.diagnostics`); the ``~/analyze_pose`` service
+``/diagnostics`` (:mod:`.diagnostics`, one status per concern, from :mod:`.health`),
+and the nominal platform frame on ``/tf`` where tf2_msgs is installed; the
+``~/analyze_pose`` service
 (:mod:`.pose_service`) and the ``~/analyze_workspace`` action (:mod:`.workspace_action`)
 live on helper nodes with executors of their own. A sample becomes a job of the sample
 worker thread (:mod:`.samples`, :mod:`.worker`) with one immutable
@@ -29,6 +31,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import (
     Executor,
@@ -38,20 +41,51 @@ from rclpy.executors import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from .. import messages as mf
 from ..certify.warmup import warm_kernels
-from .config import PARAMETERS, ConfigError, NodeConfig, ParameterSpec, build_config
-from .diagnostics import COUNTERS, TIMES, diagnostic_status
+from .config import (
+    DIAGNOSTICS_PERIOD,
+    PARAMETERS,
+    ConfigError,
+    NodeConfig,
+    ParameterSpec,
+    build_config,
+)
+from .diagnostics import diagnostic_statuses
 from .faults import from_environment as faults_from_environment
+from .health import Health
 from .pose_service import PoseService
 from .samples import SamplePipeline, stamp_or_now
 from .worker import Worker
 from .workspace_action import WorkspaceAction
 
 NODE_NAME = 'cdpr_accuracy'
+
+#: robot_parameters is latched, like /robot_description: a description published
+#: before the node starts reaches it (publishers must be reliable, transient local);
+#: a burst of up to 10 is taken in order
+DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def samples_qos(depth: int) -> QoSProfile:
+    """The ``cable_lengths`` subscription: sensor-data QoS (best effort, volatile), which
+    matches reliable and best-effort publishers alike, with ``depth`` samples of history.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=qos_profile_sensor_data.reliability,
+                      durability=qos_profile_sensor_data.durability)
 
 
 def parameter_descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -70,8 +104,9 @@ def parameter_descriptor(spec: ParameterSpec) -> ParameterDescriptor:
 class CdprAccuracyNode(Node):
     """Analyses cable-length samples and publishes guaranteed pose error bounds.
 
-    The configuration, ``counts``, ``last_error`` and ``last_times`` are shared with
-    the service and the action under ``lock``; :meth:`close` sets ``closing``.
+    The configuration is shared with the service and the action under ``lock``;
+    ``health`` (thread-safe) holds the counters and outcomes of every concern;
+    :meth:`close` sets ``closing``.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -90,9 +125,7 @@ class CdprAccuracyNode(Node):
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         self._config = build_config(values)          # ConfigError: caller exits
         self._values = values
-        self.counts = dict.fromkeys(COUNTERS, 0)
-        self.last_error = ''
-        self.last_times = dict.fromkeys(TIMES, math.nan)
+        self.health = Health()
         self.closing = False
         self.worker = Worker(values['queue_policy'], values['queue_size'],
                              name='cdpr_accuracy_samples')
@@ -102,12 +135,15 @@ class CdprAccuracyNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.samples = SamplePipeline(self)
         self.create_subscription(JointState, 'cable_lengths', self.samples.on_cable_lengths,
-                                 values['input_queue_depth'])
-        self.create_subscription(RobotParameters, 'robot_parameters',
-                                 self._on_robot_parameters, 10)
+                                 samples_qos(values['input_queue_depth']))
+        self.create_subscription(
+            RobotParameters, 'robot_parameters', self._on_robot_parameters, DESCRIPTION_QOS,
+            event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._on_incompatible_description))
+        self.pub_tf, self._tf_type = self._tf_publisher()
         self.pose_service = PoseService(self)
         self.workspace_action = WorkspaceAction(self)
-        self._diag_timer = self.create_timer(values['diagnostics_period'],
+        self._diag_timer = self.create_timer(values[DIAGNOSTICS_PERIOD],
                                              self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.kernels = {'state': 'warming', 'time': math.nan}
@@ -144,10 +180,10 @@ class CdprAccuracyNode(Node):
                 self.get_logger().warning(f'parameter change rejected: {text}')
                 return SetParametersResult(successful=False, reason=text)
             self._config, self._values = new, values
-        if any(p.name == 'diagnostics_period' for p in params):
+        if any(p.name == DIAGNOSTICS_PERIOD for p in params):
             self._diag_timer.cancel()
             self.destroy_timer(self._diag_timer)
-            self._diag_timer = self.create_timer(values['diagnostics_period'],
+            self._diag_timer = self.create_timer(values[DIAGNOSTICS_PERIOD],
                                                  self._publish_diagnostics)
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value!r}' for p in params) + f' (description version {new.version})')
@@ -158,6 +194,7 @@ class CdprAccuracyNode(Node):
         FAILED result naming why it is rejected.
         """
         stamp = stamp_or_now(msg.header.stamp, self.get_clock())
+        seq = self.health.received('description')
         with self.lock:
             old = self._config
             try:
@@ -171,17 +208,57 @@ class CdprAccuracyNode(Node):
                 alpha = float(msg.alpha)
                 self._config = replace(old, scenario=scenario, version=old.version + 1,
                                        alpha=alpha if math.isfinite(alpha) and alpha > 0
-                                       else old.alpha)
-                self.counts['robot_parameters_accepted'] += 1
+                                       else old.alpha, description_source='robot_parameters')
                 version = self._config.version
         if err:
-            self.samples.reject('robot_parameters_rejected',
-                                f'robot_parameters rejected, the previous description stays: '
-                                f'{err}', stamp, old)
+            text = f'robot_parameters rejected, the previous description stays: {err}'
+            self.get_logger().warning(text)
+            self.health.failed('description', seq, text, 'robot_parameters_rejected')
+            rep = mf.failed_report(old.scenario.robot, text, old.alpha)
+            self.samples.publish(rep, stamp, old)
             return
+        self.health.succeeded('description', seq, 'robot_parameters_accepted')
         self.get_logger().info(f"robot description replaced by robot_parameters "
                                f"('{scenario.robot.name}', {scenario.robot.n_cables} cables, "
                                f'version {version})')
+
+    def _on_incompatible_description(self, info: Any) -> None:
+        """A robot_parameters publisher whose QoS cannot reach the subscription."""
+        text = (f'robot_parameters: {info.total_count_change} publisher(s) with incompatible '
+                f'QoS ({info.last_policy_kind.name}) cannot reach the node: publish it '
+                f'reliable and transient local (latched), like /robot_description')
+        self.get_logger().warning(text)
+        self.health.failed('description', self.health.received('description'), text)
+
+    def _tf_publisher(self) -> tuple[Any, Any]:
+        """The /tf publisher of the nominal platform frame, or (None, None) without
+        tf2_msgs (the pip wheels of ROS lack it; said once in the log).
+        """
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().info('tf2_msgs is not installed: the platform frame is not '
+                                   'broadcast on /tf (markers and results are unaffected)')
+            return None, None
+        return self.create_publisher(TFMessage, '/tf', 100), TFMessage
+
+    def publish_platform_frame(self, rep: Any, stamp: Any, cfg: NodeConfig) -> None:
+        """Broadcast ``cfg.platform_frame_id`` at the nominal pose of ``rep`` in
+        ``cfg.frame_id`` (nothing without tf2_msgs).
+        """
+        if self.pub_tf is None:
+            return
+        from geometry_msgs.msg import TransformStamped
+
+        t, q = mf.platform_transform(cfg.scenario.robot, rep.nominal_pose)
+        tf = TransformStamped()
+        tf.header.stamp, tf.header.frame_id = stamp, cfg.frame_id
+        tf.child_frame_id = cfg.platform_frame_id
+        tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = (
+            float(v) for v in t)
+        r = tf.transform.rotation
+        r.x, r.y, r.z, r.w = (float(v) for v in q)
+        self.pub_tf.publish(self._tf_type(transforms=[tf]))
 
     def _warm_kernels(self) -> None:
         """Load (or, on the first run after an install, compile) the compiled kernels;
@@ -204,14 +281,12 @@ class CdprAccuracyNode(Node):
     # -- diagnostics and shutdown -------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         cfg = self.config()
-        st = self.worker.state()
         with self.lock:
-            counts, last_error, times = dict(self.counts), self.last_error, dict(self.last_times)
             kernels = dict(self.kernels)
-        workspace_state = self.workspace_action.progress
-        status = diagnostic_status(self.get_name(), self.worker.alive(), st, counts, times,
-                                   last_error, workspace_state, cfg, kernels)
-        arr = DiagnosticArray(status=[status])
+            workspace_state = self.workspace_action.progress
+        statuses = diagnostic_statuses(self.get_name(), self.health, self.worker.alive(),
+                                       self.worker.state(), workspace_state, cfg, kernels)
+        arr = DiagnosticArray(status=statuses)
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 

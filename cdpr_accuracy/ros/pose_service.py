@@ -19,15 +19,14 @@ from cdpr_accuracy_msgs.srv import AnalyzePose
 
 from .. import messages as mf
 from .config import NodeConfig
+from .helper_nodes import helper_node
 from .samples import analyse, fill
 from .worker import Job, Worker
 
 if TYPE_CHECKING:
     from .node import CdprAccuracyNode
 
-__all__ = ["SERVICE_NODE_NAME", "PoseService"]
-
-SERVICE_NODE_NAME = '_cdpr_accuracy_service'
+__all__ = ["PoseService"]
 
 
 class PoseService:
@@ -39,9 +38,7 @@ class PoseService:
         self._host = host
         #: runs the requests' analyses, one at a time
         self.worker = Worker('fifo', 16, name='cdpr_accuracy_service')
-        self.node = rclpy.create_node(
-            SERVICE_NODE_NAME, context=host.context, start_parameter_services=False,
-            use_global_arguments=True)
+        self.node = helper_node(host, 'service')
         self.node.create_service(AnalyzePose, host.resolve_service_name('~/analyze_pose'),
                                  self._on_request)
 
@@ -50,15 +47,14 @@ class PoseService:
         host = self._host
         cfg = host.config()
         stamp = host.get_clock().now().to_msg()
-        with host.lock:
-            host.counts['service_calls'] += 1
-            number = host.counts['service_calls']
+        seq = host.health.received('service', 'service_calls')
+        number = host.health.counts()['service_calls']
         try:
             kwargs = request_inputs(request, cfg)
         except mf.InputError as exc:
-            return self._failed(response, cfg, stamp, str(exc))
+            return self._failed(response, cfg, stamp, seq, str(exc))
         except Exception as exc:        # noqa: BLE001 - a request the checks missed
-            return self._failed(response, cfg, stamp,
+            return self._failed(response, cfg, stamp, seq,
                                 f'bad request: {type(exc).__name__}: {exc}')
         done = threading.Event()
         box: dict = {}
@@ -79,26 +75,26 @@ class PoseService:
         # wait in short slices so that a shutdown is not held up by a computation
         while not done.wait(0.1):
             if host.closing or not rclpy.ok(context=host.context):
-                return self._failed(response, cfg, stamp, 'node shutting down')
+                return self._failed(response, cfg, stamp, seq, 'node shutting down')
         if 'error' in box:
-            return self._failed(response, cfg, stamp, box['error'])
+            return self._failed(response, cfg, stamp, seq, box['error'])
         rep = box['report']
-        with host.lock:
-            host.last_times['service'] = time.perf_counter() - t0
-            if not rep.success:
-                host.counts['service_failed'] += 1
+        times = {'service': time.perf_counter() - t0}
+        if rep.success:
+            host.health.succeeded('service', seq, times=times)
+        else:
+            host.health.failed('service', seq, f'analyze_pose: {rep.message}',
+                               'service_failed', times)
         fill(response.bounds, response.tensions, rep, stamp, cfg.frame_id)
         response.success = bool(rep.success)
         response.message = rep.message
         return response
 
     def _failed(self, response: AnalyzePose.Response, cfg: NodeConfig, stamp: Time,
-                text: str) -> AnalyzePose.Response:
+                seq: int, text: str) -> AnalyzePose.Response:
         host = self._host
         host.get_logger().warning(f'analyze_pose: {text}')
-        with host.lock:
-            host.counts['service_failed'] += 1
-            host.last_error = f'analyze_pose: {text}'
+        host.health.failed('service', seq, f'analyze_pose: {text}', 'service_failed')
         fill(response.bounds, response.tensions,
              mf.failed_report(cfg.scenario.robot, text, cfg.alpha), stamp, cfg.frame_id)
         response.success = False

@@ -4,8 +4,9 @@ A ``cable_lengths`` JointState is validated on the node's executor thread and be
 job of the sample worker (:mod:`.worker`) with the configuration snapshot of that
 moment; the job publishes the step-1 estimate (status ESTIMATE, when
 ``publish_estimate``), then the result on ``~/pose_error_bounds`` and
-``~/tension_ranges`` and the cables on ``~/markers``. Bad input and failed jobs give a
-FAILED result naming the reason. :func:`analyse` and :func:`fill` are shared with the
+``~/tension_ranges`` and the markers on ``~/markers`` (with the platform frame on
+``/tf`` where available). Bad input and failed jobs give a FAILED result naming the
+reason and the markers' failed state. :func:`analyse` and :func:`fill` are shared with the
 ``~/analyze_pose`` service.
 """
 
@@ -76,34 +77,40 @@ class SamplePipeline:
         self._host = host
 
     def on_cable_lengths(self, msg: JointState) -> None:
-        """Subscription callback: validate the sample and submit its job."""
+        """Subscription callback: validate the sample (only the robot's cable names are
+        read, other joints are ignored and counted) and submit its job.
+        """
         host = self._host
         cfg = host.config()
         stamp = stamp_or_now(msg.header.stamp, host.get_clock())
-        with host.lock:
-            host.counts['samples_received'] += 1
+        seq = host.health.received('samples', 'samples_received')
         try:
-            lengths = mf.lengths_from_joint_state(msg.name, msg.position, cfg.scenario.robot)
+            lengths, ignored = mf.cable_lengths_from_joint_state(msg.name, msg.position,
+                                                                 cfg.scenario.robot)
         except mf.InputError as exc:
-            self.reject('samples_invalid', f'cable_lengths: {exc}', stamp, cfg)
+            self.reject(seq, f'cable_lengths: {exc}', stamp, cfg)
             return
         except Exception as exc:        # noqa: BLE001 - never let a message stop the node
-            self.reject('samples_invalid', f'cable_lengths: cannot read the sample: '
+            self.reject(seq, f'cable_lengths: cannot read the sample: '
                         f'{type(exc).__name__}: {exc}', stamp, cfg)
             return
+        if ignored:
+            host.health.count('samples', 'samples_ignored_joints', len(ignored))
         label = f'sample {stamp.sec + 1e-9 * stamp.nanosec:.9f}'
-        host.worker.submit(Job(lambda: self._run(cfg, stamp, lengths),
-                               lambda exc: self._failed(cfg, stamp, exc, lengths),
+        host.worker.submit(Job(lambda: self._run(cfg, stamp, lengths, seq),
+                               lambda exc: self._failed(cfg, stamp, exc, seq, lengths),
                                label))
 
-    def reject(self, counter: str, text: str, stamp: Time, cfg: NodeConfig) -> None:
-        """Bad input: log, count (``counter``), remember and publish a FAILED result."""
+    def reject(self, seq: int, text: str, stamp: Time, cfg: NodeConfig) -> None:
+        """A bad sample: log, count, remember and publish a FAILED result (and the
+        markers' failed state).
+        """
         host = self._host
         host.get_logger().warning(text)
-        with host.lock:
-            host.counts[counter] += 1
-            host.last_error = text
-        self.publish(mf.failed_report(cfg.scenario.robot, text, cfg.alpha), stamp, cfg)
+        host.health.failed('samples', seq, text, 'samples_invalid')
+        rep = mf.failed_report(cfg.scenario.robot, text, cfg.alpha)
+        self.publish(rep, stamp, cfg)
+        self.publish_markers(rep, stamp, cfg)
 
     def publish(self, rep: AnalysisReport, stamp: Time, cfg: NodeConfig) -> None:
         """Publish ``rep`` on ~/pose_error_bounds and ~/tension_ranges."""
@@ -117,7 +124,22 @@ class SamplePipeline:
             if not host.closing:
                 raise RuntimeError(f'publishing failed: {exc}') from exc
 
-    def _run(self, cfg: NodeConfig, stamp: Time, lengths: np.ndarray) -> None:
+    def publish_markers(self, rep: AnalysisReport, stamp: Time, cfg: NodeConfig) -> None:
+        """Replace the markers by those of ``rep`` (its failed state when it failed) and,
+        for a result with a nominal pose, broadcast the platform frame.
+        """
+        host = self._host
+        markers = marker_array(rep, cfg.scenario.robot, stamp, cfg.frame_id,
+                               cfg.marker_points, cfg.marker_lifetime)
+        try:
+            host.pub_markers.publish(markers)
+            if rep.success:
+                host.publish_platform_frame(rep, stamp, cfg)
+        except Exception:               # the context went down at shutdown
+            if not host.closing:
+                raise
+
+    def _run(self, cfg: NodeConfig, stamp: Time, lengths: np.ndarray, seq: int) -> None:
         """The job of one sample (worker thread)."""
         host = self._host
         t0 = time.perf_counter()
@@ -125,30 +147,25 @@ class SamplePipeline:
 
         def estimate(rep: AnalysisReport) -> None:
             self.publish(rep, stamp, cfg)
-            with host.lock:
-                host.last_times['estimate'] = time.perf_counter() - t0
+            host.health.set_times('samples', estimate=time.perf_counter() - t0)
             host.faults.after_estimate(stamp.sec)
 
         rep = analyse(cfg, lengths=lengths,
                       on_estimate=estimate if cfg.publish_estimate else None)
-        with host.lock:                 # counted before it is published
-            host.counts['samples_analysed'] += 1
-            host.last_times['result'] = time.perf_counter() - t0
-            if not rep.success:
-                host.counts['samples_failed'] += 1
-                host.last_error = f'sample: {rep.message}'
+        # counted before it is published
+        times = {'result': time.perf_counter() - t0}
+        host.health.count('samples', 'samples_analysed')
+        if rep.success:
+            host.health.succeeded('samples', seq, times=times)
+        else:
+            host.health.failed('samples', seq, f'sample: {rep.message}', 'samples_failed',
+                               times)
         self.publish(rep, stamp, cfg)
         if not rep.success:
             host.get_logger().warning(f'sample not analysed: {rep.message}')
-            return
-        markers = marker_array(rep, cfg.scenario.robot, stamp, cfg.frame_id, cfg.marker_points)
-        try:
-            host.pub_markers.publish(markers)
-        except Exception:               # the context went down at shutdown
-            if not host.closing:
-                raise
+        self.publish_markers(rep, stamp, cfg)
 
-    def _failed(self, cfg: NodeConfig, stamp: Time, exc: BaseException,
+    def _failed(self, cfg: NodeConfig, stamp: Time, exc: BaseException, seq: int,
                 lengths: np.ndarray | tuple = ()) -> None:
         """A job's exception: log, count and publish a FAILED result naming it."""
         host = self._host
@@ -157,7 +174,7 @@ class SamplePipeline:
             text = ('out of memory while analysing: the system refused an allocation '
                     '(lower max_memory or the uncertainty, or free memory)')
         host.get_logger().error(text)
-        with host.lock:
-            host.counts['samples_failed'] += 1
-            host.last_error = text
-        self.publish(mf.failed_report(cfg.scenario.robot, text, cfg.alpha, lengths), stamp, cfg)
+        host.health.failed('samples', seq, text, 'samples_failed')
+        rep = mf.failed_report(cfg.scenario.robot, text, cfg.alpha, lengths)
+        self.publish(rep, stamp, cfg)
+        self.publish_markers(rep, stamp, cfg)

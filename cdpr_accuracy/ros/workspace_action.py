@@ -13,7 +13,6 @@ import time
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-import rclpy
 from cdpr_accuracy_msgs.action import AnalyzeWorkspace
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -22,13 +21,12 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from .. import messages as mf
 from ..workspace import WorkspaceResult, analyze_workspace
 from .config import NodeConfig
+from .helper_nodes import helper_node
 
 if TYPE_CHECKING:
     from .node import CdprAccuracyNode
 
-__all__ = ["WORKSPACE_NODE_NAME", "WorkspaceAction"]
-
-WORKSPACE_NODE_NAME = '_cdpr_accuracy_workspace'
+__all__ = ["WorkspaceAction"]
 
 
 class WorkspaceAction:
@@ -40,9 +38,9 @@ class WorkspaceAction:
         self._host = host
         #: '' when idle, else 'starting' or 'k/n cells' (written under host.lock)
         self.progress = ''
-        self.node = rclpy.create_node(
-            WORKSPACE_NODE_NAME, context=host.context, start_parameter_services=False,
-            use_global_arguments=True)
+        #: the health sequence number of the running goal
+        self._seq = -1
+        self.node = helper_node(host, 'workspace')
         self.server = ActionServer(
             self.node, AnalyzeWorkspace,
             host.resolve_topic_name('~/analyze_workspace'), self._on_execute,
@@ -57,17 +55,18 @@ class WorkspaceAction:
     def _on_goal(self, goal: AnalyzeWorkspace.Goal) -> GoalResponse:
         """One goal at a time: a goal arriving while one runs is rejected (logged)."""
         host = self._host
+        seq = host.health.received('workspace')
         with host.lock:
             busy = bool(self.progress) or host.closing
             if busy:
-                host.counts['workspace_rejected'] += 1
                 text = ('analyze_workspace: goal rejected: '
                         + ('the node is shutting down' if host.closing else
                            f'a workspace analysis is running ({self.progress})'))
-                host.last_error = text
             else:
                 self.progress = 'starting'
+                self._seq = seq
         if busy:
+            host.health.failed('workspace', seq, text, 'workspace_rejected')
             host.get_logger().warning(text)
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
@@ -84,8 +83,8 @@ class WorkspaceAction:
         goal = goal_handle.request
         dof_names = list(cfg.scenario.robot.dof_names)
         t0 = time.perf_counter()
-        with host.lock:
-            host.counts['workspace_goals'] += 1
+        host.health.count('workspace', 'workspace_goals')
+        seq = self._seq
         try:
             result = self._run(goal_handle, goal, cfg)
             fields = mf.workspace_result_fields(result, dof_names,
@@ -98,17 +97,17 @@ class WorkspaceAction:
         finally:
             with host.lock:
                 self.progress = ''
-                host.last_times['workspace'] = time.perf_counter() - t0
+            elapsed = time.perf_counter() - t0
         out = AnalyzeWorkspace.Result()
         for key, value in fields.items():
             setattr(out, key, value)
         status = fields['status']
         if status == mf.WS_FAILED:
-            with host.lock:
-                host.counts['workspace_failed'] += 1
-                host.last_error = f'analyze_workspace: {out.message}'
+            host.health.failed('workspace', seq, f'analyze_workspace: {out.message}',
+                               'workspace_failed', {'workspace': elapsed})
             host.get_logger().warning(f'analyze_workspace: {out.message}')
         else:
+            host.health.succeeded('workspace', seq, times={'workspace': elapsed})
             host.get_logger().info(f'analyze_workspace: {out.message}')
         try:
             if status == mf.WS_CANCELED and goal_handle.is_cancel_requested:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.scenario import Scenario
+from ..model.scenario import Scenario, load_scenario
 from ..report import AnalysisReport, Status
 from . import executors, output
 from .grid import GridAxis, WorkspaceGrid
@@ -225,7 +225,8 @@ class WorkspaceResult:
         return "\n".join(lines)
 
 
-def analyze_workspace(scenario: Scenario, grid: WorkspaceGrid, alpha: float | None = None,
+def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str,
+                      alpha: float | None = None,
                       certify: bool | None = None, max_time: float | None = None,
                       workers: int | None = None, scheduler: Any = None,
                       progress: Callable[[int, int], None] | None = None,
@@ -239,7 +240,14 @@ def analyze_workspace(scenario: Scenario, grid: WorkspaceGrid, alpha: float | No
     cell (in the calling thread). ``cancel()`` is polled between cells: once it returns
     true no new cell starts (running cells finish), and every cell not run is in the
     result with status ``canceled`` (:attr:`WorkspaceResult.canceled`).
+
+    ``scenario`` may be a path of a scenario file (loaded; ScenarioError) and ``grid``
+    the CLI's text ``"x=-0.3:0.3:7,z=-0.5:0.1:7"`` (parsed; GridError).
     """
+    if isinstance(scenario, (str, Path)):
+        scenario = load_scenario(scenario)
+    if isinstance(grid, str):
+        grid = WorkspaceGrid.parse(grid, scenario.robot.dof_names)
     an = scenario.analysis
     alpha = an.alpha if alpha is None else float(alpha)
     certify = an.certify if certify is None else bool(certify)

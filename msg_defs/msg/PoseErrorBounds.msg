@@ -15,7 +15,7 @@ string[] dof_names             # "x","z","theta" (planar) or "x","y","z","rx","r
 float64[] nominal_pose         # nominal pose X_n in dof order (m, rad)
 float64[] lower                # guaranteed lower bound of X_r - X_n per dof (m, rad)
 float64[] upper                # guaranteed upper bound of X_r - X_n per dof (m, rad)
-string[] parameter_names       # the uncertain parameters, e.g. "E_1", "L0_3"
+string[] parameter_names       # the uncertain parameters, e.g. "E_cable_1", "L0_cable_3"
 int8[] lower_codes             # sign code (+1/-1 per parameter) of the minimiser, row-major dof x parameter
 int8[] upper_codes             # sign code of the maximiser, row-major dof x parameter
 bool certified                 # true only when step 2 proved the bounds to alpha

@@ -62,9 +62,9 @@ def joint_states(draw, nominal, slow_values=True):
     elif mutation == 'rename':
         names[draw(st.integers(0, 3))] = draw(st.sampled_from(['rope', '', 'cable_5',
                                                                'CABLE_1', 'cable_1 ']))
-    elif mutation == 'extra':
-        names.append('cable_9')
-        pos.append(1.0)
+    elif mutation == 'extra':                   # other joints: ignored, whatever value
+        names.append(draw(st.sampled_from(['cable_9', 'wrist'])))
+        pos.append(draw(st.sampled_from([1.0, NAN, -2.0])))
     elif mutation == 'short':
         pos = pos[:draw(st.integers(0, 3))]
     elif mutation == 'empty':

@@ -68,7 +68,8 @@ class NodeUnderTest:
         self.markers = probe.collect(MarkerArray, f'{NODE}/markers')
         self.diag = probe.collect(DiagnosticArray, '/diagnostics')
         self.lengths_pub = n.create_publisher(JointState, '/cable_lengths', 100)
-        self.params_pub = n.create_publisher(RobotParameters, '/robot_parameters', 10)
+        self.params_pub = n.create_publisher(RobotParameters, '/robot_parameters',
+                                             description_qos())
         self.analyze = n.create_client(AnalyzePose, f'{NODE}/analyze_pose')
         self.set_params = n.create_client(SetParameters, f'{NODE}/set_parameters')
         probe.wait_for_subscribers(self.lengths_pub, START)
@@ -96,9 +97,9 @@ class NodeUnderTest:
         return self.probe.wait_for(done, timeout, f'a result for stamp {stamp}')
 
     def diagnostics_values(self):
-        msgs = self.probe.messages(self.diag)
-        mine = [s for m in msgs for s in m.status if s.name.startswith('cdpr_accuracy')]
-        return {kv.key: kv.value for kv in mine[-1].values} if mine else {}
+        """The key-values of the node's statuses in its latest DiagnosticArray (the keys
+        are distinct across them)."""
+        return merged_diagnostics(self.probe.messages(self.diag))
 
     def set_parameters(self, **values):
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -118,6 +119,27 @@ class NodeUnderTest:
             params.append(Parameter(name=name, value=pv))
         return self.probe.call(self.set_params, SetParameters.Request(parameters=params),
                                30.0).results
+
+
+def description_qos(depth=1):
+    """The QoS a robot_parameters publisher needs: reliable, transient local (latched)."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+PREFIX = NODE.strip('/') + ': '
+
+
+def merged_diagnostics(arrays, prefix=PREFIX):
+    """{key: value} of every status named ``<node>: ...`` in the latest array that has
+    one."""
+    for arr in reversed(arrays):
+        mine = [s for s in arr.status if s.name.startswith(prefix)]
+        if mine:
+            return {kv.key: kv.value for s in mine for kv in s.values}
+    return {}
 
 
 def started(start_node, probe, *params, args=()):
@@ -226,7 +248,9 @@ BAD_SAMPLES = [
     (['cable_1', 'cable_2', 'cable_3', 'cable_4'], [1.4, float("nan"), 1.2, 1.2],
      'not finite'),
     (['cable_1', 'cable_2', 'cable_3', 'cable_4'], [1.4, -1.4, 1.2, 1.2], 'must be positive'),
-    (['cable_1', 'cable_2', 'cable_3', 'cable_9'], [1.4, 1.4, 1.2, 1.2], "unknown cable name"),
+    (['cable_1', 'cable_2', 'cable_3', 'cable_9'], [1.4, 1.4, 1.2, 1.2],
+     "missing cable length(s): cable_4 (the robot 'merlet2019_planar' has cable_1, cable_2, "
+     "cable_3, cable_4; ignored joints: 'cable_9')"),
     (['cable_1', 'cable_2', 'cable_3'], [1.4, 1.4, 1.2], 'missing cable length'),
     (['cable_1', 'cable_2', 'cable_3', 'cable_4'], [1.4, 1.4, 1.2], '4 names but 3 positions'),
     (['cable_1', 'cable_1', 'cable_3', 'cable_4'], [1.4, 1.4, 1.2, 1.2], 'appears twice'),

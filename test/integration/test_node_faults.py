@@ -55,7 +55,7 @@ def test_worker_exception_gives_an_error_result_and_the_worker_recovers(
 
     sc, lengths, rep, _ = library
     faults('raise@700,raise_after_estimate@701,service_raise@1')
-    node, nut = started(start_node, probe, 'diagnostics_period:=0.2')
+    node, nut = started(start_node, probe, 'diagnostic_updater.period:=0.2')
     assert 'TEST-ONLY fault injection active' in node.output()
     names = sc.robot.cable_names
     nut.send(joint_state(names, lengths, sec=700))
@@ -158,7 +158,7 @@ def test_description_and_parameter_changes_during_a_computation_do_not_mix(
 
     sc, lengths, rep, budget = library
     faults('hold@730:3')
-    node, nut = started(start_node, probe, 'diagnostics_period:=0.2')
+    node, nut = started(start_node, probe, 'diagnostic_updater.period:=0.2')
     names = sc.robot.cable_names
     nut.send(joint_state(names, lengths, sec=730))
     probe.wait_for(lambda: nut.diagnostics_values().get('worker_state') == 'computing',
@@ -210,7 +210,7 @@ def test_shutdown_in_the_middle_of_a_certification_is_clean_and_prompt(
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
 
     sc, lengths, rep, _ = library
-    node, nut = started(start_node, probe, 'diagnostics_period:=0.2', 'max_time:=60.0')
+    node, nut = started(start_node, probe, 'diagnostic_updater.period:=0.2', 'max_time:=60.0')
     nut.params_pub.publish(worn_parameters(sc.robot, length_tolerances=[0.01],
                                            young_modulus_lower=[4e6]))
     assert node.wait_for_output('robot description replaced', START)
@@ -234,7 +234,7 @@ def test_shutdown_in_the_middle_of_a_certification_is_clean_and_prompt(
 def test_shutdown_while_the_worker_is_held_is_prompt(start_node, probe, library, faults):
     sc, lengths, rep, _ = library
     faults('hold@750:20')
-    node, nut = started(start_node, probe, 'diagnostics_period:=0.2')
+    node, nut = started(start_node, probe, 'diagnostic_updater.period:=0.2')
     nut.send(joint_state(sc.robot.cable_names, lengths, sec=750))
     probe.wait_for(lambda: nut.diagnostics_values().get('worker_state') == 'computing',
                    20.0, 'the worker holding sample 750')

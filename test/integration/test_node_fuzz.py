@@ -53,7 +53,8 @@ class Harness:
         self.tensions = probe.collect(TensionRanges, f'{NODE}/tension_ranges', 10000)
         self.diag = probe.collect(DiagnosticArray, '/diagnostics', 1000)
         self.js_pub = n.create_publisher(JointState, '/cable_lengths', 1000)
-        self.rp_pub = n.create_publisher(RobotParameters, '/robot_parameters', 1000)
+        self.rp_pub = n.create_publisher(RobotParameters, '/robot_parameters',
+                                         test_node_analysis.description_qos(1000))
         self.analyze = n.create_client(AnalyzePose, f'{NODE}/analyze_pose')
         self.set_params = n.create_client(SetParameters, f'{NODE}/set_parameters')
         probe.wait_for_subscribers(self.js_pub, START)
@@ -77,11 +78,7 @@ class Harness:
         return self.probe.wait_for(done, timeout, f'a result for stamp {stamp}')
 
     def diagnostics(self):
-        for m in reversed(self.probe.messages(self.diag)):
-            for s in m.status:
-                if s.name.startswith('cdpr_accuracy'):
-                    return {kv.key: kv.value for kv in s.values}
-        return {}
+        return test_node_analysis.merged_diagnostics(self.probe.messages(self.diag))
 
     def diag_int(self, key):
         return int(self.diagnostics().get(key, '-1'))
@@ -118,7 +115,7 @@ def _predict_lengths(case, robot):
     from cdpr_accuracy import messages as mf
 
     try:
-        return mf.lengths_from_joint_state(case['name'], case['position'], robot), ''
+        return mf.cable_lengths_from_joint_state(case['name'], case['position'], robot)[0], ''
     except mf.InputError as exc:
         return None, str(exc)
 
@@ -343,7 +340,7 @@ def _dk_assert(stats, robot, unc, bounds, tensions):
 
 def _start(start_node, probe):
     node = start_node('certify:=false', 'queue_policy:=latest', 'max_time:=2.0',
-                      'diagnostics_period:=0.2', 'input_queue_depth:=1000')
+                      'diagnostic_updater.period:=0.2', 'input_queue_depth:=1000')
     assert node.wait_for_output('started', START), node.output()
     return Harness(probe, node)
 

@@ -39,7 +39,7 @@ def _queue_depths(h):
 
 
 def _start(start_node, probe, *params):
-    node = start_node('queue_policy:=latest', 'diagnostics_period:=0.2',
+    node = start_node('queue_policy:=latest', 'diagnostic_updater.period:=0.2',
                       'input_queue_depth:=2000', *params)
     assert node.wait_for_output('started', START), node.output()
     return Harness(probe, node)

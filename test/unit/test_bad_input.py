@@ -353,6 +353,7 @@ def test_bad_yaml_syntax(write_scenario, text):
     msg = str(info.value)
     assert msg.startswith(f"{path}: invalid YAML"), msg
     assert "line" in msg                     # the parser's position is kept
+    assert "<unicode string>" not in msg and f'in "{path}", line' in msg, msg
 
 
 def test_file_not_found(tmp_path):

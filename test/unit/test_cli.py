@@ -389,3 +389,36 @@ def test_module_entry_point_subprocess(quick_scenario, repo_root):
     assert j["parameter_names"] == ["E_cable_1"]
     assert all(math.isfinite(v) for v in j["lower"] + j["upper"])
     assert j["lower_codes"][0][0] in (-1, 1)
+
+
+def test_version_is_the_package_version(repo_root, capsys):
+    import xml.etree.ElementTree as ET
+
+    from cdpr_accuracy import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"cdpr-accuracy {__version__}"
+    manifest = ET.parse(repo_root / "package.xml").getroot().findtext("version")
+    setup = re.search(r"version='([^']+)'", (repo_root / "setup.py").read_text()).group(1)
+    assert __version__ == manifest == setup
+
+
+def test_a_closed_pipe_ends_quietly(quick_scenario, repo_root):
+    """`cdpr-accuracy analyze ... | head -1`: no BrokenPipeError traceback; the status a
+    program ended by SIGPIPE has (128 + 13)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(repo_root) + (os.pathsep + env["PYTHONPATH"]
+                                          if env.get("PYTHONPATH") else "")
+    read, write = os.pipe()
+    os.close(read)                                   # the reader is gone before any output
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "cdpr_accuracy.cli", "analyze", str(quick_scenario())],
+            cwd=repo_root, env=env, stdout=write, stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(write)
+    err = proc.stderr
+    assert proc.returncode == 141, (proc.returncode, err.decode())
+    assert b"Traceback" not in err and b"BrokenPipeError" not in err, err.decode()

@@ -101,6 +101,31 @@ def test_joint_state_names_are_matched(scenario):
     assert got.tolist() == [1.0, 2.0, 3.0, 4.0]
 
 
+def test_a_combined_joint_state_gives_the_cables_and_the_ignored_joints(scenario):
+    """Samples read the robot's cables only: other joints (any value, NaN included) are
+    ignored and returned; a missing cable is an error naming it and the ignored names.
+    """
+    got, ignored = mf.cable_lengths_from_joint_state(
+        ["wrist", "cable_4", "cable_2", "gripper", "cable_1", "cable_3"],
+        [np.nan, 4.0, 2.0, -1.0, 1.0, 3.0], scenario.robot)
+    assert got.tolist() == [1.0, 2.0, 3.0, 4.0] and ignored == ["wrist", "gripper"]
+    got, ignored = mf.cable_lengths_from_joint_state(
+        ["cable_1", "cable_2", "cable_3", "cable_4"], [1.0] * 4, scenario.robot)
+    assert ignored == []
+    with pytest.raises(mf.InputError) as exc:
+        mf.cable_lengths_from_joint_state(["cable_1", "cable_2", "cable_3", "cable_9"],
+                                          [1.0] * 4, scenario.robot)
+    text = str(exc.value)
+    assert "missing cable length(s): cable_4" in text and "ignored joints: 'cable_9'" in text
+    for names, pos, why in (
+            (["cable_1", "cable_2", "cable_3", "cable_4", "x"], [1.0] * 4, "5 names but 4"),
+            (["cable_1", "cable_1", "cable_3", "cable_4"], [1.0] * 4, "appears twice"),
+            (["cable_1", "cable_2", "cable_3", "cable_4", "x"], [1.0, np.nan, 1.0, 1.0, 1.0],
+             "'cable_2' is not finite")):
+        with pytest.raises(mf.InputError, match=why):
+            mf.cable_lengths_from_joint_state(names, pos, scenario.robot)
+
+
 def robot_parameters(**over):
     d = dict(name="p", planar=True, gravity=9.81, platform_mass=1.0,
              cable_names=["cable_1", "cable_2", "cable_3", "cable_4"],
@@ -207,10 +232,11 @@ def _ros(name):
     return pytest.importorskip(name)
 
 
-def test_diagnostic_status_keys_and_levels():
+def test_diagnostics_one_status_per_concern_back_to_ok():
     msg = _ros("diagnostic_msgs.msg")
     from cdpr_accuracy.ros.config import build_config
-    from cdpr_accuracy.ros.diagnostics import COUNTERS, TIMES, diagnostic_status
+    from cdpr_accuracy.ros.diagnostics import diagnostic_statuses
+    from cdpr_accuracy.ros.health import Health
 
     cfg = build_config({"scenario_file": str(CONFIG / "merlet2019_planar.yaml")})
     w = Worker()
@@ -218,41 +244,67 @@ def test_diagnostic_status_keys_and_levels():
         st = w.state()
     finally:
         w.stop()
-    counts = dict.fromkeys(COUNTERS, 0)
-    counts["samples_received"] = 3
-    times = dict.fromkeys(TIMES, float("nan"))
-    warming = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg)
-    assert (warming.level, warming.message) == (msg.DiagnosticStatus.OK, "warming kernels")
+    now = [100.0]
+    health = Health(clock=lambda: now[0], window=10.0)
+    OK, WARN, ERROR = (msg.DiagnosticStatus.OK, msg.DiagnosticStatus.WARN,
+                       msg.DiagnosticStatus.ERROR)
     ready = {"state": "ready", "time": 0.75}
-    status = diagnostic_status("cdpr_accuracy", True, st, counts, times, "", "", cfg, ready)
-    assert status.name == "cdpr_accuracy: analysis worker"
-    assert status.hardware_id == cfg.scenario.robot.name
-    assert (status.level, status.message) == (msg.DiagnosticStatus.OK, "idle")
-    values = {kv.key: kv.value for kv in status.values}
-    assert list(values) == [
-        "kernels", "kernels_warmup_time", "worker_state", "running_for", "queue_depth",
-        "queue_policy", "samples_received",
-        "samples_invalid", "samples_analysed", "samples_replaced", "samples_failed",
-        "worker_exceptions", "robot_parameters_accepted", "robot_parameters_rejected",
-        "service_calls", "service_failed", "workspace_goals", "workspace_rejected",
-        "workspace_failed", "workspace_state", "last_estimate_time", "last_result_time",
-        "last_service_time", "last_workspace_time", "last_error", "robot",
-        "description_version", "alpha", "certify"]
-    assert values["samples_received"] == "3" and values["workspace_state"] == "idle"
-    assert values["last_result_time"] == "nan" and values["running_for"] == "0.000"
-    assert values["alpha"] == f"{cfg.alpha:g}" and values["certify"] == "True"
-    status = diagnostic_status("n", True, st, counts, times, "x" * 300, "2/9 cells", cfg)
-    assert (status.level, status.message) == (msg.DiagnosticStatus.WARN, "x" * 200)
-    assert {kv.key: kv.value for kv in status.values}["workspace_state"] == "2/9 cells"
-    assert values["kernels"] == "ready" and values["kernels_warmup_time"] == "0.750"
-    assert {kv.key: kv.value for kv in warming.values}["kernels"] == "warming"
-    status = diagnostic_status("n", True, st, counts, times, "", "", cfg,
-                               {"state": "failed: OSError: disk full", "time": 1.0})
-    assert (status.level, status.message) == (msg.DiagnosticStatus.WARN,
-                                              "failed: OSError: disk full")
-    status = diagnostic_status("n", False, st, counts, times, "x", "", cfg)
-    assert (status.level, status.message) == (msg.DiagnosticStatus.ERROR,
-                                              "worker thread stopped")
+
+    def statuses(alive=True, kernels=ready, workspace=""):
+        out = diagnostic_statuses("acc", health, alive, st, workspace, cfg, kernels)
+        return {s.name: s for s in out}
+
+    names = list(statuses())
+    assert names == ["acc: samples", "acc: service", "acc: workspace action",
+                     "acc: robot description"]
+    s = statuses()
+    assert all(x.level == OK and x.hardware_id == cfg.scenario.robot.name for x in s.values())
+    keys = [kv.key for x in s.values() for kv in x.values]
+    assert len(keys) == len(set(keys))                   # distinct across the statuses
+    assert statuses(kernels=None)["acc: samples"].message == "warming kernels"
+    # a rejected sample: WARN on samples only, with the count and the reason
+    seq = health.received("samples", "samples_received")
+    health.failed("samples", seq, "cable_lengths: bad", "samples_invalid")
+    s = statuses()
+    assert (s["acc: samples"].level, s["acc: samples"].message) == (WARN, "cable_lengths: bad")
+    assert [x.level for n, x in s.items() if n != "acc: samples"] == [OK, OK, OK]
+    v = {kv.key: kv.value for kv in s["acc: samples"].values}
+    assert (v["samples_invalid"], v["samples_rejected_recent"]) == ("1", "1")
+    assert v["last_sample_error"] == "cable_lengths: bad"
+    # an older sample's success does not clear a newer rejection; a newer one does
+    older = seq - 1
+    health.succeeded("samples", older)
+    assert statuses()["acc: samples"].level == WARN
+    good = health.received("samples", "samples_received")
+    health.count("samples", "samples_analysed")
+    health.succeeded("samples", good, times={"result": 0.25})
+    s = statuses()
+    v = {kv.key: kv.value for kv in s["acc: samples"].values}
+    assert s["acc: samples"].level == OK and v["last_sample_error"] == ""
+    assert v["samples_rejected_recent"] == "1" and v["last_result_time"] == "0.2500"
+    assert v["input_rate"] == f"{2 / 10.0:.3f}"
+    now[0] += 10.5                                       # the window moves on
+    v = {kv.key: kv.value for kv in statuses()["acc: samples"].values}
+    assert (v["samples_rejected_recent"], v["input_rate"]) == ("0", "0.000")
+    assert v["samples_invalid"] == "1"                   # the counters stay
+    # the other concerns have levels of their own
+    seq = health.received("description")
+    health.failed("description", seq, "robot_parameters rejected: x",
+                  "robot_parameters_rejected")
+    seq = health.received("service", "service_calls")
+    health.failed("service", seq, "analyze_pose: y", "service_failed")
+    s = statuses(workspace="2/9 cells")
+    assert s["acc: robot description"].level == WARN and s["acc: service"].level == WARN
+    assert (s["acc: samples"].level, s["acc: workspace action"].message) == (OK, "2/9 cells")
+    seq = health.received("description")
+    health.succeeded("description", seq, "robot_parameters_accepted")
+    assert statuses()["acc: robot description"].level == OK
+    s = statuses(alive=False)
+    assert (s["acc: samples"].level, s["acc: samples"].message) == (ERROR,
+                                                                      "worker thread stopped")
+    s = statuses(kernels={"state": "failed: OSError: disk full", "time": 1.0})
+    assert (s["acc: samples"].level, s["acc: samples"].message) == (
+        WARN, "failed: OSError: disk full")
 
 
 def test_markers_are_the_cables_and_the_error_box(scenario):
@@ -262,8 +314,10 @@ def test_markers_are_the_cables_and_the_error_box(scenario):
 
     robot = scenario.robot
     rep = analyze_scenario(scenario, certify=False)
-    arr = marker_array(rep, robot, Time(sec=7), "map", 5)
-    cables, box = arr.markers[:-1], arr.markers[-1]
+    arr = marker_array(rep, robot, Time(sec=7), "map", 5, lifetime=2.5)
+    clear, cables, box, status = arr.markers[0], arr.markers[1:-2], arr.markers[-2], \
+        arr.markers[-1]
+    assert clear.action == vis.Marker.DELETEALL and clear.header.frame_id == "map"
     assert [m.text for m in cables] == list(robot.cable_names)
     for i, m in enumerate(cables):
         assert (m.ns, m.id, m.type) == ("cables", i, vis.Marker.LINE_STRIP)
@@ -271,8 +325,40 @@ def test_markers_are_the_cables_and_the_error_box(scenario):
         assert (m.points[0].x, m.points[0].z) == (robot.anchors[i][0], robot.anchors[i][2])
     assert (box.ns, box.type) == ("error_box", vis.Marker.CUBE)
     assert (box.color.r, box.color.g, box.color.b) == (0.9, 0.8, 0.1)   # not certified
-    failed = mf.failed_report(robot, "bad", 1e-5, rep.lengths)
+    assert (status.ns, status.type) == ("status", vis.Marker.TEXT_VIEW_FACING)
+    assert status.text.startswith("not certified")
+    for m in arr.markers[1:]:
+        assert (m.lifetime.sec, m.lifetime.nanosec) == (2, 500_000_000)
+    assert marker_array(rep, robot, Time(sec=7), "map", 5).markers[1].lifetime.sec == 0
+    failed = mf.failed_report(robot, "bad " * 40, 1e-5, rep.lengths)
     assert mf.error_box(failed) is None
+    arr = marker_array(failed, robot, Time(sec=8), "map", 5, lifetime=1.0)
+    assert [m.ns for m in arr.markers] == ["", "status"]       # DELETEALL, the text
+    text = arr.markers[-1]
+    assert text.text.startswith("FAILED: bad") and len(text.text) <= 80
+    assert (text.color.r, text.color.g, text.color.b) == (0.9, 0.1, 0.1)
+
+
+def test_platform_transform_is_the_pose_in_the_world_frame(scenario):
+    from cdpr_accuracy.kinematics.residual import rotation_matrix
+
+    def matrix(q):
+        x, y, z, w = q
+        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+    t, q = mf.platform_transform(scenario.robot, [0.1, -0.2, 0.3])
+    assert np.allclose(t, [0.1, 0.0, -0.2]) and np.isclose(np.linalg.norm(q), 1.0)
+    # theta turns the platform about -y (the planar model's sign)
+    assert np.allclose(matrix(q), rotation_matrix(np.array([0.0, -0.3, 0.0])))
+    spatial = load_scenario(CONFIG / "cogiro.yaml").robot
+    r = np.array([0.2, -0.1, 0.4])
+    t, q = mf.platform_transform(spatial, [1.0, 2.0, 3.0, *r])
+    assert np.allclose(t, [1, 2, 3]) and np.allclose(matrix(q), rotation_matrix(r))
+    assert np.allclose(mf.platform_transform(spatial, [0.0] * 6)[1], [0, 0, 0, 1])
+    with pytest.raises(ValueError, match="need 6 values"):
+        mf.platform_transform(spatial, [0.0] * 3)
 
 
 def test_parameter_descriptors_carry_the_table():

@@ -42,7 +42,7 @@ def sample_plan(lengths, n):
     variants = [lengths, lengths * 1.002]
     bad = [("nan", CABLES, [1.39, float("nan"), 1.15, 1.15], "not finite"),
            ("unknown", ["cable_1", "cable_2", "cable_3", "rope"], [1.39, 1.39, 1.15, 1.15],
-            "unknown cable name"),
+            "missing cable length(s): cable_4 (the robot"),
            ("missing", CABLES[:3], [1.39, 1.39, 1.15], "missing cable length"),
            ("sizes", CABLES, [1.39, 1.39, 1.15], "4 names but 3 positions"),
            ("negative", CABLES, [1.39, 1.39, -1.15, 1.15], "must be positive"),
@@ -136,6 +136,12 @@ def test_replay_writes_one_result_per_input(tmp_path, scenario, published_length
     assert all(r["index"] == str(k) for k, r in enumerate(rows))
     ok_row = next(r for r, p in zip(rows, plan, strict=True) if p[0] == "ok")
     assert float(ok_row["upper_x"]) > 0 and ok_row["certified"] == "True"
+    # the tension ranges of every cable, as in the TensionRanges of the same input
+    k_ok = rows.index(ok_row)
+    for j, c in enumerate(CABLES):
+        assert float(ok_row[f"winch_max_{c}"]) == tensions[k_ok][1].winch_max[j]
+        assert float(ok_row[f"platform_min_{c}"]) == tensions[k_ok][1].platform_min[j]
+        assert 0 < float(ok_row[f"winch_min_{c}"]) <= float(ok_row[f"winch_max_{c}"])
 
 
 def test_replay_errors_and_the_cli(tmp_path, scenario, published_lengths, capsys):
@@ -146,9 +152,14 @@ def test_replay_errors_and_the_cli(tmp_path, scenario, published_lengths, capsys
         replay(inp, tmp_path / "o1", scenario=scenario, topic="/other", progress=False)
     with pytest.raises(ReplayError, match="cannot read bag"):
         replay(tmp_path / "missing", tmp_path / "o2", scenario=scenario, progress=False)
-    # without a description every sample is FAILED, still one output per input
-    s = replay(inp, tmp_path / "o3", scenario=None, progress=False)
-    assert s.outputs == len(plan) and s.by_status == {"FAILED": len(plan)}
+    # no description in the bag and none given: refused, no output written
+    with pytest.raises(ReplayError, match="no robot description: give a scenario"):
+        replay(inp, tmp_path / "o3", scenario=None, progress=False)
+    assert not (tmp_path / "o3").exists()
+    # a scenario may be given as a path, as the CLI's --scenario
+    s = replay(inp, tmp_path / "o5", scenario=str(CONFIG / "merlet2019_planar.yaml"),
+               certify=False, progress=False)
+    assert s.outputs == len(plan) and s.by_status.get("ESTIMATE", 0) > 0
     # the CLI: exit 0 and a summary; an existing output is refused (exit 2)
     code = cli_main(["replay", str(inp), "--output", str(tmp_path / "o4"), "--scenario",
                      str(CONFIG / "merlet2019_planar.yaml"), "--csv", str(tmp_path / "o4.csv"),

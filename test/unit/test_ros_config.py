@@ -42,8 +42,10 @@ EXPECTED = {
     "queue_size": (int, 1, (1, 10000)),
     "input_queue_depth": (int, 100, (1, 100000)),
     "frame_id": (str, "world", None),
-    "diagnostics_period": (float, 1.0, (0.05, 60.0)),
+    "platform_frame_id": (str, "platform", None),
+    "diagnostic_updater.period": (float, 1.0, (0.05, 60.0)),
     "marker_points": (int, 30, (2, 1000)),
+    "marker_lifetime": (float, 10.0, (0.0, 86400.0)),
     "workspace_workers": (int, 1, (1, 256)),
     "workspace_max_cells": (int, 10000, (1, 10_000_000)),
 }
@@ -144,7 +146,7 @@ def test_ranges_are_inclusive_like_rclpy(name, lo, hi):
     ("queue_size", 0, "out of range"),
     ("queue_size", True, "expected an integer"),         # a bool is not an int parameter
     ("input_queue_depth", 0, "out of range"),
-    ("diagnostics_period", 0.0, "out of range"),
+    ("diagnostic_updater.period", 0.0, "out of range"),
     ("marker_points", 1, "out of range"),
     ("workspace_workers", 257, "out of range"),
     ("workspace_max_cells", 0, "out of range"),

@@ -89,7 +89,7 @@ def test_cells_equal_the_single_pose_analysis(scenario, serial):
     assert cell.orientation_error == pytest.approx(far[2], rel=1e-15)
 
 
-def test_unreachable_cells_fail_with_the_reason_and_are_kept(published):
+def test_unreachable_cells_fail_with_the_reason_and_are_kept(published, config_dir):
     """The published IK (Fz of cables 1 and 2 both fixed) has no solution off x = 0."""
     sc, _ = published
     grid = WorkspaceGrid.parse("x=-0.1:0.1:3", sc.robot.dof_names)
@@ -98,6 +98,11 @@ def test_unreachable_cells_fail_with_the_reason_and_are_kept(published):
     assert not res.success and res.n_failed == 2
     assert all("IK" in c.message for c in res.cells if not c.success)
     assert all(math.isnan(v) for v in res.cells[0].platform_max)
+    # the same from a scenario path and the CLI's grid text
+    again = analyze_workspace(str(config_dir / "merlet2019_planar.yaml"), "x=-0.1:0.1:3",
+                              workers=1, certify=False)
+    assert [c.success for c in again.cells] == [False, True, False]
+    assert again.cells[1].upper == res.cells[1].upper
 
 
 def test_process_pool_and_dask_give_the_same_numbers(scenario, serial):
