@@ -201,6 +201,45 @@ class Probe:
         self.wait_for(lambda: publisher.get_subscription_count() > 0, timeout,
                       f'a subscriber on {publisher.topic_name}')
 
+    def handshake(self, publisher, results_topic, timeout=60.0):
+        """Make sure the node's best-effort ``cable_lengths`` subscription has matched
+        ``publisher`` before a test sends what it counts.
+
+        A best-effort reader drops samples until it has discovered the writer, which can
+        happen after the writer has matched the reader (what ``wait_for_subscribers``
+        sees). This sends JointStates without cables (rejected by the node, stamps
+        ``(0, k)``) until one is answered on ``results_topic``; the samples after it
+        arrive in order. Returns how many the node received (and counted as invalid).
+        """
+        from sensor_msgs.msg import JointState
+
+        def stamps():
+            return {(m.header.stamp.sec, m.header.stamp.nanosec)
+                    for m in self.messages(results_topic)}
+        deadline = time.monotonic() + timeout
+        k = 0
+        while time.monotonic() < deadline:
+            k += 1
+            msg = JointState(name=['handshake'], position=[0.0])
+            msg.header.stamp.nanosec = k
+            publisher.publish(msg)
+            if self.wait_quietly(lambda: any(s[0] == 0 for s in stamps()), 0.1):
+                break
+        first = min(s[1] for s in stamps() if s[0] == 0)
+        self.wait_for(lambda: (0, k) in stamps(), timeout, 'the last handshake sample')
+        answered = {s[1] for s in stamps() if s[0] == 0}
+        assert answered == set(range(first, k + 1)), (first, k, sorted(answered))
+        return k - first + 1
+
+    def wait_quietly(self, predicate, timeout):
+        """Whether ``predicate()`` became true within ``timeout`` s (no failure)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            time.sleep(0.01)
+        return False
+
     def call(self, client, request, timeout=120.0):
         if not client.wait_for_service(timeout_sec=20.0):
             pytest.fail(f'service {client.srv_name} not available')

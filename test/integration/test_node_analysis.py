@@ -76,6 +76,8 @@ class NodeUnderTest:
         probe.wait_for_subscribers(self.params_pub, START)
         probe.wait_for(lambda: probe.node.count_publishers(self.bounds) > 0, START,
                        'the bounds publisher')
+        #: samples of the handshake (counted by the node as received and invalid)
+        self.handshakes = probe.handshake(self.lengths_pub, self.bounds)
 
     def results(self, stamp, status=None):
         out = [m for m in self.probe.messages(self.bounds) if stamp_of(m) == stamp]
@@ -98,8 +100,10 @@ class NodeUnderTest:
 
     def diagnostics_values(self):
         """The key-values of the node's statuses in its latest DiagnosticArray (the keys
-        are distinct across them)."""
-        return merged_diagnostics(self.probe.messages(self.diag))
+        are distinct across them); the sample counters count the test's own samples
+        (the handshake's subtracted)."""
+        return without_handshake(merged_diagnostics(self.probe.messages(self.diag)),
+                                 self.handshakes)
 
     def set_parameters(self, **values):
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -140,6 +144,15 @@ def merged_diagnostics(arrays, prefix=PREFIX):
         if mine:
             return {kv.key: kv.value for s in mine for kv in s.values}
     return {}
+
+
+def without_handshake(values, handshakes):
+    """``values`` with the handshake samples taken out of the counters that count them."""
+    out = dict(values)
+    for key in ('samples_received', 'samples_invalid'):
+        if key in out:
+            out[key] = str(int(out[key]) - handshakes)
+    return out
 
 
 def started(start_node, probe, *params, args=()):

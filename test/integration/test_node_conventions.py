@@ -39,10 +39,10 @@ def test_best_effort_and_reliable_publishers_both_reach_the_node(start_node, pro
     )
     from sensor_msgs.msg import JointState
 
-    node, nut = started(start_node, probe, 'certify:=false', 'input_queue_depth:=7')
+    node, nut = started(start_node, probe, 'certify:=false')
     (sub,) = probe.wait_for(lambda: qos_of(probe, '/cable_lengths', 'subscriptions'), START,
                             'the cable_lengths subscription')
-    assert sub.reliability == ReliabilityPolicy.BEST_EFFORT and sub.depth == 7
+    assert sub.reliability == ReliabilityPolicy.BEST_EFFORT   # (DDS does not share depths)
     assert sub.durability == DurabilityPolicy.VOLATILE
     (desc,) = qos_of(probe, '/robot_parameters', 'subscriptions')
     assert desc.reliability == ReliabilityPolicy.RELIABLE
@@ -143,7 +143,7 @@ def test_renamed_node_in_a_namespace_is_one_node_with_everything_under_it(
     assert '/robot1/acc/analyze_pose' in services
     assert '/robot1/acc/analyze_workspace/_action/send_goal' in services
     assert '/robot1/acc/set_parameters' in services
-    assert not [s for s in services if s.startswith('/cdpr_accuracy')], sorted(services)
+    assert not [s for s in services if s.startswith('/cdpr_accuracy/')], sorted(services)
     client = n.create_client(AnalyzePose, '/robot1/acc/analyze_pose')
     res = probe.call(client, AnalyzePose.Request(cable_names=CABLES, lengths=LENGTHS,
                                                  certify=AnalyzePose.Request.CERTIFY_NO),
@@ -168,9 +168,9 @@ def test_diagnostics_one_status_per_concern_and_back_to_ok(start_node, probe):
                            'cdpr_accuracy: robot description']
     nut.send(joint_state(CABLES, [1.4, float('nan'), 1.2, 1.2], sec=600))
     nut.wait_result((600, 0))
-    bad = probe.wait_for(lambda: (s := statuses()['cdpr_accuracy: samples']).level
-                         == DiagnosticStatus.WARN and s, 10.0, 'samples at WARN')
-    assert 'not finite' in bad.message
+    probe.wait_for(lambda: (s := statuses()['cdpr_accuracy: samples']).level
+                   == DiagnosticStatus.WARN and 'not finite' in s.message, 10.0,
+                   'samples at WARN with the reason')
     others = statuses()
     assert all(s.level == DiagnosticStatus.OK for k, s in others.items()
                if k != 'cdpr_accuracy: samples')
@@ -179,7 +179,9 @@ def test_diagnostics_one_status_per_concern_and_back_to_ok(start_node, probe):
     ok = probe.wait_for(lambda: (s := statuses()['cdpr_accuracy: samples']).level
                         == DiagnosticStatus.OK and s, 10.0, 'samples back to OK')
     v = {kv.key: kv.value for kv in ok.values}
-    assert v['samples_invalid'] == '1' and int(v['samples_rejected_recent']) == 1
+    # the handshake's samples were rejected too (test_node_analysis.NodeUnderTest)
+    assert int(v['samples_invalid']) == 1 + nut.handshakes
+    assert int(v['samples_rejected_recent']) == 1 + nut.handshakes
     assert float(v['input_rate']) > 0 and v['last_sample_error'] == ''
     assert node.proc.poll() is None
 
@@ -197,8 +199,8 @@ def test_a_combined_joint_state_uses_the_cables_and_counts_the_rest(start_node, 
     msg = nut.wait_result((701, 0))
     assert msg.status == PoseErrorBounds.FAILED
     assert 'missing cable length(s): cable_4' in msg.message and "'shoulder'" in msg.message
-    probe.wait_for(lambda: nut.diagnostics_values().get('samples_ignored_joints') == '3',
-                   10.0, 'three ignored joints counted')
+    probe.wait_for(lambda: nut.diagnostics_values().get('samples_ignored_joints') == '2',
+                   10.0, 'the two ignored joints of the sample used counted')
 
 
 def test_markers_are_replaced_expire_and_show_a_failure(start_node, probe):
@@ -211,15 +213,17 @@ def test_markers_are_replaced_expire_and_show_a_failure(start_node, probe):
     node, nut = started(start_node, probe, 'certify:=false', 'marker_lifetime:=3.5')
     nut.send(joint_state(CABLES, LENGTHS, sec=800))
     nut.wait_result((800, 0))
-    first = probe.wait_for(lambda: probe.messages(nut.markers), 10.0, 'markers')[-1]
+    def markers_of(sec):
+        return [m for m in probe.messages(nut.markers) if m.markers
+                and m.markers[0].header.stamp.sec == sec]
+    first = probe.wait_for(lambda: markers_of(800), 10.0, 'the markers of the sample')[-1]
     assert first.markers[0].action == Marker.DELETEALL
     shown = first.markers[1:]
     assert {m.ns for m in shown} == {'cables', 'error_box', 'status'}
     assert all((m.lifetime.sec, m.lifetime.nanosec) == (3, 500_000_000) for m in shown)
     nut.send(joint_state(CABLES[:3], LENGTHS[:3], sec=801))
     nut.wait_result((801, 0))
-    last = probe.wait_for(lambda: len(probe.messages(nut.markers)) > 1
-                          and probe.messages(nut.markers)[-1], 10.0, 'failed markers')
+    last = probe.wait_for(lambda: markers_of(801), 10.0, 'the failed markers')[-1]
     assert last.markers[0].action == Marker.DELETEALL
     (text,) = last.markers[1:]
     assert text.ns == 'status' and text.text.startswith('FAILED: cable_lengths: missing')

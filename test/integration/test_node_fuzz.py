@@ -60,6 +60,8 @@ class Harness:
         probe.wait_for_subscribers(self.js_pub, START)
         probe.wait_for_subscribers(self.rp_pub, START)
         probe.wait_for(lambda: n.count_publishers(self.bounds) > 0, START, 'the publisher')
+        #: samples of the handshake (counted by the node as received and invalid)
+        self.handshakes = probe.handshake(self.js_pub, self.bounds)
         assert self.analyze.wait_for_service(START)
         self.by_stamp = {}                  # stamp -> [bounds messages]
         self._seen = 0
@@ -78,7 +80,10 @@ class Harness:
         return self.probe.wait_for(done, timeout, f'a result for stamp {stamp}')
 
     def diagnostics(self):
-        return test_node_analysis.merged_diagnostics(self.probe.messages(self.diag))
+        """The node's key-values; the sample counters count the test's own samples."""
+        return test_node_analysis.without_handshake(
+            test_node_analysis.merged_diagnostics(self.probe.messages(self.diag)),
+            self.handshakes)
 
     def diag_int(self, key):
         return int(self.diagnostics().get(key, '-1'))
