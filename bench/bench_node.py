@@ -97,10 +97,13 @@ class Probe:
                 self.n_estimates += 1
 
     def _on_diag(self, msg):
-        for st in msg.status:
-            if st.name.startswith("cdpr_accuracy"):
-                with self.lock:
-                    self.diag = {kv.key: kv.value for kv in st.values}
+        # the node's four statuses (samples, service, workspace action, robot
+        # description); their keys are distinct
+        values = {kv.key: kv.value for st in msg.status
+                  if st.name.startswith("cdpr_accuracy: ") for kv in st.values}
+        if values:
+            with self.lock:
+                self.diag = values
 
     def send(self, names, lengths, sec, nanosec=0):
         msg = self.JointState(name=list(names), position=[float(v) for v in lengths])
@@ -157,6 +160,12 @@ def main() -> None:
             key = (1000 + k, 0)
             t0 = time.perf_counter()
             probe.send(names, lengths, *key)
+            if k == 0:
+                # the subscription is best effort: samples sent before it has discovered
+                # this publisher are dropped, so the warm-up sample is repeated until
+                # answered (the timed ones go out after it)
+                while not probe.wait(lambda key=key: key in probe.bounds, 1.0):
+                    probe.send(names, lengths, *key)
             done = probe.wait(
                 lambda key=key: any(s == 0 for _, s in probe.bounds.get(key, [])),
                 4 * max_time)

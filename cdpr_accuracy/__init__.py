@@ -18,8 +18,7 @@ from typing import TYPE_CHECKING, Any
 __all__ = ["AnalysisReport", "Budget", "SideCertificate", "Status", "__version__", "analyze",
            "analyze_length_box", "analyze_scenario", "load_scenario"]
 
-#: the package version (package.xml and setup.py carry the same; a test checks it)
-__version__ = "0.1.0"
+from .model.version import __version__
 
 _HOME = {"AnalysisReport": "report", "SideCertificate": "report", "Status": "report",
          "Budget": "uncertainty.verify", "analyze": "analysis",

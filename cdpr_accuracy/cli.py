@@ -215,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cdpr-accuracy",
         description="Guaranteed pose-error and tension bounds of cable-driven parallel "
                     "robots with uncertain cable modulus and rest lengths.")
-    from . import __version__
+    from .model.version import __version__
 
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)

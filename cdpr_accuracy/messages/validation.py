@@ -26,7 +26,8 @@ from ..model.robot import RobotModel, UncertaintyModel
 from ..model.scenario import Scenario, ScenarioError, scenario_from_dict
 from ..workspace.grid import GridError, WorkspaceGrid
 
-__all__ = ["InputError", "lengths_from_joint_state", "scenario_from_robot_parameters",
+__all__ = ["InputError", "lengths_from_joint_state", "cable_lengths_from_joint_state",
+           "scenario_from_robot_parameters",
            "uncertainty_override", "target_pose", "CERTIFY_DEFAULT", "CERTIFY_YES",
            "CERTIFY_NO", "certify_choice", "finite_number", "workspace_grid"]
 

@@ -332,7 +332,10 @@ def test_bad_input_fails_with_a_reason_and_the_node_keeps_answering(
     assert vals['robot_parameters_rejected'] == '2'
     assert vals['samples_failed'] == '0' and vals['samples_analysed'] == '1'
     assert int(vals['service_failed']) == 7
-    assert vals['last_error'] != ''
+    # per concern: the rejected descriptions stay reported (none accepted since), the
+    # samples' warning was cleared by the good sample
+    assert 'robot_parameters rejected' in vals['last_description_error']
+    assert vals['last_sample_error'] == ''
     assert node.proc.poll() is None and 'Traceback' not in node.output()
 
 
@@ -417,7 +420,7 @@ def test_service_does_not_block_samples_and_diagnostics(start_node, probe, libra
     from cdpr_accuracy_msgs.msg import PoseErrorBounds
 
     sc, lengths, rep, _ = library
-    node, nut = started(start_node, probe, 'max_time:=8.0')
+    node, nut = started(start_node, probe, 'max_time:=8.0', 'diagnostic_updater.period:=0.2')
     req = analyze_request(target_pose=[0.0, -0.2, 0.0], override_uncertainty=True,
                           young_modulus_lower=[4e6], young_modulus_upper=[5e6],
                           length_tolerances=[0.01])
@@ -435,9 +438,11 @@ def test_service_does_not_block_samples_and_diagnostics(start_node, probe, libra
     t_done = time.monotonic()
     res = future.result()
     assert res.success and len(res.bounds.parameter_names) == 8
-    # /diagnostics kept coming (about 1 Hz) while the service computed
+    # /diagnostics kept coming (every 0.2 s) while the service computed: at least half
+    # of them, and two
     during = [t for t, _ in probe.timed(nut.diag) if t_call < t < t_done]
-    assert len(during) >= max(2, int(0.5 * (t_done - t_call))), (len(during), t_done - t_call)
+    assert len(during) >= max(2, int(0.5 * (t_done - t_call) / 0.2)), (len(during),
+                                                                       t_done - t_call)
     assert 'Traceback' not in node.output()
 
 

@@ -91,9 +91,10 @@ def test_worker_exception_gives_an_error_result_and_the_worker_recovers(
     vals = nut.diagnostics_values()
     assert vals['worker_exceptions'] == '2' and vals['samples_failed'] == '2'
     assert vals['samples_received'] == '3' and vals['samples_replaced'] == '0'
-    assert 'InjectedFault' in vals['last_error'] or 'injected' in vals['last_error']
+    # the good sample and the good call after the faults cleared both warnings
+    assert vals['last_sample_error'] == '' and vals['last_service_error'] == ''
     diag = [s for m in probe.messages(nut.diag) for s in m.status
-            if s.name.startswith('cdpr_accuracy')][-1]
+            if s.name == 'cdpr_accuracy: samples'][-1]
     assert diag.level != diag.ERROR                     # the worker thread is alive
     assert node.proc.poll() is None
 

@@ -33,7 +33,7 @@ def _queue_depths(h):
     out = []
     for m in h.probe.messages(h.diag):
         for s in m.status:
-            if s.name.startswith('cdpr_accuracy'):
+            if s.name == 'cdpr_accuracy: samples':
                 out.append(int({kv.key: kv.value for kv in s.values}['queue_depth']))
     return out
 

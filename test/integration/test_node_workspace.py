@@ -166,11 +166,7 @@ def test_cancel_stops_after_the_running_cell_and_one_goal_runs_at_a_time(start_n
     probe.wait_for(lambda: nut.results((77, 0)), 60.0, 'the sample estimate')
 
     def state():
-        for arr in reversed(probe.messages(nut.diag)):
-            kv = {v.key: v.value for v in arr.status[0].values}
-            if 'workspace_state' in kv:
-                return kv
-        return None
+        return nut.diagnostics_values() or None
     probe.wait_for(lambda: (state() or {}).get('workspace_state', '').endswith('/400 cells'),
                    10.0, 'the workspace progress in diagnostics')
     assert int(state()['workspace_rejected']) == 1

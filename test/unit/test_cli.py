@@ -395,6 +395,7 @@ def test_version_is_the_package_version(repo_root, capsys):
     import xml.etree.ElementTree as ET
 
     from cdpr_accuracy import __version__
+    from cdpr_accuracy.model.version import __version__ as model_version
 
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
@@ -402,7 +403,7 @@ def test_version_is_the_package_version(repo_root, capsys):
     assert capsys.readouterr().out.strip() == f"cdpr-accuracy {__version__}"
     manifest = ET.parse(repo_root / "package.xml").getroot().findtext("version")
     setup = re.search(r"version='([^']+)'", (repo_root / "setup.py").read_text()).group(1)
-    assert __version__ == manifest == setup
+    assert __version__ == model_version == manifest == setup
 
 
 def test_a_closed_pipe_ends_quietly(quick_scenario, repo_root):

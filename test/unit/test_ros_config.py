@@ -190,8 +190,9 @@ def test_there_are_node_parameter_files():
 @pytest.mark.parametrize("path", NODE_FILES, ids=lambda p: p.name)
 def test_node_parameter_files_name_only_table_parameters_with_good_values(path, monkeypatch):
     data = parse_yaml(path.read_text())
-    assert list(data) == ["cdpr_accuracy"] and list(data["cdpr_accuracy"]) == ["ros__parameters"]
-    params = data["cdpr_accuracy"]["ros__parameters"]
+    # the wildcard: the file applies under any node name and namespace
+    assert list(data) == ["/**"] and list(data["/**"]) == ["ros__parameters"]
+    params = data["/**"]["ros__parameters"]
     assert params, path
     for name, value in params.items():
         assert name in PARAMETERS, f"{path.name}: {name} is not a node parameter"

@@ -1,0 +1,3 @@
+"""The package version (package.xml and setup.py carry the same; a test checks it)."""
+
+__version__ = "0.1.0"
