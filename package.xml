@@ -24,6 +24,8 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- the managed node's lifecycle services (rclpy.lifecycle) -->
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- the platform frame on /tf (the node runs without it and says so) -->
   <exec_depend>tf2_msgs</exec_depend>
   <!-- ros2 launch ... rviz:=true -->

@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'cdpr-accuracy = cdpr_accuracy.cli:main',
             'cdpr_accuracy_node = cdpr_accuracy.ros.node:main',
+            'cdpr_accuracy_lifecycle_node = cdpr_accuracy.ros.lifecycle_node:main',
         ],
     },
 )

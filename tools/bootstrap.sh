@@ -170,7 +170,7 @@ if ! stamp_ok pkg "$PKG_HASH"; then
     # tree so edits of config/ and launch/ need no reinstall.
     mkdir -p "$VENV/lib/cdpr_accuracy" "$VENV/share/cdpr_accuracy" \
         "$VENV/share/ament_index/resource_index/packages"
-    for exe in cdpr_accuracy_node cdpr-accuracy; do
+    for exe in cdpr_accuracy_node cdpr_accuracy_lifecycle_node cdpr-accuracy; do
         ln -sfn "../../bin/$exe" "$VENV/lib/cdpr_accuracy/$exe"
     done
     touch "$VENV/share/ament_index/resource_index/packages/cdpr_accuracy"

@@ -121,11 +121,13 @@ def node_process(ros_isolation, tmp_path):
 @pytest.fixture
 def start_node(ros_isolation, tmp_path):
     """Factory: start the real node with the example parameters plus `-p name:=value`
-    overrides (and extra --ros-args); every node started is stopped at teardown."""
+    overrides (and extra --ros-args; another installed executable of the package, e.g.
+    the lifecycle node, with `executable=`); every node started is stopped at teardown."""
     started = []
 
-    def start(*params, args=()):
-        cmd = [node_executable(), '--ros-args', '--params-file', str(NODE_PARAMS)]
+    def start(*params, args=(), executable=None):
+        cmd = [executable or node_executable(), '--ros-args', '--params-file',
+               str(NODE_PARAMS)]
         for p in params:
             cmd += ['-p', p]
         cmd += list(args)

@@ -18,7 +18,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 WORKSPACE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'colcon_defaults.yaml',
-                   'resource', 'cdpr_accuracy', 'config', 'launch', 'msg_defs']
+                   'resource', 'cdpr_accuracy', 'config', 'launch', 'rviz', 'msg_defs']
 
 
 @pytest.fixture
@@ -68,3 +68,52 @@ def test_colcon_build_from_root(workspace, tmp_path, options):
     expected = str(workspace if options else install)
     lines = run.stdout.split()
     assert all(line.startswith(expected) for line in lines[-3:]), run.stdout
+
+
+def test_native_path_as_the_readme_gives_it(workspace, tmp_path):
+    """After `colcon build` and `source install/setup.bash` in a fresh shell, the node
+    and the CLI run from the executables `ros2 run cdpr_accuracy <exe>` resolves (the
+    package prefix's lib/cdpr_accuracy/, found through the ament index as ros2run does;
+    the ros2 command itself is not among the pip wheels), with the installed
+    parameter file, scenario, launch file and RViz configuration.
+    """
+    colcon = os.path.join(sys.prefix, 'bin', 'colcon')
+    assert os.access(colcon, os.X_OK), 'colcon missing: run tools/bootstrap.sh --colcon'
+    env = dict(os.environ)
+    env.update(PATH=os.path.join(sys.prefix, 'bin') + os.pathsep + env['PATH'],
+               AMENT_PREFIX_PATH=sys.prefix, COLCON_HOME=str(tmp_path / 'colcon_home'))
+    build = subprocess.run([colcon, 'build', '--event-handlers', 'console_direct-'],
+                           cwd=workspace, env=env, capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stdout[-5000:] + build.stderr[-5000:]
+    install = workspace / 'install'
+    # what `ros2 run cdpr_accuracy EXE` executes: <prefix>/lib/cdpr_accuracy/EXE
+    resolve = ('from ament_index_python.packages import get_package_prefix as p; '
+               'import sys; print(p("cdpr_accuracy") + "/lib/cdpr_accuracy/" + sys.argv[1])')
+    share = ('from ament_index_python.packages import get_package_share_directory as s; '
+             'print(s("cdpr_accuracy"))')
+    script = f"""
+set -e
+source "{install}/setup.bash"
+ros2_run() {{ exe=$(python3 -c '{resolve}' "$1"); shift; "$exe" "$@"; }}
+SHARE=$(python3 -c '{share}')
+test -f "$SHARE/launch/cdpr_accuracy.launch.py" && test -f "$SHARE/rviz/cdpr_accuracy.rviz"
+ros2_run cdpr-accuracy --version
+ros2_run cdpr-accuracy analyze "$SHARE/config/merlet2019_planar.yaml" --no-certify > analyze.txt
+grep -q '^robot merlet2019_planar' analyze.txt
+ros2_run cdpr_accuracy_node --ros-args --params-file "$SHARE/config/merlet2019_planar_node.yaml" \
+    -p certify:=false > node.log 2>&1 &
+pid=$!
+for i in $(seq 600); do grep -q 'ready: compiled kernels' node.log && break; sleep 0.1; done
+kill -INT $pid
+wait $pid
+echo "node exit $?"
+cat node.log
+"""
+    bin_dir = os.path.dirname(sys.executable)
+    env['PATH'] = bin_dir + os.pathsep + env['PATH']          # python3: the venv's
+    run = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.startswith('cdpr-accuracy 0.'), run.stdout
+    assert 'node exit 0' in run.stdout and 'started (scenario_file:' in run.stdout, run.stdout
+    assert str(install) in run.stdout, run.stdout     # the overlay's scenario, not the tree's
