@@ -94,17 +94,19 @@ def test_native_path_as_the_readme_gives_it(workspace, tmp_path):
     script = f"""
 set -e
 source "{install}/setup.bash"
-ros2_run() {{ exe=$(python3 -c '{resolve}' "$1"); shift; "$exe" "$@"; }}
+resolve() {{ python3 -c '{resolve}' "$1"; }}
+ros2_run() {{ exe=$(resolve "$1"); shift; "$exe" "$@"; }}
 SHARE=$(python3 -c '{share}')
 test -f "$SHARE/launch/cdpr_accuracy.launch.py" && test -f "$SHARE/rviz/cdpr_accuracy.rviz"
 ros2_run cdpr-accuracy --version
 ros2_run cdpr-accuracy analyze "$SHARE/config/merlet2019_planar.yaml" --no-certify > analyze.txt
 grep -q '^robot merlet2019_planar' analyze.txt
-ros2_run cdpr_accuracy_node --ros-args --params-file "$SHARE/config/merlet2019_planar_node.yaml" \
-    -p certify:=false > node.log 2>&1 &
+# in the background, the executable itself (not a subshell running it) gets the signal
+"$(resolve cdpr_accuracy_node)" --ros-args \
+    --params-file "$SHARE/config/merlet2019_planar_node.yaml" -p certify:=false > node.log 2>&1 &
 pid=$!
 for i in $(seq 600); do grep -q 'ready: compiled kernels' node.log && break; sleep 0.1; done
-kill -INT $pid
+kill -TERM $pid    # (a background job of a script ignores SIGINT)
 wait $pid
 echo "node exit $?"
 cat node.log
