@@ -202,6 +202,30 @@ def touching_pairs(lo: np.ndarray, hi: np.ndarray, stop: Callable[[], str] = lam
     return ea[key].astype(np.int64), eb[key].astype(np.int64)
 
 
+def region_text(space: ParameterSpace, lo: np.ndarray, hi: np.ndarray) -> str:
+    """Where the boxes ``[lo, hi]`` (K, m) of ``space`` lie, for a reason: their narrowest
+    side of nonzero width as a fraction of that parameter's range, and their hull in the
+    parameters where it is narrower than the whole range (at most six named).
+    """
+    rng = np.maximum(space.upper - space.lower, 1e-300)
+    rel = (hi - lo) / rng
+    # sides of zero width (faces and points of the box, where a parameter is fixed at
+    # a bound) are not a measure of how far the splitting went
+    sized = (rng > 1e-300) & (rel > 0)
+    h_lo, h_hi = lo.min(axis=0), hi.max(axis=0)
+    narrow = [f"{name} in [{a:.6g}, {b:.6g}]"
+              for name, a, b, r in zip(space.names, h_lo, h_hi, rng, strict=True)
+              if b - a < 0.999 * r]
+    if sized.any():
+        smallest = float(np.min(rel[sized]))
+        text = f"their sides down to 1/{1.0 / smallest:.0f} of the parameter ranges"
+    else:
+        text = "all of them points"
+    if narrow:
+        text += ", within " + ", ".join(narrow[:6]) + (", ..." if len(narrow) > 6 else "")
+    return text
+
+
 class Paving:
     """The enclosures of the branch over sub-boxes of ``space`` (one id each, in the
     order computed), their links to the branch, and cached point proofs.
@@ -416,18 +440,8 @@ class Paving:
         sp = self.space
         if not len(lo):
             return ""
-        rng = np.maximum(sp.upper - sp.lower, 1e-300)
-        rel = (hi - lo) / rng
-        smallest = float(np.min(np.where(rng > 1e-300, rel, np.inf)))
-        h_lo, h_hi = lo.min(axis=0), hi.max(axis=0)
-        narrow = [f"{name} in [{a:.6g}, {b:.6g}]"
-                  for name, a, b, r in zip(sp.names, h_lo, h_hi, rng, strict=True)
-                  if b - a < 0.999 * r]
         text = (f"; the cover is incomplete: {roots} root enclosures, {len(lo)} boxes "
-                f"open, their sides down to 1/{1.0 / max(smallest, 1e-300):.0f} of the "
-                f"parameter ranges")
-        if narrow:
-            text += ", within " + ", ".join(narrow[:6]) + (", ..." if len(narrow) > 6 else "")
+                f"open, {region_text(sp, lo, hi)}")
         try:
             sel = np.unique(np.linspace(0, len(lo) - 1, min(len(lo), DESCRIBE_POINTS)
                                         ).astype(int))

@@ -36,7 +36,7 @@ from .objectives import (
     rest_length_boxes,
     rotation_magnitude,
 )
-from .paving import LINK_BYTES_PER_PAIR, Paving, WorkItems, bisect, split_widest
+from .paving import LINK_BYTES_PER_PAIR, Paving, WorkItems, bisect, region_text, split_widest
 from .start import face_items, in_end_box, vertex_candidates
 
 #: the reason of a verification stopped by an allocation the system refused
@@ -321,6 +321,8 @@ class BranchAndBound:
         try:
             items, reason = self.initial_items()
             items, reason, rounds = self._rounds(items, reason)
+            if reason and len(items):
+                reason += self.describe_items(items)
         except MemoryError:
             # an allocation the system refused: every side still open stays open
             self.open_count[:, :] += 1
@@ -358,6 +360,18 @@ class BranchAndBound:
             items = WorkItems.concatenate([new, rest] if self.new_items_first else [rest, new])
             per_item = (time.perf_counter() - t_round) / len(batch)
         return items, reason, rounds
+
+    def describe_items(self, items: WorkItems) -> str:
+        """Where the work stopped, for the reason of a run ended by its budget: how many
+        boxes are still open on how many sides, and where they lie (:func:`region_text`
+        in :attr:`item_space`).
+        """
+        sides = sorted({(int(o), int(si)) for o, si in zip(items.obj, items.side,
+                                                            strict=True)})
+        names = [f"{self.objs[o].name} {'min' if si == 0 else 'max'}" for o, si in sides]
+        return (f"; {len(items)} boxes open on {len(sides)} side(s) ("
+                + ", ".join(names[:4]) + (", ..." if len(names) > 4 else "")
+                + f"), {region_text(self.item_space, items.lo, items.hi)}")
 
     def split_failed(self, items: WorkItems) -> WorkItems:
         """Items whose enclosure failed, bisected in their two widest dimensions (the

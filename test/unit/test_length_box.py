@@ -1,5 +1,6 @@
 """Step 2 over a box of nominal rest lengths (docs/method.md §9)."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -145,3 +146,23 @@ def test_cli_json_of_a_length_box(capsys):
     assert j["certificates"]["x"]["max"]["certified"]
     assert list(j["verification_stats"])[-2:] == ["parameters", "elapsed"]
     assert j["verification_stats"]["parameters"] == j["parameter_names"]
+
+
+def test_a_length_box_stopped_by_its_budget_says_where():
+    """The reason of a side left open names how many boxes are open, on which sides,
+    and the region of the extended parameters (l, d, E) they lie in."""
+    from cdpr_accuracy.uncertainty.verify import Budget
+
+    sc = load_scenario(CONFIG / "merlet2019_planar_length_box.yaml")
+    box = np.array(sc.nominal.lengths_box)
+    rep = analyze_length_box(sc.robot, sc.uncertainty, box[:, 0], box[:, 1],
+                             budget=Budget(max_boxes=1))
+    assert rep.success and not rep.certified and rep.status == "not_certified"
+    open_sides = [c for pair in rep.certificates.values() for c in pair.values()
+                  if not c.certified]
+    assert open_sides
+    why = open_sides[0].reason
+    assert "budget exhausted" in why and "boxes open on" in why, why
+    assert "side(s) (" in why and ("of the parameter ranges" in why or "points" in why), why
+    fraction = re.search(r"down to 1/(\d+) of", why)
+    assert fraction is None or 1 <= int(fraction.group(1)) < 10**6, why
