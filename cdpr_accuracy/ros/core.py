@@ -54,6 +54,7 @@ from .config import (
 from .diagnostics import diagnostic_statuses
 from .faults import from_environment as faults_from_environment
 from .health import Health
+from .markers import platform_transform_stamped
 from .pose_service import PoseService
 from .samples import SamplePipeline, stamp_or_now
 from .worker import Worker
@@ -297,16 +298,8 @@ class AccuracyNodeMixin:
         """
         if self.pub_tf is None:
             return
-        from geometry_msgs.msg import TransformStamped
-
-        t, q = mf.platform_transform(cfg.scenario.robot, rep.nominal_pose)
-        tf = TransformStamped()
-        tf.header.stamp, tf.header.frame_id = stamp, cfg.frame_id
-        tf.child_frame_id = cfg.platform_frame_id
-        tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = (
-            float(v) for v in t)
-        r = tf.transform.rotation
-        r.x, r.y, r.z, r.w = (float(v) for v in q)
+        tf = platform_transform_stamped(cfg.scenario.robot, rep.nominal_pose, stamp,
+                                        cfg.frame_id, cfg.platform_frame_id)
         self.pub_tf.publish(self._tf_type(transforms=[tf]))
 
     def _warm_kernels(self) -> None:

@@ -8,22 +8,24 @@ failed), when it has bounds a translucent CUBE (namespace ``error_box``: green w
 certified, yellow otherwise) and always a text above the anchors (namespace
 ``status``: ``certified``, ``not certified: ...`` or ``FAILED: ...``). Every marker has
 the lifetime given (0: forever), so RViz drops a state no newer result confirms.
+:func:`platform_transform_stamped` is the nominal platform frame for ``/tf``.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, TransformStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import messages as mf
 from ..model.robot import RobotModel
 from ..report import AnalysisReport
 
-__all__ = ["STATUS_TEXT_LENGTH", "marker_array"]
+__all__ = ["STATUS_TEXT_LENGTH", "marker_array", "platform_transform_stamped"]
 
 #: the status text is cut to this many characters
 STATUS_TEXT_LENGTH = 80
@@ -103,3 +105,19 @@ def marker_array(rep: AnalysisReport, robot: RobotModel, stamp: Time, frame_id: 
     m.text = text
     arr.markers.append(m)
     return arr
+
+
+def platform_transform_stamped(robot: RobotModel, pose: Any, stamp: Time, frame_id: str,
+                               child_frame_id: str) -> TransformStamped:
+    """The platform frame ``child_frame_id`` at ``pose`` (m, rad) in ``frame_id``
+    (:func:`cdpr_accuracy.messages.platform_transform`), stamped ``stamp``.
+    """
+    t, q = mf.platform_transform(robot, pose)
+    tf = TransformStamped()
+    tf.header.stamp, tf.header.frame_id = stamp, frame_id
+    tf.child_frame_id = child_frame_id
+    tr = tf.transform.translation
+    tr.x, tr.y, tr.z = (float(v) for v in t)
+    r = tf.transform.rotation
+    r.x, r.y, r.z, r.w = (float(v) for v in q)
+    return tf

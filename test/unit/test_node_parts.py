@@ -361,6 +361,19 @@ def test_platform_transform_is_the_pose_in_the_world_frame(scenario):
         mf.platform_transform(spatial, [0.0] * 3)
 
 
+def test_the_platform_frame_message_is_the_nominal_pose(scenario):
+    Time = _ros("builtin_interfaces.msg").Time
+    from cdpr_accuracy.ros.markers import platform_transform_stamped
+
+    tf = platform_transform_stamped(scenario.robot, [0.1, -0.2, 0.3], Time(sec=9), "world",
+                                    "platform")
+    assert (tf.header.frame_id, tf.child_frame_id, tf.header.stamp.sec) == (
+        "world", "platform", 9)
+    t, q = mf.platform_transform(scenario.robot, [0.1, -0.2, 0.3])
+    tr, r = tf.transform.translation, tf.transform.rotation
+    assert [tr.x, tr.y, tr.z] == t.tolist() and [r.x, r.y, r.z, r.w] == q.tolist()
+
+
 def test_parameter_descriptors_carry_the_table():
     _ros("rclpy")
     from cdpr_accuracy.ros.config import PARAMETERS
