@@ -122,7 +122,9 @@ class AccuracyNodeMixin:
     remove_on_set_parameters_callback: Any
 
     def declare(self) -> None:
-        """Declare every parameter of the table (ConfigError for a bad override)."""
+        """Declare every parameter of the table (ConfigError for a bad override) and set
+        the state that exists in every lifecycle state (lock, flags).
+        """
         for spec in PARAMETERS.values():
             try:
                 self.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
@@ -133,6 +135,7 @@ class AccuracyNodeMixin:
         self._input_subscriptions: list[Any] = []
         self._helpers_hook: HelperHook | None = None
         self.configured = False
+        self._tf_said = False                 # the missing tf2_msgs is logged once
 
     def output_publisher(self, msg_type: Any, topic: str, depth: int) -> Any:
         """A publisher of the results (lifecycle publishers in the managed node)."""
@@ -284,7 +287,7 @@ class AccuracyNodeMixin:
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
-            if not getattr(self, '_tf_said', False):     # once per node
+            if not self._tf_said:
                 self._tf_said = True
                 self.get_logger().info('tf2_msgs is not installed: the platform frame is '
                                        'not broadcast on /tf (markers and results are '

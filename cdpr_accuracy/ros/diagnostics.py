@@ -19,7 +19,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from .config import NodeConfig
-from .health import Health
+from .health import ConcernState, Health
 
 __all__ = ["TASKS", "diagnostic_statuses", "status_values"]
 
@@ -30,6 +30,17 @@ TASKS = {'samples': 'samples', 'service': 'service', 'workspace': 'workspace act
 
 def _t(value: float) -> str:
     return f'{value:.4f}'
+
+
+def _counts(state: ConcernState) -> dict[str, str]:
+    return {k: str(v) for k, v in state.counts.items()}
+
+
+def _level(state: ConcernState, ok_message: str) -> tuple[int, str]:
+    """WARN with the error while the concern's latest input failed, else OK."""
+    if state.error:
+        return DiagnosticStatus.WARN, state.error[:200]
+    return DiagnosticStatus.OK, ok_message
 
 
 def status_values(health: Health, worker_alive: bool, worker_state: Mapping[str, Any],
@@ -49,7 +60,7 @@ def status_values(health: Health, worker_alive: bool, worker_state: Mapping[str,
         'kernels': str(kernels['state']), 'kernels_warmup_time': f"{kernels['time']:.3f}",
         'worker_state': str(st['state']), 'running_for': f"{st['running_for']:.3f}",
         'queue_depth': str(st['waiting']), 'queue_policy': str(st['policy']),
-        **{k: str(v) for k, v in s.counts.items()},
+        **_counts(s),
         'samples_replaced': str(st['replaced']), 'worker_exceptions': str(st['failed']),
         'input_rate': f'{s.input_rate:.3f}', 'recent_window': window,
         'samples_rejected_recent': str(s.recent_failures),
@@ -70,32 +81,26 @@ def status_values(health: Health, worker_alive: bool, worker_state: Mapping[str,
     out['samples'] = (level, message, values)
 
     s = health.state('service')
-    values = {**{k: str(v) for k, v in s.counts.items()},
-              'service_rate': f'{s.input_rate:.3f}',
+    values = {**_counts(s), 'service_rate': f'{s.input_rate:.3f}',
               'service_failed_recent': str(s.recent_failures),
               'last_service_time': _t(s.times['service']), 'last_service_error': s.error}
-    out['service'] = (WARN, s.error[:200]) if s.error else (OK, 'ready')
-    out['service'] = (*out['service'], values)
+    out['service'] = (*_level(s, 'ready'), values)
 
     s = health.state('workspace')
-    values = {**{k: str(v) for k, v in s.counts.items()},
-              'workspace_state': workspace_state or 'idle',
+    values = {**_counts(s), 'workspace_state': workspace_state or 'idle',
               'workspace_failed_recent': str(s.recent_failures),
               'last_workspace_time': _t(s.times['workspace']),
               'last_workspace_error': s.error}
-    out['workspace'] = (WARN, s.error[:200]) if s.error else (OK, workspace_state or 'idle')
-    out['workspace'] = (*out['workspace'], values)
+    out['workspace'] = (*_level(s, workspace_state or 'idle'), values)
 
     s = health.state('description')
     values = {'robot': cfg.scenario.robot.name, 'description_version': str(cfg.version),
               'description_source': cfg.description_source or cfg.scenario_file,
-              **{k: str(v) for k, v in s.counts.items()},
-              'robot_parameters_rejected_recent': str(s.recent_failures),
+              **_counts(s), 'robot_parameters_rejected_recent': str(s.recent_failures),
               'last_description_error': s.error}
     text = (f"'{cfg.scenario.robot.name}', {cfg.scenario.robot.n_cables} cables, "
             f'version {cfg.version}')
-    out['description'] = (WARN, s.error[:200]) if s.error else (OK, text)
-    out['description'] = (*out['description'], values)
+    out['description'] = (*_level(s, text), values)
     return out
 
 

@@ -191,13 +191,21 @@ class Probe:
             return list(self.received[topic])
 
     def wait_for(self, predicate, timeout, what='condition'):
+        value = self.poll(predicate, timeout)
+        if not value:
+            pytest.fail(f'timed out after {timeout} s waiting for {what}')
+        return value
+
+    @staticmethod
+    def poll(predicate, timeout, period=0.02):
+        """The first true value of ``predicate()`` within ``timeout`` s, else the last
+        (false) one."""
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while True:
             value = predicate()
-            if value:
+            if value or time.monotonic() >= deadline:
                 return value
-            time.sleep(0.02)
-        pytest.fail(f'timed out after {timeout} s waiting for {what}')
+            time.sleep(period)
 
     def wait_for_subscribers(self, publisher, timeout=20.0):
         self.wait_for(lambda: publisher.get_subscription_count() > 0, timeout,
@@ -225,22 +233,13 @@ class Probe:
             msg = JointState(name=['handshake'], position=[0.0])
             msg.header.stamp.nanosec = k
             publisher.publish(msg)
-            if self.wait_quietly(lambda: any(s[0] == 0 for s in stamps()), 0.1):
+            if self.poll(lambda: any(s[0] == 0 for s in stamps()), 0.1, 0.01):
                 break
         first = min(s[1] for s in stamps() if s[0] == 0)
         self.wait_for(lambda: (0, k) in stamps(), timeout, 'the last handshake sample')
         answered = {s[1] for s in stamps() if s[0] == 0}
         assert answered == set(range(first, k + 1)), (first, k, sorted(answered))
         return k - first + 1
-
-    def wait_quietly(self, predicate, timeout):
-        """Whether ``predicate()`` became true within ``timeout`` s (no failure)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            time.sleep(0.01)
-        return False
 
     def call(self, client, request, timeout=120.0):
         if not client.wait_for_service(timeout_sec=20.0):
