@@ -18,9 +18,9 @@ from ..certify.interval import IntervalArray as IA
 from ..certify.interval import round_down, round_up
 from ..model.parameters import ParameterSpace, UncertainParameter
 from ..model.robot import RobotModel, UncertaintyModel
+from .branch_and_bound import BranchAndBound, Budget, VerificationResult
 from .objectives import Objective, objective_gradient, objective_value, objectives_for
 from .paving import WorkItems
-from .verify import BranchAndBound, Budget, VerificationResult
 
 __all__ = ["LengthBoxVerifier", "verify_length_box"]
 

@@ -19,8 +19,8 @@ from cdpr_accuracy.model.scenario import (
     parse_yaml,
     scenario_from_dict,
 )
-from cdpr_accuracy.uncertainty import paving, verify
-from cdpr_accuracy.uncertainty.paving import touching_pairs
+from cdpr_accuracy.uncertainty import branch_and_bound, paving, verify
+from cdpr_accuracy.uncertainty.boxes import touching_pairs
 from cdpr_accuracy.uncertainty.verify import Budget
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -128,7 +128,7 @@ def test_memory_budget_stops_step_2_with_the_reason(monkeypatch):
     250 MiB budget step 2 stops with that reason, open sides not certified."""
     sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
     count = itertools.count()
-    monkeypatch.setattr(verify, "resident_mib", lambda: 1000.0 + 100.0 * next(count))
+    monkeypatch.setattr(branch_and_bound, "resident_mib", lambda: 1000.0 + 100.0 * next(count))
     rep = analyze_scenario(sc, max_memory=250.0)
     assert rep.success and not rep.certified and rep.status == "not_certified"
     assert "MiB of memory (limit 250 MiB)" in rep.message

@@ -12,7 +12,7 @@ import pytest
 from cdpr_accuracy.analysis import analyze_scenario
 from cdpr_accuracy.model.scenario import load_scenario
 from cdpr_accuracy.uncertainty import paving
-from cdpr_accuracy.uncertainty.paving import split_by_effect, split_widest
+from cdpr_accuracy.uncertainty.boxes import split_by_effect, split_widest
 
 
 def test_split_by_effect_takes_the_dimensions_above_half_the_largest():
