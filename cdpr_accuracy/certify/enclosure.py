@@ -35,7 +35,7 @@ from .interval_residual import (
     slope_jacobian,
 )
 from .krawczyk import preconditioners
-from .parameter_boxes import cable_boxes, q_box, q_columns, q_to_p
+from .parameter_boxes import cable_boxes, q_box, q_columns, q_to_p, wrench_box
 from .slope_hessian import slope_hessian
 
 # the first remainder box holds this multiple of the float second-order estimate
@@ -272,7 +272,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     # G, its Jacobian and dG/dq at the centre (point boxes; q_c enters as a tiny E
     # interval; in slope coordinates G(v_c) = H(y') on the tiny box y' = (pose, Fx, Fx t))
     y_at_c = force_coordinates(IA(v_c), dof)
-    evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True)
+    evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True, wrench=wrench_box(space, IA(q_c)))
     h_c = rotate_rows(evc.h, tau, n)                               # P G at the centre
     ch = (precond @ h_c[..., None])[..., 0]
     jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)

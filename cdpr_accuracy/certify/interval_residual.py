@@ -242,12 +242,22 @@ class IntervalResidual:
         rb = (rot[:, None, :, :] * self.attachments[None, :, None, :]).sum(axis=-1)  # (B,n,3)
         return sp, coeffs, k, k2, rb
 
-    def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True) -> IntervalResidualEval:
+    def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True,
+                 wrench: IA | None = None) -> IntervalResidualEval:
         """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
-        parameter boxes ``l0``, ``e`` (B, n).
+        parameter boxes ``l0``, ``e`` (B, n); ``wrench`` (B, 6) boxes of the external
+        wrench (N, N m, world frame; default the robot's ``external_wrench``), which
+        enters the equilibrium rows additively (the Jacobians do not depend on it).
         """
         with np.errstate(all="ignore"):
-            return self._evaluate(y, l0, e, jacobian)
+            ev = self._evaluate(y, l0, e, jacobian)
+            w = self.robot.external_wrench
+            if wrench is None and not np.any(w):
+                return ev
+            wb = _pt(w) if wrench is None else wrench
+            wb = wb[..., PLANAR_EQ_ROWS] if self.robot.planar else wb
+            h = concatenate([ev.h[:, :2 * self.n], ev.h[:, 2 * self.n:] + wb], 1)
+            return IntervalResidualEval(h, ev.jac, ev.jac_l0, ev.jac_e, ev.jac_k)
 
     def _evaluate_compiled(self, y: IA, l0: IA, e: IA, jacobian: bool
                            ) -> IntervalResidualEval:

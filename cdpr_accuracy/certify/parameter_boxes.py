@@ -1,11 +1,13 @@
 """Parameter boxes in the coordinates q of the certificates (docs/method.md §5).
 
 The certificates work in ``q``: the compliance ``kappa = 1/E`` (1/Pa) for a modulus
-(the residual is linear in it) and the rest length ``L0`` (m) itself. A box
+(the residual is linear in it), the parameter itself for the others (rest length ``L0``
+in m, mass in kg, external force in N and moment in N m). A box
 ``[p_lo, p_hi]`` of parameters (Pa, m), rows (B, m) in ``ParameterSpace`` order,
 maps to the outward-rounded box of q (the upper end in q is the lower end in E);
 the centre of a box is its midpoint in q. Also the per-cable boxes of rest lengths
-and moduli of a q box, and the columns dH/dq of the residual's parameter Jacobian.
+and moduli of a q box, the boxes of its external wrench, and the columns dH/dq of the
+residual's parameter Jacobian.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 from ..model.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 
-__all__ = ["box_centres", "cable_boxes", "q_box", "q_columns", "q_to_p"]
+__all__ = ["box_centres", "cable_boxes", "q_box", "q_columns", "q_to_p", "wrench_box"]
 
 
 def q_box(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> IA:
@@ -41,25 +43,59 @@ def cable_boxes(space: ParameterSpace, q: IA) -> tuple[IA, IA]:
         if par.kind == "E":
             inv = 1.0 / q[:, j]
             e_lo[:, par.cable], e_hi[:, par.cable] = inv.lo, inv.hi
-        else:
+        elif par.kind == "L0":
             l0_lo[:, par.cable], l0_hi[:, par.cable] = q.lo[:, j], q.hi[:, j]
     assert l0_lo.shape[1] == n
     return IA(l0_lo, l0_hi), IA(e_lo, e_hi)
 
 
+def wrench_box(space: ParameterSpace, q: IA) -> IA | None:
+    """Outward-rounded boxes (B, 6) of the external wrench (N, N m, world frame) over
+    the boxes ``q`` (B, m); None without load parameters (the robot's own wrench).
+    """
+    if not space.has_load:
+        return None
+    robot = space.robot
+    batch = q.shape[0]
+    w = np.tile(np.asarray(robot.external_wrench, float), (batch, 1))
+    lo, hi = w.copy(), w.copy()
+    # the force and moment components first: the mass adds to the vertical force
+    for j in space.load_indices:
+        par = space.parameters[j]
+        if par.kind != "mass":
+            lo[:, par.component], hi[:, par.component] = q.lo[:, j], q.hi[:, j]
+    for j in space.load_indices:
+        if space.parameters[j].kind == "mass":
+            dw = (q[:, j] - float(robot.mass)) * (-float(robot.gravity)) + IA(lo[:, 2], hi[:, 2])
+            lo[:, 2], hi[:, 2] = dw.lo, dw.hi
+    return IA(lo, hi)
+
+
 def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray | IA
               ) -> np.ndarray | IA:
     """dH/dq (..., N, m) from the per-cable columns dH/dL0 and dH/dkappa (..., N, n),
-    floats or intervals (the type of ``jac_l0``).
+    floats or intervals (the type of ``jac_l0``); the load parameters' columns are the
+    constant :meth:`~cdpr_accuracy.model.parameters.ParameterSpace.load_columns`
+    (exact floats).
     """
+    shape = jac_l0.shape[:-1]
+    load = np.broadcast_to(space.load_columns(), shape + (space.m,))
+
+    def column(x: np.ndarray, x_k: np.ndarray, j: int) -> np.ndarray:
+        p = space.parameters[j]
+        return (x_k[..., :, p.cable] if p.kind == "E" else x[..., :, p.cable]
+                if p.kind == "L0" else load[..., j])
+
+    if space.m == 0:
+        empty = np.zeros(shape + (0,))
+        return IA(empty, empty) if isinstance(jac_l0, IA) else empty
     if isinstance(jac_l0, IA):
-        lo = np.stack([(jac_k if p.kind == "E" else jac_l0).lo[..., :, p.cable]
-                       for p in space.parameters], axis=-1)
-        hi = np.stack([(jac_k if p.kind == "E" else jac_l0).hi[..., :, p.cable]
-                       for p in space.parameters], axis=-1)
+        assert isinstance(jac_k, IA)
+        lo = np.stack([column(jac_l0.lo, jac_k.lo, j) for j in range(space.m)], axis=-1)
+        hi = np.stack([column(jac_l0.hi, jac_k.hi, j) for j in range(space.m)], axis=-1)
         return IA(lo, hi)
-    return np.stack([(jac_k if p.kind == "E" else jac_l0)[..., :, p.cable]
-                     for p in space.parameters], axis=-1)
+    assert not isinstance(jac_k, IA)
+    return np.stack([column(jac_l0, jac_k, j) for j in range(space.m)], axis=-1)
 
 
 def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from ..model.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval_residual import IntervalResidual
 from .krawczyk import krawczyk_test, preconditioners
+from .parameter_boxes import wrench_box
 
 __all__ = ["PointProof", "prove_points"]
 
@@ -47,18 +48,21 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     ires = ires or IntervalResidual(space.robot)
     y = np.atleast_2d(np.asarray(y, float))
     l0_p, e_p = space.cable_parameters(p)
-    precond, good = preconditioners(res.evaluate(y, l0_p, e_p).jac)
+    precond, good = preconditioners(res.evaluate(y, l0_p, e_p).dh_dy())
     good &= np.all(np.isfinite(y), axis=1)
     ysafe = np.where(good[:, None], y, 0.0)
     r = radius * (1.0 + np.abs(ysafe))
     box = IA(ysafe - r, ysafe + r)
+    p = np.atleast_2d(np.asarray(p, float))
     if p_hi is None:
         l0_b, e_b = IA(l0_p), IA(e_p)
+        w_b = wrench_box(space, IA(p))
     else:
+        w_b = wrench_box(space, IA(np.minimum(p, p_hi), np.maximum(p, p_hi)))
         l0_h, e_h = space.cable_parameters(p_hi)
         l0_b = IA(np.minimum(l0_p, l0_h), np.maximum(l0_p, l0_h))
         e_b = IA(np.minimum(e_p, e_h), np.maximum(e_p, e_h))
-    kr = krawczyk_test(ires, box, ysafe, l0_b, e_b, precond)
+    kr = krawczyk_test(ires, box, ysafe, l0_b, e_b, precond, wrench=w_b)
     ok = good & kr.ok
     t = kr.image.intersect(box)
     t = IA(np.where(ok[:, None], t.lo, -np.inf), np.where(ok[:, None], t.hi, np.inf))

@@ -58,11 +58,12 @@ def cache_directories() -> set[str]:
 
 def supports(space: ParameterSpace) -> bool:
     """True when the kernels are enabled (:data:`ENABLED`) and model every parameter of
-    ``space`` (kinds E and L0 of a plain :class:`ParameterSpace`); otherwise callers use
-    the numpy reference.
+    ``space`` (kinds E and L0 of a plain :class:`ParameterSpace`, a robot without an
+    external wrench); otherwise callers use the numpy reference.
     """
     return (ENABLED and type(space) is ParameterSpace
-            and all(p.kind in _KINDS for p in space.parameters))
+            and all(p.kind in _KINDS for p in space.parameters)
+            and not np.any(space.robot.external_wrench))
 
 
 def geometry(robot: RobotModel, space: ParameterSpace) -> Geometry:

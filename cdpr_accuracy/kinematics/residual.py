@@ -5,10 +5,11 @@ forces on the cables at B, N). Equations (rows), in this order:
 
 - ``x(Fx_i, Fz_i; L0_i, E_i) - x_i(X) = 0`` for every cable (Irvine, horizontal),
 - ``z(Fx_i, Fz_i; L0_i, E_i) - z_i(X) = 0`` for every cable (Irvine, vertical),
-- the equilibrium of the platform under gravity: ``sum f_i + m g = 0`` and
-  ``sum (R b_i) x f_i = 0`` (moments about C), with ``f_i = -(Fx_i u_i + Fz_i e_z)``
-  the force of cable i on the platform and ``u_i`` the horizontal unit vector from
-  A_i towards B_i.
+- the equilibrium of the platform under gravity and the external wrench ``(F, M)``:
+  ``sum f_i + m g + F = 0`` and ``sum (R b_i) x f_i + M = 0`` (moments about C), with
+  ``f_i = -(Fx_i u_i + Fz_i e_z)`` the force of cable i on the platform and ``u_i`` the
+  horizontal unit vector from A_i towards B_i. ``(F, M)`` is the robot's
+  ``external_wrench`` unless an evaluation gives its own (the load parameters).
 
 Everything is evaluated on a batch: arrays have a leading batch axis of size B,
 so the walk over status codes can solve many codes with one call. The planar
@@ -165,13 +166,27 @@ class Residual:
 
     # -- evaluation ------------------------------------------------------------------
     def evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
-                 jacobian: bool = True, parameter_jacobian: bool = False) -> ResidualEval:
+                 jacobian: bool = True, parameter_jacobian: bool = False,
+                 wrench: np.ndarray | None = None) -> ResidualEval:
         """Evaluate H (and Jacobians) at unknowns ``y`` (B, N), rest lengths ``l0`` (B, n)
-        (m) and moduli ``young`` (B, n) (Pa).
+        (m) and moduli ``young`` (B, n) (Pa). ``wrench`` (B, 6) or (6,): the external
+        wrench (N, N m, world frame; default the robot's ``external_wrench``). H is affine
+        in it with constant coefficients (its Jacobians do not depend on it).
         """
         if self._geom is not None:
-            return self._evaluate_compiled(self._geom, y, l0, young, jacobian,
-                                           parameter_jacobian)
+            ev = self._evaluate_compiled(self._geom, y, l0, young, jacobian,
+                                         parameter_jacobian)
+        else:
+            ev = self._evaluate(y, l0, young, jacobian, parameter_jacobian)
+        w = self.robot.external_wrench if wrench is None else wrench
+        if wrench is not None or np.any(w):
+            rows = PLANAR_EQ_ROWS if self.robot.planar else slice(0, 6)
+            ev.h[:, 2 * self.n:] += np.asarray(w, float)[..., rows]
+        return ev
+
+    def _evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
+                  jacobian: bool, parameter_jacobian: bool) -> ResidualEval:
+        """:meth:`evaluate` with the numpy code, without the external wrench."""
         robot = self.robot
         n = self.n
         y = np.atleast_2d(np.asarray(y, dtype=float))

@@ -1,7 +1,11 @@
 """The uncertain parameters of a robot and the status codes (docs/method.md §5).
 
-:class:`ParameterSpace` is the box of uncertain moduli ``E_<cable>`` (Pa) and rest
-lengths ``L0_<cable>`` (m) around the nominal state. A *status code* is a sign vector
+:class:`ParameterSpace` is the box of uncertain moduli ``E_<cable>`` (Pa), rest lengths
+``L0_<cable>`` (m), platform mass ``mass`` (kg) and external force ``F<c>_ext`` (N) and
+moment ``M<c>_ext`` (N m, world frame) around the nominal state, in that (code) order.
+It maps parameter vectors to what the residual takes: rest lengths and moduli per cable
+(:meth:`ParameterSpace.cable_parameters`) and the external wrench
+(:meth:`ParameterSpace.wrench`). A *status code* is a sign vector
 ``S in {-1, +1}^m`` (+1: the parameter at its upper bound), stored as an integer whose
 bit j is set when ``S_j = +1``.
 """
@@ -12,20 +16,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.robot import RobotModel, UncertaintyModel
+from ..model.robot import WRENCH_NAMES, RobotModel, UncertaintyModel
 
-__all__ = ["UncertainParameter", "ParameterSpace"]
+__all__ = ["UncertainParameter", "ParameterSpace", "CABLE_KINDS", "LOAD_KINDS"]
+
+#: kinds of the parameters of one cable: modulus (Pa) and rest length (m)
+CABLE_KINDS = ("E", "L0")
+#: kinds of the parameters of the load: the platform's mass (kg), a component of the
+#: external force (N) or of the external moment (N m); the residual is affine in them
+LOAD_KINDS = ("mass", "F", "M")
 
 
 @dataclass(frozen=True)
 class UncertainParameter:
-    """One uncertain parameter: ``kind`` is ``"E"`` (Pa) or ``"L0"`` (m) of ``cable``."""
+    """One uncertain parameter: ``kind`` is ``"E"`` (Pa) or ``"L0"`` (m) of ``cable``, or
+    ``"mass"`` (kg), ``"F"`` (N) or ``"M"`` (N m) with ``component`` the index (0-5) of
+    the external wrench it moves (force x, y, z, moment x, y, z; 2 for the mass, whose
+    weight acts along -z); ``cable`` is -1 for the load kinds.
+    """
 
     name: str
     kind: str
     cable: int
     lower: float
     upper: float
+    component: int = -1
 
 
 class ParameterSpace:
@@ -53,7 +68,19 @@ class ParameterSpace:
             params.append(UncertainParameter(f"L0_{names[i]}", "L0", int(i),
                                              float(self.l0_nominal[i] - tol[i]),
                                              float(self.l0_nominal[i] + tol[i])))
+        if uncertainty.uncertain_mass:
+            assert uncertainty.mass_bounds is not None
+            lo, hi = (float(v) for v in uncertainty.mass_bounds)
+            params.append(UncertainParameter("mass", "mass", -1, lo, hi, 2))
+        for k in uncertainty.uncertain_wrench:
+            b = uncertainty.external_force if k < 3 else uncertainty.external_moment
+            assert b is not None
+            params.append(UncertainParameter(WRENCH_NAMES[k], "F" if k < 3 else "M", -1,
+                                             float(b[k % 3, 0]), float(b[k % 3, 1]), k))
         self.parameters = tuple(params)
+        #: indices of the load parameters (mass, force, moment)
+        self.load_indices = np.array([j for j, q in enumerate(params) if q.kind in LOAD_KINDS],
+                                     dtype=np.int64)
 
     @property
     def m(self) -> int:
@@ -62,7 +89,9 @@ class ParameterSpace:
 
     @property
     def names(self) -> list[str]:
-        """Parameter names, in code order (``E_<cable>`` first, then ``L0_<cable>``)."""
+        """Parameter names, in code order (``E_<cable>``, ``L0_<cable>``, ``mass``,
+        ``F<c>_ext``, ``M<c>_ext``).
+        """
         return [p.name for p in self.parameters]
 
     @property
@@ -95,11 +124,54 @@ class ParameterSpace:
         for j, par in enumerate(self.parameters):
             if par.kind == "E":
                 e[:, par.cable] = p[:, j]
-            else:
+            elif par.kind == "L0":
                 l0[:, par.cable] = p[:, j]
         return l0, e
 
+    @property
+    def has_load(self) -> bool:
+        """True when some parameter is a load parameter (mass, force, moment)."""
+        return bool(self.load_indices.size)
+
+    def wrench(self, p: np.ndarray) -> np.ndarray | None:
+        """External wrenches (B, 6) (N, N m; world frame, see
+        :attr:`~cdpr_accuracy.model.robot.RobotModel.external_wrench`) at parameter
+        vectors p (B, m), the change of the platform's weight from the robot's mass
+        included; None without load parameters (the robot's own wrench holds).
+        """
+        if not self.has_load:
+            return None
+        p = np.atleast_2d(np.asarray(p, dtype=float))
+        w = np.tile(np.asarray(self.robot.external_wrench, float), (p.shape[0], 1))
+        # the force and moment components first: the mass adds to the vertical force
+        for j in self.load_indices:
+            par = self.parameters[j]
+            if par.kind != "mass":
+                w[:, par.component] = p[:, j]
+        for j in self.load_indices:
+            if self.parameters[j].kind == "mass":
+                w[:, 2] -= (p[:, j] - self.robot.mass) * self.robot.gravity
+        return w
+
+    def load_columns(self) -> np.ndarray:
+        """dH/dp (N, m) of the load parameters (zero columns for the cable kinds): a
+        force or moment component enters its equilibrium row with 1, the mass the
+        vertical force row with ``-g`` (the residual is affine in them).
+        """
+        robot = self.robot
+        n, dof = robot.n_cables, robot.dof
+        rows = {0: 0, 2: 1, 4: 2} if robot.planar else {k: k for k in range(6)}
+        out = np.zeros((2 * n + dof, self.m))
+        for j in self.load_indices:
+            par = self.parameters[j]
+            out[2 * n + rows[par.component], j] = (-robot.gravity if par.kind == "mass"
+                                                    else 1.0)
+        return out
+
     def nominal_vector(self) -> np.ndarray:
         """Parameter vector (m,) of the nominal state."""
-        return np.array([self.e_nominal[p.cable] if p.kind == "E" else self.l0_nominal[p.cable]
-                         for p in self.parameters])
+        w = np.asarray(self.robot.external_wrench, float)
+        return np.array([self.e_nominal[p.cable] if p.kind == "E"
+                         else self.l0_nominal[p.cable] if p.kind == "L0"
+                         else self.robot.mass if p.kind == "mass"
+                         else w[p.component] for p in self.parameters])

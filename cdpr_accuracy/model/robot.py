@@ -23,10 +23,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 __all__ = ["CableSpec", "RobotModel", "UncertaintyModel", "PLANAR_DOF_NAMES",
-           "SPATIAL_DOF_NAMES"]
+           "SPATIAL_DOF_NAMES", "WRENCH_NAMES"]
 
 PLANAR_DOF_NAMES = ("x", "z", "theta")
 SPATIAL_DOF_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+#: parameter names of the components of the external wrench (world frame)
+WRENCH_NAMES = ("Fx_ext", "Fy_ext", "Fz_ext", "Mx_ext", "My_ext", "Mz_ext")
 
 
 def _frozen(a) -> np.ndarray:
@@ -76,6 +78,11 @@ class RobotModel:
     #: attachment points (None: exact). Used by the interval model only; the float
     #: model uses ``attachments`` (see :meth:`rotated_attachments`).
     attachment_radius: np.ndarray | None = field(default=None, repr=False)
+    #: (6,) the external wrench on the platform besides its weight: force (N, world
+    #: frame) applied at the platform frame's origin C, then moment (N m, world frame)
+    #: about C; for a planar robot only the x and z forces and the moment about y count
+    external_wrench: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)),
+                                        repr=False)
 
     @classmethod
     def build(cls, name: str, planar: bool, gravity: float, mass: float,
@@ -125,7 +132,15 @@ class RobotModel:
         cables = [CableSpec(c.name, c.anchor, c.attachment, c.diameter, c.linear_density,
                             float(ei)) for c, ei in zip(self.cables, e, strict=False)]
         out = RobotModel.build(self.name, self.planar, self.gravity, self.mass, cables)
-        return replace(out, attachment_radius=self.attachment_radius)
+        return replace(out, attachment_radius=self.attachment_radius,
+                       external_wrench=self.external_wrench)
+
+    def with_load(self, mass: float, external_wrench) -> RobotModel:
+        """Copy with another platform mass (kg) and external wrench (6,) (see
+        :attr:`external_wrench`).
+        """
+        w = np.asarray(external_wrench, dtype=float).reshape(6)
+        return replace(self, mass=float(mass), external_wrench=_frozen(w))
 
     def rotated_attachments(self, attachments: np.ndarray, radius: np.ndarray
                             ) -> RobotModel:
@@ -137,20 +152,30 @@ class RobotModel:
                             c.linear_density, c.young_modulus)
                   for c, b in zip(self.cables, np.asarray(attachments, dtype=float), strict=False)]
         out = RobotModel.build(self.name, self.planar, self.gravity, self.mass, cables)
-        return replace(out, attachment_radius=_frozen(radius))
+        return replace(out, attachment_radius=_frozen(radius),
+                       external_wrench=self.external_wrench)
 
 
 @dataclass(frozen=True)
 class UncertaintyModel:
-    """Uncertain parameters: per-cable modulus ranges (Pa) and rest-length tolerances (m).
+    """Uncertain parameters: per-cable modulus ranges (Pa) and rest-length tolerances (m),
+    and the range of the platform's mass (kg) and of the external force (N) and moment
+    (N m) (docs/method.md §5).
 
     ``young_modulus_bounds`` is an (n, 2) array ``[lo, hi]``; a cable with ``lo == hi``
     has a certain modulus. ``length_tolerance`` is (n,): the rest length of cable i
-    lies in ``[L0_i - tol_i, L0_i + tol_i]``.
+    lies in ``[L0_i - tol_i, L0_i + tol_i]``. ``mass_bounds`` (2,) ``[lo, hi]`` or None
+    (the robot's mass, certain). ``external_force`` and ``external_moment`` (3, 2)
+    ``[lo, hi]`` per world axis (x, y, z; a planar robot uses x, z of the force and y
+    of the moment) or None (no external wrench); a component with ``lo == hi`` is
+    certain.
     """
 
     young_modulus_bounds: np.ndarray
     length_tolerance: np.ndarray
+    mass_bounds: np.ndarray | None = None
+    external_force: np.ndarray | None = None
+    external_moment: np.ndarray | None = None
 
     @property
     def uncertain_moduli(self) -> np.ndarray:
@@ -163,13 +188,42 @@ class UncertaintyModel:
         """Indices of the cables with a positive rest-length tolerance."""
         return np.flatnonzero(self.length_tolerance > 0.0)
 
+    @property
+    def uncertain_mass(self) -> bool:
+        """True when the mass range is not a point."""
+        return self.mass_bounds is not None and bool(self.mass_bounds[1] > self.mass_bounds[0])
+
+    @property
+    def uncertain_wrench(self) -> list[int]:
+        """Components (0-5: force x, y, z, moment x, y, z, world frame) whose range is not
+        a point (a planar robot's are in its plane: force x, z and moment y).
+        """
+        out = []
+        for k, b in enumerate((self.external_force, self.external_moment)):
+            if b is not None:
+                out += [3 * k + c for c in range(3) if b[c, 1] > b[c, 0]]
+        return out
+
+    def nominal_wrench(self) -> np.ndarray:
+        """(6,) the midpoints of the external force and moment ranges (zeros if none)."""
+        w = np.zeros(6)
+        for k, b in enumerate((self.external_force, self.external_moment)):
+            if b is not None:
+                w[3 * k:3 * k + 3] = 0.5 * (b[:, 0] + b[:, 1])
+        return w
+
     def parameter_names(self, robot: RobotModel) -> list[str]:
-        """Names of the uncertain parameters in walk order: ``E_<cable>`` then ``L0_<cable>``."""
+        """Names of the uncertain parameters in code order: ``E_<cable>``, ``L0_<cable>``,
+        ``mass``, ``F<c>_ext``, ``M<c>_ext`` (c in x, y, z).
+        """
         names = robot.cable_names
         return ([f"E_{names[i]}" for i in self.uncertain_moduli]
-                + [f"L0_{names[i]}" for i in self.uncertain_lengths])
+                + [f"L0_{names[i]}" for i in self.uncertain_lengths]
+                + (["mass"] if self.uncertain_mass else [])
+                + [WRENCH_NAMES[k] for k in self.uncertain_wrench])
 
     @property
     def n_parameters(self) -> int:
-        """Number of uncertain parameters (moduli, then rest lengths)."""
-        return len(self.uncertain_moduli) + len(self.uncertain_lengths)
+        """Number of uncertain parameters."""
+        return (len(self.uncertain_moduli) + len(self.uncertain_lengths)
+                + int(self.uncertain_mass) + len(self.uncertain_wrench))

@@ -255,11 +255,45 @@ def _robot_from_dict(d: dict) -> RobotModel:
     return RobotModel.build(name, planar, gravity, mass, cables)
 
 
+#: uncertainty keys that are validated but not analysed yet (a nonzero value is refused)
+GEOMETRY_KEYS = ("anchor_tolerance", "attachment_tolerance", "center_of_mass_tolerance")
+
+
+def _ranges(v: Any, size: int, path: str) -> np.ndarray:
+    """``size`` ``[lo, hi]`` pairs (finite, lo <= hi) as a (size, 2) array."""
+    if not isinstance(v, (list, tuple)) or len(v) != size:
+        raise ScenarioError(f"{path}: must be a list of {size} [lo, hi] pairs, got {v!r}")
+    out = np.empty((size, 2))
+    for i, x in enumerate(v):
+        lo, hi = _vector(x, 2, f"{path}[{i}]")
+        if lo > hi:
+            raise ScenarioError(f"{path}[{i}]: lower bound {lo!r} > upper bound {hi!r}")
+        out[i] = lo, hi
+    return out
+
+
+def _tolerances(v: Any, n: int, dim: int, path: str) -> np.ndarray:
+    """Tolerances (m, >= 0): one number for every coordinate, or (``n > 0``) one list of
+    ``dim`` per cable, or (``n = 0``, a single point) one list of ``dim``.
+    """
+    if not isinstance(v, (list, tuple)):
+        return np.full((max(n, 1), dim), _number(v, path, nonneg=True))
+    if n == 0:
+        return np.array([[_number(x, f"{path}[{k}]", nonneg=True)
+                          for k, x in enumerate(_vector(v, dim, path))]])
+    if len(v) != n:
+        raise ScenarioError(f"{path}: per-cable list must have {n} entries, got {len(v)}")
+    return np.array([[_number(x, f"{path}[{i}][{k}]", nonneg=True)
+                      for k, x in enumerate(_vector(r, dim, f"{path}[{i}]"))]
+                     for i, r in enumerate(v)])
+
+
 def _uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel:
     n = robot.n_cables
     if d is None:
         d = {}
-    _check_keys(d, {"young_modulus", "length_tolerance"}, "uncertainty")
+    _check_keys(d, {"young_modulus", "length_tolerance", "mass", "external_force",
+                    "external_moment", *GEOMETRY_KEYS}, "uncertainty")
     d = dict(d)
     e_raw = d.get("young_modulus")
     if e_raw is None:
@@ -268,7 +302,40 @@ def _uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyMode
         bounds = _per_cable(e_raw, n, "uncertainty.young_modulus", pair=True)
     tol = _per_cable(d.get("length_tolerance", 0.0), n, "uncertainty.length_tolerance",
                      pair=False)
-    return UncertaintyModel(np.array(bounds, dtype=float), np.array(tol, dtype=float))
+    dim = 2 if robot.planar else 3
+    for key in GEOMETRY_KEYS:
+        if key in d:
+            path = f"uncertainty.{key}"
+            t = _tolerances(d[key], 0 if key == "center_of_mass_tolerance" else n, dim, path)
+            if np.any(t > 0):
+                raise ScenarioError(f"{path}: tolerances of the geometry (anchors, "
+                                    "attachments, centre of mass) are not analysed yet; "
+                                    "give 0 or leave the key out (E, L0, mass and the "
+                                    "external force and moment can be uncertain)")
+    mass = None
+    if "mass" in d:
+        lo, hi = _vector(d["mass"], 2, "uncertainty.mass")
+        if lo <= 0:
+            raise ScenarioError(f"uncertainty.mass: lower bound must be positive, got {lo!r}")
+        if lo > hi:
+            raise ScenarioError(f"uncertainty.mass: lower bound {lo!r} > upper bound {hi!r}")
+        if not lo <= robot.mass <= hi:
+            raise ScenarioError(f"uncertainty.mass: the range [{lo!r}, {hi!r}] kg must hold "
+                                f"the platform's mass robot.platform.mass = {robot.mass!r} "
+                                "kg (the nominal state)")
+        mass = np.array([lo, hi])
+    force = moment = None
+    if "external_force" in d:
+        r = _ranges(d["external_force"], dim, "uncertainty.external_force")
+        force = np.zeros((3, 2))
+        force[[0, 2] if robot.planar else [0, 1, 2]] = r
+    if "external_moment" in d:
+        r = _ranges(d["external_moment"], 1 if robot.planar else 3,
+                    "uncertainty.external_moment")
+        moment = np.zeros((3, 2))
+        moment[[1] if robot.planar else [0, 1, 2]] = r
+    return UncertaintyModel(np.array(bounds, dtype=float), np.array(tol, dtype=float),
+                            mass, force, moment)
 
 
 def _nominal_from_dict(d: dict, robot: RobotModel) -> NominalSpec:
@@ -353,8 +420,14 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     certify = an.get("certify", defaults.CERTIFY)
     if not isinstance(certify, bool):
         raise ScenarioError(f"analysis.certify: must be true or false, got {certify!r}")
-    # the nominal robot uses the upper modulus bounds
+    # the nominal robot uses the upper modulus bounds, the midpoints of the external
+    # force and moment ranges
     robot = robot.replace_moduli(unc.young_modulus_bounds[:, 1])
+    robot = robot.with_load(robot.mass, unc.nominal_wrench())
+    if nominal.lengths_box is not None and (unc.uncertain_mass or unc.uncertain_wrench):
+        raise ScenarioError("nominal.lengths_box: not available with an uncertain mass or "
+                            "external wrench yet (give nominal.lengths or "
+                            "nominal.inverse_kinematics)")
     max_time = _number(an.get("max_time", defaults.MAX_TIME), "analysis.max_time", positive=True)
     max_boxes = an.get("max_boxes", defaults.MAX_BOXES)
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:

@@ -264,7 +264,7 @@ def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarra
         pb = np.where((s_new >= 1.0)[:, None], p_to[act], p_from[act] + s_new[:, None] * dp[act])
         # Euler predictor along the tangent
         l0a, ea = space.cable_parameters(pa)
-        ev = res.evaluate(y[act], l0a, ea, parameter_jacobian=True)
+        ev = res.evaluate(y[act], l0a, ea, parameter_jacobian=True, wrench=space.wrench(pa))
         jp = _parameter_jacobian(ev, space)                       # (b, N, m)
         rhs = -np.einsum("bnm,bm->bn", jp, pb - pa)
         try:
@@ -386,11 +386,17 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
 
 
 def _parameter_jacobian(ev, space: ParameterSpace) -> np.ndarray:
-    """dH/dp (B, N, m) from the per-cable parameter Jacobians."""
+    """dH/dp (B, N, m) from the per-cable parameter Jacobians and the constant columns
+    of the load parameters.
+    """
+    load = space.load_columns()
     cols = []
-    for par in space.parameters:
-        src = ev.jac_e if par.kind == "E" else ev.jac_l0
-        cols.append(src[:, :, par.cable])
+    for j, par in enumerate(space.parameters):
+        if par.kind in ("E", "L0"):
+            src = ev.jac_e if par.kind == "E" else ev.jac_l0
+            cols.append(src[:, :, par.cable])
+        else:
+            cols.append(np.broadcast_to(load[:, j], ev.h.shape))
     if not cols:
         return np.zeros(ev.h.shape + (0,))
     return np.stack(cols, axis=-1)

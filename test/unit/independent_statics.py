@@ -7,7 +7,9 @@ or the library's solvers but the data of the robot (see test_spatial_validation.
   square roots), written here again;
 - the platform equilibrium is the stationarity of the total potential energy (virtual
   work), its gradient by complex-step differentiation of a hand-written Rodrigues
-  rotation;
+  rotation; an external force at the platform's origin and an external moment do the
+  virtual work ``F . dC + M . dtheta``, with the virtual rotation ``[dtheta]x = dR R^T``
+  of each rotation-vector component again by complex step;
 - the equations are solved with ``scipy.optimize.root`` (hybr; where it stalls, a plain
   Newton iteration with central differences, written here); :func:`solve_branch` follows
   the branch from a nominal solution to other parameters in a few straight steps
@@ -58,8 +60,16 @@ class Independent:
         self.b = np.array(robot.attachments, dtype=float)
         self.ea = np.array([c.young_modulus * np.pi * c.diameter ** 2 / 4 for c in robot.cables])
         self.w = np.array([c.linear_density * robot.gravity for c in robot.cables])
+        self.g = robot.gravity
+        self.mass = robot.mass
         self.mg = robot.mass * robot.gravity
+        self.force = np.array(robot.external_wrench[:3], dtype=float)
+        self.moment = np.array(robot.external_wrench[3:], dtype=float)
         self.n = len(self.a)
+
+    def load(self):
+        """The load (mass kg, force (3,) N, moment (3,) N m) of the robot."""
+        return self.mass, self.force, self.moment
 
     def plane_coordinates(self, pose):
         """(x_i, z_i) of every B_i in its cable plane (complex-safe)."""
@@ -68,22 +78,34 @@ class Independent:
         d = bw - self.a
         return np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), d[:, 2]
 
-    def virtual_work(self, pose, fx, fz):
-        """grad_X of m g z_C + sum(Fx x_i(X) + Fz z_i(X)) at fixed forces (complex step)."""
+    def virtual_work(self, pose, fx, fz, load=None):
+        """grad_X of m g z_C + sum(Fx x_i(X) + Fz z_i(X)) at fixed forces (complex step),
+        minus the generalized forces of the external force F (at C) and moment M:
+        ``F . dC/dX + M . dtheta/dX``.
+        """
+        mass, force, moment = self.load() if load is None else load
         h = 1e-30
         g = np.empty(6)
+        rot = rodrigues(pose[3:6].astype(float))
         for k in range(6):
             p = pose.astype(complex)
             p[k] += 1j * h
             xi, zi = self.plane_coordinates(p)
-            phi = self.mg * p[2] + np.sum(fx * xi + fz * zi)
+            phi = mass * self.g * p[2] + np.sum(fx * xi + fz * zi)
             g[k] = phi.imag / h
+            if k < 3:
+                g[k] -= force[k]
+            else:
+                dr = rodrigues(p[3:6]).imag / h @ rot.T          # [dtheta_k]x
+                dtheta = np.array([dr[2, 1], dr[0, 2], dr[1, 0]])
+                g[k] -= moment @ dtheta
         return g
 
-    def equations(self, pose, fx, fz, l0, ea):
+    def equations(self, pose, fx, fz, l0, ea, load=None):
         xi, zi = self.plane_coordinates(pose)
         xc, zc = irvine(fx, fz, l0, ea, self.w)
-        return np.concatenate([xc - xi, zc - zi, self.virtual_work(pose, fx, fz) / self.mg])
+        return np.concatenate([xc - xi, zc - zi,
+                               self.virtual_work(pose, fx, fz, load) / self.mg])
 
     def dk(self, l0, ea, pose0, fx0, fz0):
         n = self.n
@@ -175,22 +197,27 @@ def embed_planar(p):
 
 
 def solve_branch(ind: Independent, pose0, fx0, fz0, l0_0, ea_0, l0, ea, steps: int = 4,
-                 tol: float = 1e-10):
+                 tol: float = 1e-10, load0=None, load=None):
     """The solution of the branch through ``(pose0, fx0, fz0)`` (spatial pose, forces at
-    B, N) at rest lengths ``l0_0`` (m) and stiffnesses ``ea_0`` (N), followed in
-    ``steps`` straight steps to ``l0``, ``ea``: (pose, fx, fz), or None when a step does
-    not converge to ``tol`` (scaled residual) or jumps (the pose moves by more than
-    5 cm or 0.1 rad in one step: another branch).
+    B, N) at rest lengths ``l0_0`` (m), stiffnesses ``ea_0`` (N) and load ``load0``
+    (mass, force, moment; default the robot's), followed in ``steps`` straight steps to
+    ``l0``, ``ea``, ``load``: (pose, fx, fz), or None when a step does not converge to
+    ``tol`` (scaled residual) or jumps (the pose moves by more than 5 cm or 0.1 rad in
+    one step: another branch).
     """
     n = ind.n
     u = np.concatenate([pose0, fx0, fz0]).astype(float)
+    load0 = ind.load() if load0 is None else load0
+    load = load0 if load is None else load
     for k in range(1, steps + 1):
         t = k / steps
         l0_t = l0_0 + t * (np.asarray(l0) - l0_0)
         ea_t = ea_0 + t * (np.asarray(ea) - ea_0)
+        load_t = tuple(np.asarray(a, float) + t * (np.asarray(b, float) - np.asarray(a, float))
+                       for a, b in zip(load0, load, strict=True))
 
-        def fun(v, l0_t=l0_t, ea_t=ea_t):
-            return ind.equations(v[:6], v[6:6 + n], v[6 + n:], l0_t, ea_t)
+        def fun(v, l0_t=l0_t, ea_t=ea_t, load_t=load_t):
+            return ind.equations(v[:6], v[6:6 + n], v[6 + n:], l0_t, ea_t, load_t)
 
         sol = root(fun, u, method="hybr", options={"xtol": 1e-14})
         x = sol.x
@@ -231,12 +258,28 @@ def sample_points(lower, upper, count: int, rng, vertices: bool = False) -> np.n
     return lower + (upper - lower) * u
 
 
+#: the load parameters' names and their component of (force, moment)
+LOAD_NAMES = {f"{q}{c}_ext": (0 if q == "F" else 1, k)
+              for q in "FM" for k, c in enumerate("xyz")}
+
+
 def box_of(robot: RobotModel, unc, rep) -> tuple[np.ndarray, np.ndarray]:
     """The parameter box (lower, upper) of a report, from its parameter names
-    (``E_<cable>`` in Pa, ``L0_<cable>`` in m) and the uncertainty model."""
+    (``E_<cable>`` in Pa, ``L0_<cable>`` in m, ``mass`` in kg, ``F<c>_ext`` in N,
+    ``M<c>_ext`` in N m) and the uncertainty model."""
     l0_n = np.asarray(rep.lengths, float)
     lower, upper = [], []
     for name in rep.parameter_names:
+        if name == "mass":
+            lower.append(unc.mass_bounds[0])
+            upper.append(unc.mass_bounds[1])
+            continue
+        if name in LOAD_NAMES:
+            which, k = LOAD_NAMES[name]
+            b = (unc.external_force, unc.external_moment)[which]
+            lower.append(b[k][0])
+            upper.append(b[k][1])
+            continue
         kind, cable = name.split("_", 1)
         i = robot.cable_names.index(cable)
         if kind == "E":
@@ -255,7 +298,8 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
     the robot's nominal moduli), none by the library's solvers, in ``steps`` steps of
     :func:`solve_branch` (more where the platform turns by tenths of a radian)."""
     spatial = RobotModel.build("independent", False, robot.gravity, robot.mass,
-                               list(robot.cables))
+                               list(robot.cables)).with_load(robot.mass,
+                                                             robot.external_wrench)
     ind = Independent(spatial)
     n = robot.n_cables
     pose_n = np.asarray(rep.nominal_pose, float)
@@ -265,11 +309,19 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
     errs, tau_a, tau_b = [], [], []
     for p in np.atleast_2d(ps):
         l0, e = l0_n.copy(), e_n.copy()
+        mass, force, moment = ind.mass, ind.force.copy(), ind.moment.copy()
         for name, v in zip(rep.parameter_names, p, strict=True):
-            kind, cable = name.split("_", 1)
-            (e if kind == "E" else l0)[robot.cable_names.index(cable)] = v
+            if name == "mass":
+                mass = v
+            elif name in LOAD_NAMES:
+                which, k = LOAD_NAMES[name]
+                (force, moment)[which][k] = v
+            else:
+                kind, cable = name.split("_", 1)
+                (e if kind == "E" else l0)[robot.cable_names.index(cable)] = v
         got = solve_branch(ind, pose0, np.asarray(rep.nominal_fx), np.asarray(rep.nominal_fz),
-                           l0_n, ea_of(robot, e_n), l0, ea_of(robot, e), steps=steps)
+                           l0_n, ea_of(robot, e_n), l0, ea_of(robot, e), steps=steps,
+                           load=(mass, force, moment))
         assert got is not None, p
         pose, fx, fz = got
         if robot.planar:
