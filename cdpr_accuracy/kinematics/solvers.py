@@ -70,7 +70,8 @@ def straight_line_forces(robot: RobotModel, pose: np.ndarray,
                          min_tension: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Initial guess of (Fx, Fz) at ``pose`` from straight cables.
 
-    The tensions t solve ``min ||t||^2`` subject to the platform equilibrium (in the
+    The tensions t solve ``min ||t||^2`` subject to the platform equilibrium under its
+    weight and the robot's external wrench (in the
     least-squares sense when it has no exact solution) and ``t >= t_min``, with
     ``t_min`` the larger of ``min_tension`` (N) and twice the cable's weight, so
     that the guess does not describe wildly sagging cables.
@@ -83,7 +84,10 @@ def straight_line_forces(robot: RobotModel, pose: np.ndarray,
     d = delta / length[:, None]                       # unit vector A -> B
     rb = b - res.spatial_pose(np.asarray(pose, float)[None])[0, 0:3]
     wrench = np.concatenate([-d.T, np.cross(rb, -d).T], axis=0)   # per unit tension
-    g = np.array([0, 0, robot.mass * robot.gravity, 0, 0, 0], dtype=float)
+    # the cables carry the weight and the external wrench: sum f_i = m g e_z - F and
+    # sum (R b_i) x f_i = -M
+    g = (np.array([0, 0, robot.mass * robot.gravity, 0, 0, 0], dtype=float)
+         - np.asarray(robot.external_wrench, float))
     if robot.planar:
         wrench, g = wrench[[0, 2, 4]], g[[0, 2, 4]]
     t_min = np.maximum(min_tension, 2.0 * robot.weights * length)
@@ -330,4 +334,5 @@ def scaled_robot(robot: RobotModel, lam: float) -> RobotModel:
         return robot
     cables = [CableSpec(c.name, c.anchor, c.attachment, c.diameter, c.linear_density * lam,
                         c.young_modulus / lam if lam > 0 else np.inf) for c in robot.cables]
-    return RobotModel.build(robot.name, robot.planar, robot.gravity, robot.mass, cables)
+    out = RobotModel.build(robot.name, robot.planar, robot.gravity, robot.mass, cables)
+    return out.with_load(robot.mass, robot.external_wrench)
