@@ -6,6 +6,7 @@ the problem in an :class:`InputError`, and a valid input comes back as model val
   ``sensor_msgs/JointState`` (the second ignores joints that are not cables);
 - :func:`scenario_from_robot_parameters`: a validated scenario from a
   ``cdpr_accuracy_msgs/RobotParameters`` (any object with its attributes);
+- the load and geometry fields of both (:func:`load_uncertainty`);
 - ``AnalyzePose`` requests: :func:`uncertainty_override`, :func:`target_pose` (m, rad,
   world frame, z up), :func:`certify_choice`, :func:`finite_number`;
 - :func:`workspace_grid`: the grid of an ``AnalyzeWorkspace`` goal.
@@ -23,12 +24,13 @@ from typing import Any
 import numpy as np
 
 from ..model.robot import RobotModel, UncertaintyModel
-from ..model.scenario import Scenario, ScenarioError, scenario_from_dict
+from ..model.scenario import Scenario, ScenarioError, scenario_from_dict, uncertainty_from_dict
 from ..workspace.grid import GridError, WorkspaceGrid
 
 __all__ = ["InputError", "lengths_from_joint_state", "cable_lengths_from_joint_state",
            "scenario_from_robot_parameters",
-           "uncertainty_override", "target_pose", "CERTIFY_DEFAULT", "CERTIFY_YES",
+           "uncertainty_override", "load_uncertainty", "scenario_error", "LOAD_FIELDS",
+           "target_pose", "CERTIFY_DEFAULT", "CERTIFY_YES",
            "CERTIFY_NO", "certify_choice", "finite_number", "workspace_grid"]
 
 # the `certify` constants of AnalyzePose.srv and of the AnalyzeWorkspace.action goal
@@ -111,14 +113,80 @@ def _per_cable(values: Sequence[float], n: int, what: str) -> list[float] | None
     return v
 
 
+#: the uncertainty keys of a scenario and the message fields that carry them
+LOAD_FIELDS = {"uncertainty.mass": "mass_range",
+               "uncertainty.external_force": "external_force_lower/upper",
+               "uncertainty.external_moment": "external_moment_lower/upper",
+               "uncertainty.anchor_tolerance": "anchor_tolerances",
+               "uncertainty.attachment_tolerance": "attachment_tolerances",
+               "uncertainty.center_of_mass_tolerance": "center_of_mass_tolerance"}
+
+
+def load_uncertainty(msg: Any, planar: bool, n: int) -> dict[str, Any]:
+    """The ``uncertainty`` keys of the load and geometry fields of a ``RobotParameters``
+    message or an ``AnalyzePose`` request (any object with those attributes; a missing
+    or empty field means certain): ``mass_range`` [lo, hi] (kg); the
+    ``external_force_lower/upper`` (N) and ``external_moment_lower/upper`` (N m) world
+    components (planar: force x, z and the moment about y; spatial: x, y, z);
+    ``anchor_tolerances``, ``attachment_tolerances`` (m, one value or 2 (planar) / 3
+    (spatial) per cable, flattened) and ``center_of_mass_tolerance`` (one value or one
+    per coordinate). Sizes are checked here (:class:`InputError` naming the field); the
+    values by the scenario parser (:func:`scenario_error`).
+    """
+    dim = 2 if planar else 3
+
+    def field(name: str) -> list[float]:
+        return [float(v) for v in getattr(msg, name, [])]
+
+    out: dict[str, Any] = {}
+    mass = field("mass_range")
+    if mass:
+        if len(mass) != 2:
+            raise InputError(f"mass_range: need 0 or 2 values [lower, upper] (kg), got "
+                             f"{len(mass)}")
+        out["mass"] = mass
+    for key, size in (("external_force", dim), ("external_moment", 1 if planar else 3)):
+        lo, hi = field(f"{key}_lower"), field(f"{key}_upper")
+        if len(lo) != len(hi) or len(lo) not in (0, size):
+            raise InputError(f"{key}_lower/upper: need 0 or {size} values each, got "
+                             f"{len(lo)} and {len(hi)}")
+        if lo:
+            out[key] = [[a, b] for a, b in zip(lo, hi, strict=True)]
+    for key, fname, per in (("anchor_tolerance", "anchor_tolerances", n),
+                            ("attachment_tolerance", "attachment_tolerances", n),
+                            ("center_of_mass_tolerance", "center_of_mass_tolerance", 1)):
+        v = field(fname)
+        if len(v) == 1:
+            out[key] = v[0]
+        elif len(v) == dim * per:
+            rows = [v[dim * i:dim * (i + 1)] for i in range(per)]
+            out[key] = rows[0] if per == 1 else rows
+        elif v:
+            raise InputError(f"{fname}: need 0, 1 or {dim * per} values ({dim} per "
+                             f"{'cable' if per > 1 else 'coordinate set'}), got {len(v)}")
+    return out
+
+
+def scenario_error(exc: ScenarioError) -> str:
+    """The text of a scenario error, with the message field names instead of the
+    scenario keys of :data:`LOAD_FIELDS`.
+    """
+    text = str(exc).replace("robot.platform.mass", "platform_mass")
+    for key, fname in LOAD_FIELDS.items():
+        text = text.replace(key, fname)
+    return text
+
+
 def uncertainty_override(robot: RobotModel, young_lower: Sequence[float],
-                         young_upper: Sequence[float], tolerances: Sequence[float]
-                         ) -> tuple[RobotModel, UncertaintyModel]:
+                         young_upper: Sequence[float], tolerances: Sequence[float],
+                         load: Any = None) -> tuple[RobotModel, UncertaintyModel]:
     """The uncertainty model of an ``AnalyzePose`` request with ``override_uncertainty``:
     each array empty (moduli certain at the robot's nominal values; no length
     tolerance), one value for all cables, or one per cable (moduli in Pa, tolerances in
-    m). The nominal moduli become the upper bounds (the convention of the scenario
-    files). Raises :class:`InputError`.
+    m); ``load`` the request itself for the load and geometry fields
+    (:func:`load_uncertainty`; None: certain). The nominal moduli become the upper
+    bounds, the nominal external wrench the midpoints of its ranges (the conventions of
+    the scenario files). Raises :class:`InputError`.
     """
     n = robot.n_cables
     lo = _per_cable(young_lower, n, "young_modulus_lower")
@@ -137,8 +205,13 @@ def uncertainty_override(robot: RobotModel, young_lower: Sequence[float],
         if not (math.isfinite(t) and t >= 0):
             raise InputError(f"length tolerance of {robot.cable_names[i]!r} must be finite "
                              f"and >= 0, got {t!r} m")
-    unc = UncertaintyModel(np.array([lo, hi], dtype=float).T.copy(), np.array(tol, float))
-    return robot.replace_moduli(hi), unc
+    d = {"young_modulus": [[a, b] for a, b in zip(lo, hi, strict=True)],
+         "length_tolerance": tol, **load_uncertainty(load, robot.planar, n)}
+    try:
+        unc = uncertainty_from_dict(d, robot)
+    except ScenarioError as exc:
+        raise InputError(scenario_error(exc)) from None
+    return robot.replace_moduli(hi).with_load(robot.mass, unc.nominal_wrench()), unc
 
 
 def target_pose(values: Sequence[float], robot: RobotModel) -> np.ndarray:
@@ -198,13 +271,14 @@ def scenario_from_robot_parameters(msg: Any, base: Scenario) -> Scenario:
                    "gravity": float(msg.gravity), "platform": {"mass": float(msg.platform_mass)},
                    "cables": cables},
          "uncertainty": {"young_modulus": bounds,
-                         "length_tolerance": tol if tol is not None else 0.0},
+                         "length_tolerance": tol if tol is not None else 0.0,
+                         **load_uncertainty(msg, planar, n)},
          "nominal": nom,
          "analysis": _analysis_spec(base, alpha)}
     try:
         return scenario_from_dict(d, "RobotParameters message")
     except ScenarioError as exc:
-        raise InputError(f"RobotParameters: {exc}") from None
+        raise InputError(f"RobotParameters: {scenario_error(exc)}") from None
     except (ArithmeticError, ValueError, TypeError) as exc:
         # e.g. a diameter of 1e200 m: its area overflows while the model is built
         raise InputError(f"RobotParameters: values out of range "

@@ -20,7 +20,8 @@ from . import defaults
 from .robot import CableSpec, RobotModel, UncertaintyModel
 
 __all__ = ["ScenarioError", "Scenario", "NominalSpec", "Redundancy", "AnalysisSpec",
-           "load_scenario", "scenario_from_dict", "parse_yaml", "REDUNDANCY_KINDS"]
+           "load_scenario", "scenario_from_dict", "parse_yaml", "REDUNDANCY_KINDS",
+           "uncertainty_from_dict", "GEOMETRY_KEYS"]
 
 REDUNDANCY_KINDS = ("fixed_vertical_force", "fixed_lengths", "min_tension_norm")
 
@@ -288,7 +289,8 @@ def _tolerances(v: Any, n: int, dim: int, path: str) -> np.ndarray:
                      for i, r in enumerate(v)])
 
 
-def _uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel:
+def uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel:
+    """Parse and validate the ``uncertainty`` section of a scenario for ``robot``."""
     n = robot.n_cables
     if d is None:
         d = {}
@@ -410,7 +412,7 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
         raise ScenarioError(f"<root>: a scenario must be a mapping, got {type(d).__name__}")
     _check_keys(d, {"robot", "uncertainty", "nominal", "analysis"}, "")
     robot = _robot_from_dict(_get(d, "robot", ""))
-    unc = _uncertainty_from_dict(d.get("uncertainty"), robot)
+    unc = uncertainty_from_dict(d.get("uncertainty"), robot)
     nominal = _nominal_from_dict(_get(d, "nominal", ""), robot)
     an = d.get("analysis")
     an = {} if an is None else an

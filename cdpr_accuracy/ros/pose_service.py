@@ -109,7 +109,7 @@ def request_inputs(request: AnalyzePose.Request, cfg: NodeConfig) -> dict[str, A
     if request.override_uncertainty:
         kwargs['robot'], kwargs['uncertainty'] = mf.uncertainty_override(
             robot, request.young_modulus_lower, request.young_modulus_upper,
-            request.length_tolerances)
+            request.length_tolerances, load=request)
         robot = kwargs['robot']
     if len(request.lengths):
         names = list(request.cable_names) or list(robot.cable_names)

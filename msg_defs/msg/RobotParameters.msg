@@ -18,4 +18,12 @@ float64[] young_moduli         # nominal Young moduli (Pa)
 float64[] young_modulus_lower  # lower end of the Young modulus range (Pa)
 float64[] young_modulus_upper  # upper end of the Young modulus range (Pa)
 float64[] length_tolerances    # rest length uncertainty, +- (m)
+float64[] mass_range               # [lower, upper] platform mass with payload (kg), holding platform_mass; empty: certain
+float64[] external_force_lower     # external force at the platform's centre C (N, world frame): [x, z] planar, [x, y, z] spatial; empty: none
+float64[] external_force_upper     # upper ends, like external_force_lower (the nominal is the midpoint)
+float64[] external_moment_lower    # external moment (N m, world frame): [about y] planar, [x, y, z] spatial; empty: none
+float64[] external_moment_upper    # upper ends, like external_moment_lower (the nominal is the midpoint)
+float64[] anchor_tolerances        # +- (m) on the anchors A (world frame): empty (0), one value for every coordinate, or 2 (planar) / 3 (spatial) per cable, flattened
+float64[] attachment_tolerances    # +- (m) on the attachments B (platform frame), like anchor_tolerances
+float64[] center_of_mass_tolerance # +- (m) on the centre of mass (platform frame): empty (0), one value, or 2 (planar) / 3 (spatial)
 float64 alpha                  # accuracy of the certified bounds (m, rad)

@@ -295,7 +295,7 @@ def test_bad_input_fails_with_a_reason_and_the_node_keeps_answering(
     bad.header.stamp.sec = 2000
     nut.params_pub.publish(bad)
     msg = nut.wait_result((2000, 0))
-    assert msg.status == PoseErrorBounds.FAILED and 'platform.mass' in msg.message
+    assert msg.status == PoseErrorBounds.FAILED and 'platform_mass' in msg.message
     short = RobotParameters(name='short', planar=True, gravity=9.81, platform_mass=1.0,
                             cable_names=list(sc.robot.cable_names), anchors=[0.0] * 3,
                             attachments=[0.0] * 8, diameters=[0.006],
@@ -410,6 +410,57 @@ def test_robot_parameters_replace_the_description(start_node, probe, library):
     want = analyze(r, unc, lengths=lengths, alpha=1e-5, budget=budget)
     assert got.certified and list(got.upper) == want.upper
     assert got.upper[0] < rep.upper[0]
+
+
+def test_load_uncertainty_over_ros(start_node, probe, library):
+    """A description with an uncertain mass and external force, then an AnalyzePose
+    override with a moment: certified results equal the library's, and their
+    parameter_names list the load parameters."""
+    from cdpr_accuracy_msgs.msg import RobotParameters
+
+    from cdpr_accuracy.analysis import analyze
+    from cdpr_accuracy.messages import scenario_from_robot_parameters, uncertainty_override
+
+    sc, lengths, rep, budget = library
+    node, nut = started(start_node, probe)
+    r = sc.robot
+    fields = dict(
+        name='loaded', planar=True, gravity=9.81, platform_mass=1.0,
+        cable_names=list(r.cable_names),
+        anchors=[v for a in r.anchors for v in (a[0], a[2])],
+        attachments=[v for a in r.attachments for v in (a[0], a[2])],
+        diameters=[0.006], linear_densities=[0.2219], young_moduli=[5e6],
+        mass_range=[0.9, 1.1], external_force_lower=[-0.2, -0.5],
+        external_force_upper=[0.2, 0.0], alpha=0.0)
+    nut.params_pub.publish(RobotParameters(**fields))
+    node.wait_for_output("robot description replaced", 20.0)
+    nut.send(joint_state(r.cable_names, lengths, sec=21))
+    got = nut.wait_result((21, 0))
+    want_sc = scenario_from_robot_parameters(RobotParameters(**fields), sc)
+    want = analyze(want_sc.robot, want_sc.uncertainty, lengths=lengths, alpha=1e-5,
+                   budget=budget)
+    assert want.certified and got.certified
+    assert list(got.parameter_names) == ['mass', 'Fx_ext', 'Fz_ext']
+    assert list(got.upper) == want.upper and list(got.lower) == want.lower
+    # the service override: the moment uncertain too, the mass certain
+    req = analyze_request(lengths=list(lengths), override_uncertainty=True,
+                          external_force_lower=[-0.2, -0.5], external_force_upper=[0.2, 0.0],
+                          external_moment_lower=[-0.01], external_moment_upper=[0.01])
+    res = probe.call(nut.analyze, req)
+    assert res.success, res.message
+    assert list(res.bounds.parameter_names) == ['Fx_ext', 'Fz_ext', 'My_ext']
+    robot, unc = uncertainty_override(want_sc.robot, [], [], [], load=req)
+    lib = analyze(robot, unc, lengths=lengths, alpha=1e-5, budget=budget)
+    assert res.bounds.certified and list(res.bounds.upper) == lib.upper
+    # a bad load field: a precise failure, and the node keeps its description
+    bad = probe.call(nut.analyze, analyze_request(lengths=list(lengths),
+                                                  override_uncertainty=True,
+                                                  mass_range=[1.2, 1.1]))
+    assert not bad.success and 'mass_range: lower bound 1.2 > upper bound 1.1' in bad.message
+    nut.send(joint_state(r.cable_names, lengths, sec=22))
+    again = nut.wait_result((22, 0))
+    assert list(again.parameter_names) == ['mass', 'Fx_ext', 'Fz_ext']
+    assert 'Traceback' not in node.output()
 
 
 def test_service_does_not_block_samples_and_diagnostics(start_node, probe, library):

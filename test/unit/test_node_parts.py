@@ -152,7 +152,7 @@ def test_robot_parameters_rebuild_the_published_scenario(scenario):
 
 
 @pytest.mark.parametrize("over,text", [
-    ({"platform_mass": -1.0}, "platform.mass"),
+    ({"platform_mass": -1.0}, "platform_mass: must be a positive number"),
     ({"anchors": [0.0] * 7}, "anchors: need 2 values per cable"),
     ({"diameters": [0.006, 0.006]}, "need 0, 1 or 4 values"),
     ({"diameters": []}, "diameters: empty"),
@@ -180,6 +180,58 @@ def test_uncertainty_override_and_target_pose(scenario):
         mf.target_pose([0.0, 1.0], scenario.robot)
     with pytest.raises(mf.InputError, match="finite"):
         mf.target_pose([0.0, np.inf, 0.0], scenario.robot)
+
+
+def test_robot_parameters_carry_the_load_and_geometry_uncertainties(scenario):
+    new = mf.scenario_from_robot_parameters(robot_parameters(
+        mass_range=[0.9, 1.1], external_force_lower=[-1.0, -2.0],
+        external_force_upper=[1.0, 0.0], external_moment_lower=[-0.1],
+        external_moment_upper=[0.1], anchor_tolerances=[0.0], attachment_tolerances=[],
+        center_of_mass_tolerance=[0.0, 0.0]), scenario)
+    assert new.uncertainty.parameter_names(new.robot)[-4:] == ["mass", "Fx_ext", "Fz_ext",
+                                                               "My_ext"]
+    np.testing.assert_array_equal(new.robot.external_wrench, [0, 0, -1.0, 0, 0, 0])
+    np.testing.assert_array_equal(new.uncertainty.mass_bounds, [0.9, 1.1])
+
+
+@pytest.mark.parametrize("over,text", [
+    ({"mass_range": [0.9]}, "mass_range: need 0 or 2 values"),
+    ({"mass_range": [1.1, 1.2]}, "mass_range: the range [1.1, 1.2] kg must hold the "
+                                 "platform's mass platform_mass = 1.0 kg"),
+    ({"mass_range": [1.1, float("nan")]}, "mass_range[1]: must be finite"),
+    ({"external_force_lower": [0.0, 0.0], "external_force_upper": [1.0]},
+     "external_force_lower/upper: need 0 or 2 values each, got 2 and 1"),
+    ({"external_force_lower": [1.0, 0.0], "external_force_upper": [0.0, 0.0]},
+     "external_force_lower/upper[0]: lower bound 1.0 > upper bound 0.0"),
+    ({"external_moment_lower": [0.0, 0.0, 0.0], "external_moment_upper": [0.0, 0.0, 0.0]},
+     "external_moment_lower/upper: need 0 or 1 values each"),
+    ({"anchor_tolerances": [0.001, 0.0, 0.0]}, "anchor_tolerances: need 0, 1 or 8 values"),
+    ({"anchor_tolerances": [-0.001]}, "anchor_tolerances: must be >= 0"),
+    ({"attachment_tolerances": [0.001]}, "attachment_tolerances: tolerances of the geometry "
+                                         "(anchors, attachments, centre of mass) are not "
+                                         "analysed yet"),
+    ({"center_of_mass_tolerance": [0.0, 0.0, 0.0]}, "center_of_mass_tolerance: need 0, 1 or 2"),
+])
+def test_bad_load_fields_name_the_field(scenario, over, text):
+    with pytest.raises(mf.InputError) as exc:
+        mf.scenario_from_robot_parameters(robot_parameters(**over), scenario)
+    assert text in str(exc.value)
+    # the same fields of an AnalyzePose override
+    if "mass_range" in over or "external_force_lower" in over:
+        with pytest.raises(mf.InputError) as exc2:
+            mf.uncertainty_override(scenario.robot, [], [], [], load=SimpleNamespace(**over))
+        assert text in str(exc2.value)
+
+
+def test_an_override_with_a_load_moves_the_nominal_wrench(scenario):
+    req = SimpleNamespace(mass_range=[0.95, 1.05], external_force_lower=[0.0, -1.0],
+                          external_force_upper=[0.5, -1.0])
+    robot, unc = mf.uncertainty_override(scenario.robot, [], [], [], load=req)
+    assert unc.parameter_names(robot) == ["mass", "Fx_ext"]       # Fz is certain: -1 N
+    np.testing.assert_array_equal(robot.external_wrench, [0.25, 0, -1.0, 0, 0, 0])
+    # no load fields: the override makes the load certain, without an external wrench
+    robot, unc = mf.uncertainty_override(robot, [], [], [])
+    assert unc.parameter_names(robot) == [] and not np.any(robot.external_wrench)
 
 
 def test_cable_curves_join_a_and_b_and_sag(scenario):
