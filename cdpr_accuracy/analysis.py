@@ -162,6 +162,15 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         return base
     nominal_pose = nom.pose.copy()
     if not robot.planar and np.any(nom.pose[3:6] != 0.0):
+        turned = [key for key, tol in (("attachment", uncertainty.attachment_tolerance),
+                                       ("centre of mass", uncertainty.center_of_mass_tolerance))
+                  if tol is not None and np.any(np.asarray(tol) > 0)]
+        if turned:
+            base.message = (f"{' and '.join(turned)} tolerances (platform frame) need a "
+                            "nominal orientation equal to the identity so far; the nominal "
+                            f"rotation vector is {np.round(nom.pose[3:6], 6).tolist()} rad")
+            base.timings = timings
+            return base
         robot, nom = identity_nominal(robot, nom)
     space = ParameterSpace(robot, uncertainty, nom.lengths, robot.young_moduli)
 
@@ -181,8 +190,11 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         return base
     skipped = (certified_continuation is None and certify
                and space.m > CERTIFY_WALK_MAX_PARAMETERS)
+    # the interval model has no terms of the geometry parameters yet (docs/method.md
+    # §13): step 1 runs uncertified and step 2 reports every side not certified
+    geometry = [space.names[j] for j in space.geometry_indices]
     if certified_continuation is None:
-        certified_continuation = certify and not skipped
+        certified_continuation = certify and not skipped and not geometry
     certifier = None
     if certified_continuation:
         certifier = BranchCertifier(space)
@@ -217,7 +229,12 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     notes = []
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
-    if rep.success and certify:
+    if rep.success and certify and geometry:
+        rep.status = Status.NOT_CERTIFIED
+        notes.append("step 2: the geometry parameters (" + ", ".join(geometry[:6])
+                     + (", ..." if len(geometry) > 6 else "") + ") have no interval "
+                     "enclosure yet: the bounds are the step-1 candidates of the status codes")
+    elif rep.success and certify:
         t2 = time.perf_counter()
         notes += _verify(rep, space, nom, walk, alpha,
                          replace(budget or Budget(), since=t0))

@@ -246,6 +246,8 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     q_c = qb.mid()
     p_c = q_to_p(space, q_c)
     good = np.all(np.isfinite(y_c), axis=1)
+    # the interval model has no terms of the geometry parameters yet: no proof
+    good &= not space.has_geometry
     # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
     good &= np.all(y_c[:, dof:dof + n] > 0.0, axis=1)
     y_c = np.where(good[:, None], y_c, np.where(np.arange(size) < dof, 0.0, 1.0))

@@ -81,8 +81,11 @@ def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray 
     shape = jac_l0.shape[:-1]
     load = np.broadcast_to(space.load_columns(), shape + (space.m,))
 
-    def column(x: np.ndarray, x_k: np.ndarray, j: int) -> np.ndarray:
+    def column(x: np.ndarray, x_k: np.ndarray, j: int, bound: float) -> np.ndarray:
         p = space.parameters[j]
+        if p.kind in ("A", "B", "G"):
+            # no columns of the geometry parameters here yet: the whole line (floats NaN)
+            return np.full(shape, bound)
         return (x_k[..., :, p.cable] if p.kind == "E" else x[..., :, p.cable]
                 if p.kind == "L0" else load[..., j])
 
@@ -91,11 +94,13 @@ def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray 
         return IA(empty, empty) if isinstance(jac_l0, IA) else empty
     if isinstance(jac_l0, IA):
         assert isinstance(jac_k, IA)
-        lo = np.stack([column(jac_l0.lo, jac_k.lo, j) for j in range(space.m)], axis=-1)
-        hi = np.stack([column(jac_l0.hi, jac_k.hi, j) for j in range(space.m)], axis=-1)
+        lo = np.stack([column(jac_l0.lo, jac_k.lo, j, -np.inf) for j in range(space.m)],
+                      axis=-1)
+        hi = np.stack([column(jac_l0.hi, jac_k.hi, j, np.inf) for j in range(space.m)],
+                      axis=-1)
         return IA(lo, hi)
     assert not isinstance(jac_k, IA)
-    return np.stack([column(jac_l0, jac_k, j) for j in range(space.m)], axis=-1)
+    return np.stack([column(jac_l0, jac_k, j, np.nan) for j in range(space.m)], axis=-1)
 
 
 def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:

@@ -50,6 +50,8 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     l0_p, e_p = space.cable_parameters(p)
     precond, good = preconditioners(res.evaluate(y, l0_p, e_p).dh_dy())
     good &= np.all(np.isfinite(y), axis=1)
+    # the interval model has no terms of the geometry parameters yet: no proof
+    good &= not space.has_geometry
     ysafe = np.where(good[:, None], y, 0.0)
     r = radius * (1.0 + np.abs(ysafe))
     box = IA(ysafe - r, ysafe + r)

@@ -44,7 +44,7 @@ def newton_batch_reference(res: Residual, space: ParameterSpace, y: np.ndarray,
     compiled kernel; same arguments and results).
     """
     l0, e = space.cable_parameters(p)
-    w = space.wrench(p)
+    extra = space.residual_inputs(p)
     prev = np.full(len(y), np.inf)
     conv = np.zeros(len(y), dtype=bool)
     alive = np.ones(len(y), dtype=bool)
@@ -54,7 +54,7 @@ def newton_batch_reference(res: Residual, space: ParameterSpace, y: np.ndarray,
         if idx.size == 0:
             break
         its += 1
-        ev = res.evaluate(y[idx], l0[idx], e[idx], wrench=None if w is None else w[idx])
+        ev = res.evaluate(y[idx], l0[idx], e[idx], **{k: v[idx] for k, v in extra.items()})
         hnorm = np.max(np.abs(ev.h), axis=1)
         ok = np.isfinite(hnorm)
         alive[idx[~ok]] = False

@@ -103,6 +103,10 @@ class ResidualEval:
     ``h`` (B, N); ``jac`` (B, N, N) = dH/dy; ``jac_l0`` and ``jac_e`` (B, N, n) =
     dH/dL0 and dH/dE; ``cable`` the Irvine state (arrays (B, n)); ``horizontal``
     (B, n) the horizontal distance x_i(X) from A_i to B_i (m), ``vertical`` z_i(X).
+    With ``geometry_jacobian``: ``jac_a`` and ``jac_b`` (B, N, n, 3) = dH/dA_i (world
+    coordinates) and dH/db_i (platform-frame coordinates), ``jac_g`` (B, N, 3) =
+    dH/dg of the centre-of-mass offset (platform frame), ``jac_m`` (B, N) the moment of
+    that offset per kg of platform mass (the mass's column beyond its constant one).
     """
 
     h: np.ndarray
@@ -112,6 +116,10 @@ class ResidualEval:
     cable: CableState
     horizontal: np.ndarray
     vertical: np.ndarray
+    jac_a: np.ndarray | None = None
+    jac_b: np.ndarray | None = None
+    jac_g: np.ndarray | None = None
+    jac_m: np.ndarray | None = None
 
     def dh_dy(self) -> np.ndarray:
         """``jac``, which every evaluation with ``jacobian=True`` (the default) has."""
@@ -167,17 +175,30 @@ class Residual:
     # -- evaluation ------------------------------------------------------------------
     def evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
                  jacobian: bool = True, parameter_jacobian: bool = False,
-                 wrench: np.ndarray | None = None) -> ResidualEval:
+                 wrench: np.ndarray | None = None, anchors: np.ndarray | None = None,
+                 attachments: np.ndarray | None = None, com: np.ndarray | None = None,
+                 com_mass: np.ndarray | None = None,
+                 geometry_jacobian: bool = False) -> ResidualEval:
         """Evaluate H (and Jacobians) at unknowns ``y`` (B, N), rest lengths ``l0`` (B, n)
         (m) and moduli ``young`` (B, n) (Pa). ``wrench`` (B, 6) or (6,): the external
         wrench (N, N m, world frame; default the robot's ``external_wrench``). H is affine
         in it with constant coefficients (its Jacobians do not depend on it).
+        ``anchors`` and ``attachments`` (B, n, 3) (m; world and platform frame) replace
+        the robot's per row; ``com`` (B, 3) (m, platform frame) is the offset of the
+        centre of mass from the platform frame's origin (default 0: the weight acts at
+        the origin), ``com_mass`` (B,) (kg, default the robot's) the mass whose weight
+        acts there (its change from the robot's mass is a force in ``wrench``, so only
+        the moment of the offset uses it). ``geometry_jacobian`` adds dH/dA, dH/db,
+        dH/dg and the mass's moment column (with the Jacobians). Per-row geometry, a
+        centre-of-mass offset or the geometry Jacobian use the numpy code.
         """
-        if self._geom is not None:
+        per_row = anchors is not None or attachments is not None or com is not None
+        if self._geom is not None and not per_row and not geometry_jacobian:
             ev = self._evaluate_compiled(self._geom, y, l0, young, jacobian,
                                          parameter_jacobian)
         else:
-            ev = self._evaluate(y, l0, young, jacobian, parameter_jacobian)
+            ev = self._evaluate(y, l0, young, jacobian, parameter_jacobian, anchors,
+                                attachments, com, com_mass, geometry_jacobian)
         w = self.robot.external_wrench if wrench is None else wrench
         if wrench is not None or np.any(w):
             rows = PLANAR_EQ_ROWS if self.robot.planar else slice(0, 6)
@@ -185,7 +206,10 @@ class Residual:
         return ev
 
     def _evaluate(self, y: np.ndarray, l0: np.ndarray, young: np.ndarray,
-                  jacobian: bool, parameter_jacobian: bool) -> ResidualEval:
+                  jacobian: bool, parameter_jacobian: bool,
+                  anchors: np.ndarray | None = None, attachments: np.ndarray | None = None,
+                  com: np.ndarray | None = None, com_mass: np.ndarray | None = None,
+                  geometry_jacobian: bool = False) -> ResidualEval:
         """:meth:`evaluate` with the numpy code, without the external wrench."""
         robot = self.robot
         n = self.n
@@ -193,6 +217,10 @@ class Residual:
         batch = y.shape[0]
         l0 = np.broadcast_to(np.asarray(l0, dtype=float), (batch, n))
         young = np.broadcast_to(np.asarray(young, dtype=float), (batch, n))
+        a_pts = np.broadcast_to(robot.anchors if anchors is None
+                                else np.asarray(anchors, float), (batch, n, 3))
+        b_pts = np.broadcast_to(robot.attachments if attachments is None
+                                else np.asarray(attachments, float), (batch, n, 3))
         pose, fx, fz = self.split(y)
         sp = self.spatial_pose(pose)
         s1, s2, s3 = _rot_coeffs(sp[:, 3:6])
@@ -200,9 +228,9 @@ class Residual:
         kr2 = kr @ kr
         eye = np.eye(3)
         rot = eye + s1[:, None, None] * kr + s2[:, None, None] * kr2
-        rb = rot[:, None, :, :] @ robot.attachments[None, :, :, None]
+        rb = rot[:, None, :, :] @ b_pts[..., None]
         rb = rb[..., 0]                                                  # (B, n, 3)
-        delta = sp[:, None, 0:3] + rb - robot.anchors                    # B_i - A_i
+        delta = sp[:, None, 0:3] + rb - a_pts                            # B_i - A_i
         xh = np.hypot(delta[..., 0], delta[..., 1])                      # (B, n)
         with np.errstate(divide="ignore", invalid="ignore"):
             u = delta[..., 0:2] / xh[..., None]                          # (B, n, 2)
@@ -210,8 +238,18 @@ class Residual:
         cs = evaluate_cable(fx, fz, l0, young, robot.areas, robot.weights)
         # forces of the cables on the platform
         f = np.concatenate([-fx[..., None] * u, -fz[..., None]], axis=-1)  # (B, n, 3)
-        force = f.sum(axis=1) + np.array([0.0, 0.0, -robot.mass * robot.gravity])
+        weight = np.array([0.0, 0.0, -robot.mass * robot.gravity])
+        force = f.sum(axis=1) + weight
         moment = _cross(rb, f).sum(axis=1)
+        rg = None
+        w_com = np.broadcast_to(weight, (batch, 3))
+        if com is not None:                      # the weight acts at C + R g
+            rg = (rot @ np.broadcast_to(np.asarray(com, float), (batch, 3))[..., None])[..., 0]
+            if com_mass is not None:
+                w_com = np.zeros((batch, 3))
+                w_com[:, 2] = -np.broadcast_to(np.asarray(com_mass, float), (batch,)) \
+                    * robot.gravity
+            moment = moment + _cross(rg, w_com)
         eq6 = np.concatenate([force, moment], axis=-1)                   # (B, 6)
         eq = eq6[:, PLANAR_EQ_ROWS] if robot.planar else eq6
         h = np.concatenate([cs.x - xh, cs.z - zi, eq], axis=-1)
@@ -251,6 +289,12 @@ class Residual:
         d_rb = np.concatenate([np.zeros_like(d_rb_dr), d_rb_dr], -1)       # (B, n, 3, 6)
         dm_dpose = skew_rb @ df_dpose - _skew(f) @ d_rb
         jac[:, r0 + 3:r0 + 6, 0:6] = dm_dpose.sum(axis=1)
+        if rg is not None:
+            d_rg_dr = -_skew(rg) @ jl                                      # (B, 3, 3)
+            jac[:, r0 + 3:r0 + 6, 3:6] += -_skew(w_com) @ d_rg_dr
+        jac_geo = None
+        if geometry_jacobian:
+            jac_geo = self._geometry_columns(batch, u3, proj, fx, f, skew_rb, rot, rg, w_com)
         jac[:, r0 + 3:r0 + 6, 6:6 + n] = np.swapaxes(
             np.einsum("bikl,bil->bik", skew_rb, df_dfx), 1, 2)
         jac[:, r0 + 3:r0 + 6, 6 + n:6 + 2 * n] = np.swapaxes(
@@ -270,7 +314,45 @@ class Residual:
             jac_l0[:, n + idx, idx] = cs.dz_dl0
             jac_e[:, idx, idx] = cs.dx_de
             jac_e[:, n + idx, idx] = cs.dz_de
-        return ResidualEval(h, jac, jac_l0, jac_e, cs, xh, zi)
+        if jac_geo is None:
+            return ResidualEval(h, jac, jac_l0, jac_e, cs, xh, zi)
+        return ResidualEval(h, jac, jac_l0, jac_e, cs, xh, zi, *jac_geo)
+
+    def _geometry_columns(self, batch, u3, proj, fx, f, skew_rb, rot, rg, w_com):
+        """dH/dA_i, dH/db_i (B, N, n, 3), dH/dg (B, N, 3) and the moment of the offset
+        per kg of mass (B, N) in the robot's row layout.
+
+        Cable i depends on its anchor and attachment through ``delta_i = C + R b_i -
+        A_i``: with ``D_i = dH/d delta_i`` (its x and z rows, the force rows through
+        ``u_i``, the moment rows through ``(R b_i) x f_i``), ``dH/dA_i = -D_i`` and
+        ``dH/db_i = D_i R`` plus the moment's direct part ``-[f_i]x R``. The centre of
+        mass offset moves the weight's point of application: ``d((R g) x W)/dg =
+        -[W]x R``, and ``d((R g) x W)/dm = (R g) x (0, 0, -g)``.
+        """
+        n = self.n
+        rows6 = 2 * n + 6
+        d_delta = np.zeros((batch, rows6, n, 3))
+        idx = np.arange(n)
+        d_delta[:, idx, idx, :] = -u3                                       # x rows
+        d_delta[:, n + idx, idx, 2] = -1.0                                  # z rows
+        df = -fx[..., None, None] * proj                                    # (B, n, 3, 3)
+        d_delta[:, 2 * n:2 * n + 3] = df.transpose(0, 2, 1, 3)
+        dm = skew_rb @ df                                                   # (B, n, 3, 3)
+        d_delta[:, 2 * n + 3:] = dm.transpose(0, 2, 1, 3)
+        jac_a = -d_delta
+        jac_b = d_delta @ rot[:, None]                                      # (B, rows, n, 3)
+        direct = -_skew(f) @ rot[:, None]                                   # (B, n, 3, 3)
+        jac_b[:, 2 * n + 3:] += direct.transpose(0, 2, 1, 3)
+        jac_g = np.zeros((batch, rows6, 3))
+        jac_g[:, 2 * n + 3:] = -_skew(w_com) @ rot
+        jac_m = np.zeros((batch, rows6))
+        if rg is not None:
+            jac_m[:, 2 * n + 3:] = _cross(rg, np.array([0.0, 0.0, -self.robot.gravity]))
+        if self.robot.planar:
+            rows = np.concatenate([np.arange(2 * n), 2 * n + PLANAR_EQ_ROWS])
+            jac_a, jac_b, jac_g, jac_m = (jac_a[:, rows], jac_b[:, rows], jac_g[:, rows],
+                                          jac_m[:, rows])
+        return jac_a, jac_b, jac_g, jac_m
 
     def _evaluate_compiled(self, geom: tuple, y: np.ndarray, l0: np.ndarray,
                            young: np.ndarray, jacobian: bool,

@@ -1,10 +1,12 @@
 """The uncertain parameters of a robot and the status codes (docs/method.md §5).
 
 :class:`ParameterSpace` is the box of uncertain moduli ``E_<cable>`` (Pa), rest lengths
-``L0_<cable>`` (m), platform mass ``mass`` (kg) and external force ``F<c>_ext`` (N) and
-moment ``M<c>_ext`` (N m, world frame) around the nominal state, in that (code) order.
-It maps parameter vectors to what the residual takes: rest lengths and moduli per cable
-(:meth:`ParameterSpace.cable_parameters`) and the external wrench
+``L0_<cable>`` (m), anchor and attachment coordinates ``A<c>_<cable>``, ``B<c>_<cable>``
+(m), platform mass ``mass`` (kg), centre-of-mass offset ``G<c>`` (m) and external force
+``F<c>_ext`` (N) and moment ``M<c>_ext`` (N m, world frame) around the nominal state, in
+that (code) order. It maps parameter vectors to what the residual takes: rest lengths
+and moduli per cable (:meth:`ParameterSpace.cable_parameters`), the geometry
+(:meth:`ParameterSpace.geometry`) and the external wrench
 (:meth:`ParameterSpace.wrench`). A *status code* is a sign vector
 ``S in {-1, +1}^m`` (+1: the parameter at its upper bound), stored as an integer whose
 bit j is set when ``S_j = +1``.
@@ -13,18 +15,26 @@ bit j is set when ``S_j = +1``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..model.robot import WRENCH_NAMES, RobotModel, UncertaintyModel
 
-__all__ = ["UncertainParameter", "ParameterSpace", "CABLE_KINDS", "LOAD_KINDS"]
+__all__ = ["UncertainParameter", "ParameterSpace", "CABLE_KINDS", "LOAD_KINDS",
+           "GEOMETRY_KINDS"]
 
 #: kinds of the parameters of one cable: modulus (Pa) and rest length (m)
 CABLE_KINDS = ("E", "L0")
 #: kinds of the parameters of the load: the platform's mass (kg), a component of the
 #: external force (N) or of the external moment (N m); the residual is affine in them
 LOAD_KINDS = ("mass", "F", "M")
+#: kinds of the parameters of the geometry (m): a coordinate of an anchor A (world
+#: frame), of an attachment B (platform frame) or of the centre of mass G (platform
+#: frame, the offset from the frame's origin)
+GEOMETRY_KINDS = ("A", "B", "G")
+#: the coordinates of a planar robot's points (x, z) and of a spatial robot's
+PLANAR_AXES, SPATIAL_AXES = (0, 2), (0, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -32,7 +42,8 @@ class UncertainParameter:
     """One uncertain parameter: ``kind`` is ``"E"`` (Pa) or ``"L0"`` (m) of ``cable``, or
     ``"mass"`` (kg), ``"F"`` (N) or ``"M"`` (N m) with ``component`` the index (0-5) of
     the external wrench it moves (force x, y, z, moment x, y, z; 2 for the mass, whose
-    weight acts along -z); ``cable`` is -1 for the load kinds.
+    weight acts along -z); ``cable`` is -1 for the load kinds; or ``"A"``, ``"B"`` (m) of
+    ``cable`` or ``"G"`` (m, cable -1), ``component`` the coordinate (0-2: x, y, z).
     """
 
     name: str
@@ -68,10 +79,27 @@ class ParameterSpace:
             params.append(UncertainParameter(f"L0_{names[i]}", "L0", int(i),
                                              float(self.l0_nominal[i] - tol[i]),
                                              float(self.l0_nominal[i] + tol[i])))
+        axes = PLANAR_AXES if robot.planar else SPATIAL_AXES
+        for kind, tol_all, pts in (("A", uncertainty.anchor_tolerance, robot.anchors),
+                                   ("B", uncertainty.attachment_tolerance, robot.attachments)):
+            if tol_all is None:
+                continue
+            for i in range(robot.n_cables):
+                for c in axes:
+                    t = float(tol_all[i, c])
+                    if t > 0:
+                        params.append(UncertainParameter(
+                            f"{kind}{'xyz'[c]}_{names[i]}", kind, i, float(pts[i, c]) - t,
+                            float(pts[i, c]) + t, c))
         if uncertainty.uncertain_mass:
             assert uncertainty.mass_bounds is not None
             lo, hi = (float(v) for v in uncertainty.mass_bounds)
             params.append(UncertainParameter("mass", "mass", -1, lo, hi, 2))
+        if uncertainty.center_of_mass_tolerance is not None:
+            for c in axes:
+                t = float(uncertainty.center_of_mass_tolerance[c])
+                if t > 0:
+                    params.append(UncertainParameter(f"G{'xyz'[c]}", "G", -1, -t, t, c))
         for k in uncertainty.uncertain_wrench:
             b = uncertainty.external_force if k < 3 else uncertainty.external_moment
             assert b is not None
@@ -81,6 +109,9 @@ class ParameterSpace:
         #: indices of the load parameters (mass, force, moment)
         self.load_indices = np.array([j for j, q in enumerate(params) if q.kind in LOAD_KINDS],
                                      dtype=np.int64)
+        #: indices of the geometry parameters (anchors, attachments, centre of mass)
+        self.geometry_indices = np.array([j for j, q in enumerate(params)
+                                          if q.kind in GEOMETRY_KINDS], dtype=np.int64)
 
     @property
     def m(self) -> int:
@@ -89,8 +120,9 @@ class ParameterSpace:
 
     @property
     def names(self) -> list[str]:
-        """Parameter names, in code order (``E_<cable>``, ``L0_<cable>``, ``mass``,
-        ``F<c>_ext``, ``M<c>_ext``).
+        """Parameter names, in code order (``E_<cable>``, ``L0_<cable>``,
+        ``A<c>_<cable>``, ``B<c>_<cable>``, ``mass``, ``G<c>``, ``F<c>_ext``,
+        ``M<c>_ext``).
         """
         return [p.name for p in self.parameters]
 
@@ -127,6 +159,56 @@ class ParameterSpace:
             elif par.kind == "L0":
                 l0[:, par.cable] = p[:, j]
         return l0, e
+
+    @property
+    def has_geometry(self) -> bool:
+        """True when some parameter is a coordinate of an anchor, attachment or the
+        centre of mass.
+        """
+        return bool(self.geometry_indices.size)
+
+    def geometry(self, p: np.ndarray) -> dict[str, np.ndarray]:
+        """The per-row geometry at parameter vectors p (B, m) as keyword arguments of
+        :meth:`~cdpr_accuracy.kinematics.residual.Residual.evaluate`: ``anchors``,
+        ``attachments`` (B, n, 3) and ``com`` (B, 3) (m), those the parameters move
+        (with ``com`` the ``com_mass`` (B,), kg); empty without geometry parameters.
+        """
+        if not self.has_geometry:
+            return {}
+        p = np.atleast_2d(np.asarray(p, dtype=float))
+        batch = p.shape[0]
+        kinds = {self.parameters[j].kind for j in self.geometry_indices}
+        out: dict[str, np.ndarray] = {}
+        if "A" in kinds:
+            out["anchors"] = np.tile(np.asarray(self.robot.anchors, float), (batch, 1, 1))
+        if "B" in kinds:
+            out["attachments"] = np.tile(np.asarray(self.robot.attachments, float),
+                                         (batch, 1, 1))
+        if "G" in kinds:
+            out["com"] = np.zeros((batch, 3))
+            # the whole weight acts at the centre of mass: its moment takes the mass
+            jm = [j for j in self.load_indices if self.parameters[j].kind == "mass"]
+            out["com_mass"] = (p[:, jm[0]].copy() if jm
+                               else np.full(batch, float(self.robot.mass)))
+        for j in self.geometry_indices:
+            par = self.parameters[j]
+            if par.kind == "G":
+                out["com"][:, par.component] = p[:, j]
+            else:
+                key = "anchors" if par.kind == "A" else "attachments"
+                out[key][:, par.cable, par.component] = p[:, j]
+        return out
+
+    def residual_inputs(self, p: np.ndarray) -> dict[str, Any]:
+        """Keyword arguments of the residual's ``evaluate`` at parameter vectors p
+        (B, m) beyond the rest lengths and moduli: the external wrench
+        (:meth:`wrench`) and the geometry (:meth:`geometry`), those the parameters set.
+        """
+        out: dict[str, Any] = dict(self.geometry(p))
+        w = self.wrench(p)
+        if w is not None:
+            out["wrench"] = w
+        return out
 
     @property
     def has_load(self) -> bool:
@@ -174,4 +256,7 @@ class ParameterSpace:
         return np.array([self.e_nominal[p.cable] if p.kind == "E"
                          else self.l0_nominal[p.cable] if p.kind == "L0"
                          else self.robot.mass if p.kind == "mass"
+                         else float(self.robot.anchors[p.cable, p.component]) if p.kind == "A"
+                         else float(self.robot.attachments[p.cable, p.component])
+                         if p.kind == "B" else 0.0 if p.kind == "G"
                          else w[p.component] for p in self.parameters])

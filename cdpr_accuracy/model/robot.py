@@ -168,7 +168,11 @@ class UncertaintyModel:
     (the robot's mass, certain). ``external_force`` and ``external_moment`` (3, 2)
     ``[lo, hi]`` per world axis (x, y, z; a planar robot uses x, z of the force and y
     of the moment) or None (no external wrench); a component with ``lo == hi`` is
-    certain.
+    certain. ``anchor_tolerance`` and ``attachment_tolerance`` (n, 3): +- (m) on each
+    coordinate of every anchor (world frame) and attachment (platform frame);
+    ``center_of_mass_tolerance`` (3,): +- (m) on the offset of the centre of mass
+    from the platform frame's origin; None or 0: certain (a planar robot's y
+    components are 0).
     """
 
     young_modulus_bounds: np.ndarray
@@ -176,6 +180,9 @@ class UncertaintyModel:
     mass_bounds: np.ndarray | None = None
     external_force: np.ndarray | None = None
     external_moment: np.ndarray | None = None
+    anchor_tolerance: np.ndarray | None = None
+    attachment_tolerance: np.ndarray | None = None
+    center_of_mass_tolerance: np.ndarray | None = None
 
     @property
     def uncertain_moduli(self) -> np.ndarray:
@@ -212,18 +219,38 @@ class UncertaintyModel:
                 w[3 * k:3 * k + 3] = 0.5 * (b[:, 0] + b[:, 1])
         return w
 
+    def geometry_names(self, robot: RobotModel) -> tuple[list[str], list[str]]:
+        """Names of the uncertain anchor and attachment coordinates (``A<c>_<cable>``,
+        ``B<c>_<cable>``, per cable then coordinate) and of the centre of mass (``G<c>``).
+        """
+        axes = (0, 2) if robot.planar else (0, 1, 2)
+        names = robot.cable_names
+        points = [f"{kind}{'xyz'[c]}_{names[i]}"
+                  for kind, tol in (("A", self.anchor_tolerance), ("B", self.attachment_tolerance))
+                  if tol is not None for i in range(robot.n_cables) for c in axes if tol[i, c] > 0]
+        com = ([] if self.center_of_mass_tolerance is None else
+               [f"G{'xyz'[c]}" for c in axes if self.center_of_mass_tolerance[c] > 0])
+        return points, com
+
     def parameter_names(self, robot: RobotModel) -> list[str]:
         """Names of the uncertain parameters in code order: ``E_<cable>``, ``L0_<cable>``,
-        ``mass``, ``F<c>_ext``, ``M<c>_ext`` (c in x, y, z).
+        ``A<c>_<cable>``, ``B<c>_<cable>``, ``mass``, ``G<c>``, ``F<c>_ext``, ``M<c>_ext``
+        (c in x, y, z).
         """
         names = robot.cable_names
+        points, com = self.geometry_names(robot)
         return ([f"E_{names[i]}" for i in self.uncertain_moduli]
-                + [f"L0_{names[i]}" for i in self.uncertain_lengths]
-                + (["mass"] if self.uncertain_mass else [])
+                + [f"L0_{names[i]}" for i in self.uncertain_lengths] + points
+                + (["mass"] if self.uncertain_mass else []) + com
                 + [WRENCH_NAMES[k] for k in self.uncertain_wrench])
 
     @property
     def n_parameters(self) -> int:
-        """Number of uncertain parameters."""
-        return (len(self.uncertain_moduli) + len(self.uncertain_lengths)
-                + int(self.uncertain_mass) + len(self.uncertain_wrench))
+        """Number of uncertain parameters (a planar robot's y tolerances are 0)."""
+        count = (len(self.uncertain_moduli) + len(self.uncertain_lengths)
+                 + int(self.uncertain_mass) + len(self.uncertain_wrench))
+        for tol in (self.anchor_tolerance, self.attachment_tolerance,
+                    self.center_of_mass_tolerance):
+            if tol is not None:
+                count += int(np.count_nonzero(np.asarray(tol) > 0))
+        return count

@@ -256,7 +256,7 @@ def _robot_from_dict(d: dict) -> RobotModel:
     return RobotModel.build(name, planar, gravity, mass, cables)
 
 
-#: uncertainty keys that are validated but not analysed yet (a nonzero value is refused)
+#: the uncertainty keys of the geometry (tolerances in m)
 GEOMETRY_KEYS = ("anchor_tolerance", "attachment_tolerance", "center_of_mass_tolerance")
 
 
@@ -305,15 +305,14 @@ def uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel
     tol = _per_cable(d.get("length_tolerance", 0.0), n, "uncertainty.length_tolerance",
                      pair=False)
     dim = 2 if robot.planar else 3
+    geometry: dict[str, np.ndarray | None] = {key: None for key in GEOMETRY_KEYS}
     for key in GEOMETRY_KEYS:
         if key in d:
             path = f"uncertainty.{key}"
             t = _tolerances(d[key], 0 if key == "center_of_mass_tolerance" else n, dim, path)
-            if np.any(t > 0):
-                raise ScenarioError(f"{path}: tolerances of the geometry (anchors, "
-                                    "attachments, centre of mass) are not analysed yet; "
-                                    "give 0 or leave the key out (E, L0, mass and the "
-                                    "external force and moment can be uncertain)")
+            full = np.zeros((len(t), 3))
+            full[:, [0, 2] if robot.planar else [0, 1, 2]] = t
+            geometry[key] = full[0] if key == "center_of_mass_tolerance" else full
     mass = None
     if "mass" in d:
         lo, hi = _vector(d["mass"], 2, "uncertainty.mass")
@@ -337,7 +336,9 @@ def uncertainty_from_dict(d: dict | None, robot: RobotModel) -> UncertaintyModel
         moment = np.zeros((3, 2))
         moment[[1] if robot.planar else [0, 1, 2]] = r
     return UncertaintyModel(np.array(bounds, dtype=float), np.array(tol, dtype=float),
-                            mass, force, moment)
+                            mass, force, moment, geometry["anchor_tolerance"],
+                            geometry["attachment_tolerance"],
+                            geometry["center_of_mass_tolerance"])
 
 
 def _nominal_from_dict(d: dict, robot: RobotModel) -> NominalSpec:
@@ -426,9 +427,11 @@ def scenario_from_dict(d: Any, source: str = "<dict>") -> Scenario:
     # force and moment ranges
     robot = robot.replace_moduli(unc.young_modulus_bounds[:, 1])
     robot = robot.with_load(robot.mass, unc.nominal_wrench())
-    if nominal.lengths_box is not None and (unc.uncertain_mass or unc.uncertain_wrench):
-        raise ScenarioError("nominal.lengths_box: not available with an uncertain mass or "
-                            "external wrench yet (give nominal.lengths or "
+    geometry = unc.parameter_names(robot)
+    if nominal.lengths_box is not None and (unc.uncertain_mass or unc.uncertain_wrench
+                                            or any(g[0] in "ABG" for g in geometry)):
+        raise ScenarioError("nominal.lengths_box: not available with an uncertain load or "
+                            "geometry yet (give nominal.lengths or "
                             "nominal.inverse_kinematics)")
     max_time = _number(an.get("max_time", defaults.MAX_TIME), "analysis.max_time", positive=True)
     max_boxes = an.get("max_boxes", defaults.MAX_BOXES)

@@ -264,7 +264,8 @@ def continue_batch_reference(res: Residual, space: ParameterSpace, y0: np.ndarra
         pb = np.where((s_new >= 1.0)[:, None], p_to[act], p_from[act] + s_new[:, None] * dp[act])
         # Euler predictor along the tangent
         l0a, ea = space.cable_parameters(pa)
-        ev = res.evaluate(y[act], l0a, ea, parameter_jacobian=True, wrench=space.wrench(pa))
+        ev = res.evaluate(y[act], l0a, ea, parameter_jacobian=True,
+                          geometry_jacobian=space.has_geometry, **space.residual_inputs(pa))
         jp = _parameter_jacobian(ev, space)                       # (b, N, m)
         rhs = -np.einsum("bnm,bm->bn", jp, pb - pa)
         try:
@@ -386,8 +387,9 @@ def certify_segments(res: Residual, space: ParameterSpace, segs: Segments,
 
 
 def _parameter_jacobian(ev, space: ParameterSpace) -> np.ndarray:
-    """dH/dp (B, N, m) from the per-cable parameter Jacobians and the constant columns
-    of the load parameters.
+    """dH/dp (B, N, m) from the per-cable parameter Jacobians, the geometry Jacobians
+    (evaluated with ``geometry_jacobian``) and the constant columns of the load
+    parameters.
     """
     load = space.load_columns()
     cols = []
@@ -395,6 +397,13 @@ def _parameter_jacobian(ev, space: ParameterSpace) -> np.ndarray:
         if par.kind in ("E", "L0"):
             src = ev.jac_e if par.kind == "E" else ev.jac_l0
             cols.append(src[:, :, par.cable])
+        elif par.kind in ("A", "B"):
+            src = ev.jac_a if par.kind == "A" else ev.jac_b
+            cols.append(src[:, :, par.cable, par.component])
+        elif par.kind == "G":
+            cols.append(ev.jac_g[:, :, par.component])
+        elif par.kind == "mass" and ev.jac_m is not None:
+            cols.append(load[:, j] + ev.jac_m)
         else:
             cols.append(np.broadcast_to(load[:, j], ev.h.shape))
     if not cols:

@@ -71,27 +71,35 @@ class Independent:
         """The load (mass kg, force (3,) N, moment (3,) N m) of the robot."""
         return self.mass, self.force, self.moment
 
-    def plane_coordinates(self, pose):
+    def geometry(self):
+        """The geometry (anchors (n, 3), attachments (n, 3), centre-of-mass offset (3,),
+        m) of the robot."""
+        return self.a, self.b, np.zeros(3)
+
+    def plane_coordinates(self, pose, geometry=None):
         """(x_i, z_i) of every B_i in its cable plane (complex-safe)."""
+        a, b, _ = self.geometry() if geometry is None else geometry
         rot = rodrigues(pose[3:6])
-        bw = pose[0:3] + self.b @ rot.T
-        d = bw - self.a
+        bw = pose[0:3] + b @ rot.T
+        d = bw - a
         return np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), d[:, 2]
 
-    def virtual_work(self, pose, fx, fz, load=None):
-        """grad_X of m g z_C + sum(Fx x_i(X) + Fz z_i(X)) at fixed forces (complex step),
-        minus the generalized forces of the external force F (at C) and moment M:
-        ``F . dC/dX + M . dtheta/dX``.
+    def virtual_work(self, pose, fx, fz, load=None, geometry=None):
+        """grad_X of m g z_G + sum(Fx x_i(X) + Fz z_i(X)) at fixed forces (complex step),
+        ``z_G`` the height of the centre of mass ``C + R g``, minus the generalized forces
+        of the external force F (at C) and moment M: ``F . dC/dX + M . dtheta/dX``.
         """
         mass, force, moment = self.load() if load is None else load
+        com = (self.geometry() if geometry is None else geometry)[2]
         h = 1e-30
         g = np.empty(6)
         rot = rodrigues(pose[3:6].astype(float))
         for k in range(6):
             p = pose.astype(complex)
             p[k] += 1j * h
-            xi, zi = self.plane_coordinates(p)
-            phi = mass * self.g * p[2] + np.sum(fx * xi + fz * zi)
+            xi, zi = self.plane_coordinates(p, geometry)
+            z_g = p[2] + (rodrigues(p[3:6]) @ np.asarray(com, float))[2]
+            phi = mass * self.g * z_g + np.sum(fx * xi + fz * zi)
             g[k] = phi.imag / h
             if k < 3:
                 g[k] -= force[k]
@@ -101,11 +109,11 @@ class Independent:
                 g[k] -= moment @ dtheta
         return g
 
-    def equations(self, pose, fx, fz, l0, ea, load=None):
-        xi, zi = self.plane_coordinates(pose)
+    def equations(self, pose, fx, fz, l0, ea, load=None, geometry=None):
+        xi, zi = self.plane_coordinates(pose, geometry)
         xc, zc = irvine(fx, fz, l0, ea, self.w)
         return np.concatenate([xc - xi, zc - zi,
-                               self.virtual_work(pose, fx, fz, load) / self.mg])
+                               self.virtual_work(pose, fx, fz, load, geometry) / self.mg])
 
     def dk(self, l0, ea, pose0, fx0, fz0):
         n = self.n
@@ -197,27 +205,32 @@ def embed_planar(p):
 
 
 def solve_branch(ind: Independent, pose0, fx0, fz0, l0_0, ea_0, l0, ea, steps: int = 4,
-                 tol: float = 1e-10, load0=None, load=None):
+                 tol: float = 1e-10, load0=None, load=None, geometry=None):
     """The solution of the branch through ``(pose0, fx0, fz0)`` (spatial pose, forces at
     B, N) at rest lengths ``l0_0`` (m), stiffnesses ``ea_0`` (N) and load ``load0``
     (mass, force, moment; default the robot's), followed in ``steps`` straight steps to
     ``l0``, ``ea``, ``load``: (pose, fx, fz), or None when a step does not converge to
     ``tol`` (scaled residual) or jumps (the pose moves by more than 5 cm or 0.1 rad in
-    one step: another branch).
+    one step: another branch). ``geometry`` (anchors, attachments, centre-of-mass
+    offset): the end point's, reached from the robot's along the same steps.
     """
     n = ind.n
     u = np.concatenate([pose0, fx0, fz0]).astype(float)
     load0 = ind.load() if load0 is None else load0
     load = load0 if load is None else load
+    geo0 = ind.geometry()
+    geometry = geo0 if geometry is None else geometry
     for k in range(1, steps + 1):
         t = k / steps
         l0_t = l0_0 + t * (np.asarray(l0) - l0_0)
         ea_t = ea_0 + t * (np.asarray(ea) - ea_0)
         load_t = tuple(np.asarray(a, float) + t * (np.asarray(b, float) - np.asarray(a, float))
                        for a, b in zip(load0, load, strict=True))
+        geo_t = tuple(np.asarray(a, float) + t * (np.asarray(b, float) - np.asarray(a, float))
+                      for a, b in zip(geo0, geometry, strict=True))
 
-        def fun(v, l0_t=l0_t, ea_t=ea_t, load_t=load_t):
-            return ind.equations(v[:6], v[6:6 + n], v[6 + n:], l0_t, ea_t, load_t)
+        def fun(v, l0_t=l0_t, ea_t=ea_t, load_t=load_t, geo_t=geo_t):
+            return ind.equations(v[:6], v[6:6 + n], v[6 + n:], l0_t, ea_t, load_t, geo_t)
 
         sol = root(fun, u, method="hybr", options={"xtol": 1e-14})
         x = sol.x
@@ -280,6 +293,19 @@ def box_of(robot: RobotModel, unc, rep) -> tuple[np.ndarray, np.ndarray]:
             lower.append(b[k][0])
             upper.append(b[k][1])
             continue
+        if name[0] in "ABG" and name[1] in "xyz":
+            c = "xyz".index(name[1])
+            if name[0] == "G":
+                t = unc.center_of_mass_tolerance[c]
+                lower.append(-t)
+                upper.append(t)
+                continue
+            i = robot.cable_names.index(name[3:])
+            pts, tol = ((robot.anchors, unc.anchor_tolerance) if name[0] == "A"
+                        else (robot.attachments, unc.attachment_tolerance))
+            lower.append(pts[i, c] - tol[i, c])
+            upper.append(pts[i, c] + tol[i, c])
+            continue
         kind, cable = name.split("_", 1)
         i = robot.cable_names.index(cable)
         if kind == "E":
@@ -310,9 +336,16 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
     for p in np.atleast_2d(ps):
         l0, e = l0_n.copy(), e_n.copy()
         mass, force, moment = ind.mass, ind.force.copy(), ind.moment.copy()
+        anchors, atts, com = (np.array(a, float) for a in ind.geometry())
         for name, v in zip(rep.parameter_names, p, strict=True):
             if name == "mass":
                 mass = v
+            elif name[0] in "ABG" and name[1] in "xyz":
+                c = "xyz".index(name[1])
+                if name[0] == "G":
+                    com[c] = v
+                else:
+                    (anchors if name[0] == "A" else atts)[robot.cable_names.index(name[3:]), c] = v
             elif name in LOAD_NAMES:
                 which, k = LOAD_NAMES[name]
                 (force, moment)[which][k] = v
@@ -321,7 +354,7 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
                 (e if kind == "E" else l0)[robot.cable_names.index(cable)] = v
         got = solve_branch(ind, pose0, np.asarray(rep.nominal_fx), np.asarray(rep.nominal_fz),
                            l0_n, ea_of(robot, e_n), l0, ea_of(robot, e), steps=steps,
-                           load=(mass, force, moment))
+                           load=(mass, force, moment), geometry=(anchors, atts, com))
         assert got is not None, p
         pose, fx, fz = got
         if robot.planar:

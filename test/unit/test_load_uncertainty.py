@@ -83,9 +83,8 @@ def test_spatial_load_names_and_a_certain_component(spatial_dict):
      "uncertainty.attachment_tolerance[0]: must have 2 components"),
     ({"center_of_mass_tolerance": [0.001, float("nan")]},
      "uncertainty.center_of_mass_tolerance[1]: must be finite"),
-    ({"anchor_tolerance": 0.002}, "uncertainty.anchor_tolerance: tolerances of the geometry"),
-    ({"center_of_mass_tolerance": 0.005},
-     "uncertainty.center_of_mass_tolerance: tolerances of the geometry"),
+    ({"center_of_mass_tolerance": [0.001, 0.0, 0.0]},
+     "uncertainty.center_of_mass_tolerance: must have 2 components"),
 ])
 def test_bad_load_values_name_the_key(unc, message):
     with pytest.raises(ScenarioError) as err:
@@ -104,7 +103,11 @@ def test_length_boxes_with_an_uncertain_load_are_refused():
     d = parse_yaml((CONFIG / "merlet2019_planar_length_box.yaml").read_text())
     d["uncertainty"]["mass"] = [0.9, 1.1]
     with pytest.raises(ScenarioError, match="nominal.lengths_box: not available with an "
-                                            "uncertain mass"):
+                                            "uncertain load or geometry"):
+        scenario_from_dict(d)
+    del d["uncertainty"]["mass"]
+    d["uncertainty"]["anchor_tolerance"] = 0.001
+    with pytest.raises(ScenarioError, match="uncertain load or geometry"):
         scenario_from_dict(d)
 
 

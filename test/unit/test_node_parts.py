@@ -190,6 +190,12 @@ def test_robot_parameters_carry_the_load_and_geometry_uncertainties(scenario):
         center_of_mass_tolerance=[0.0, 0.0]), scenario)
     assert new.uncertainty.parameter_names(new.robot)[-4:] == ["mass", "Fx_ext", "Fz_ext",
                                                                "My_ext"]
+    geo = mf.scenario_from_robot_parameters(robot_parameters(
+        anchor_tolerances=[0.001], attachment_tolerances=[0.0, 0.002] + [0.0] * 6,
+        center_of_mass_tolerance=[0.003, 0.0]), scenario)
+    assert geo.uncertainty.parameter_names(geo.robot)[4:] == [
+        "Ax_cable_1", "Az_cable_1", "Ax_cable_2", "Az_cable_2", "Ax_cable_3", "Az_cable_3",
+        "Ax_cable_4", "Az_cable_4", "Bz_cable_1", "Gx"]
     np.testing.assert_array_equal(new.robot.external_wrench, [0, 0, -1.0, 0, 0, 0])
     np.testing.assert_array_equal(new.uncertainty.mass_bounds, [0.9, 1.1])
 
@@ -207,9 +213,8 @@ def test_robot_parameters_carry_the_load_and_geometry_uncertainties(scenario):
      "external_moment_lower/upper: need 0 or 1 values each"),
     ({"anchor_tolerances": [0.001, 0.0, 0.0]}, "anchor_tolerances: need 0, 1 or 8 values"),
     ({"anchor_tolerances": [-0.001]}, "anchor_tolerances: must be >= 0"),
-    ({"attachment_tolerances": [0.001]}, "attachment_tolerances: tolerances of the geometry "
-                                         "(anchors, attachments, centre of mass) are not "
-                                         "analysed yet"),
+    ({"attachment_tolerances": [0.001, float("nan")] * 4},
+     "attachment_tolerances[0][1]: must be finite"),
     ({"center_of_mass_tolerance": [0.0, 0.0, 0.0]}, "center_of_mass_tolerance: need 0, 1 or 2"),
 ])
 def test_bad_load_fields_name_the_field(scenario, over, text):

@@ -1,0 +1,189 @@
+"""Uncertain geometry: anchors A, attachments B and the centre of mass (docs/method.md §5).
+
+The scenario contract (names, code order E, L0, A, B, mass, G, F, M), the residual's
+geometry Jacobians against finite differences, the step-1 values at the vertices
+against the independent statics, and the honest status of step 2: the interval model
+has no geometry terms yet, so every side is reported not certified, and the proofs
+refuse geometry parameters.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from independent_statics import branch_solutions
+
+from cdpr_accuracy.analysis import analyze_scenario, nominal_state
+from cdpr_accuracy.certify.enclosure import enclose_branch
+from cdpr_accuracy.certify.point_proofs import prove_points
+from cdpr_accuracy.kinematics.residual import Residual
+from cdpr_accuracy.model.parameters import ParameterSpace
+from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+from cdpr_accuracy.report import Status
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def planar(unc: dict, analysis: dict | None = None) -> dict:
+    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
+    d["uncertainty"].update(unc)
+    d["analysis"].update(analysis or {})
+    return d
+
+
+def test_every_source_in_code_order_planar():
+    sc = scenario_from_dict(planar({
+        "length_tolerance": 0.001, "anchor_tolerance": [[0.001, 0.0], [0.0, 0.002],
+                                                        [0.0, 0.0], [0.0, 0.0]],
+        "attachment_tolerance": 0.0005, "mass": [0.9, 1.1],
+        "center_of_mass_tolerance": [0.0, 0.004], "external_force": [[-1.0, 1.0], [0.0, 0.0]],
+        "external_moment": [[-0.1, 0.1]]}))
+    names = sc.uncertainty.parameter_names(sc.robot)
+    cables = [f"cable_{i}" for i in range(1, 5)]
+    assert names == ([f"E_{c}" for c in cables] + [f"L0_{c}" for c in cables]
+                     + ["Ax_cable_1", "Az_cable_2"]
+                     + [f"B{a}_{c}" for c in cables for a in "xz"]
+                     + ["mass", "Gz", "Fx_ext", "My_ext"])
+    assert sc.uncertainty.n_parameters == len(names)
+    space = ParameterSpace(sc.robot, sc.uncertainty, np.full(4, 1.3), sc.robot.young_moduli)
+    assert space.names == names
+    # the nominal point: the robot's anchors and attachments, a centred mass
+    nom = space.nominal_vector()
+    j = names.index("Az_cable_2")
+    assert nom[j] == sc.robot.anchors[1, 2] and space.lower[j] == nom[j] - 0.002
+    assert nom[names.index("Gz")] == 0.0
+
+
+def test_spatial_geometry_names(spatial_dict):
+    d = spatial_dict()
+    d["uncertainty"] = {"anchor_tolerance": 0.002, "center_of_mass_tolerance": [0.0, 0.001, 0.0]}
+    sc = scenario_from_dict(d)
+    names = sc.uncertainty.parameter_names(sc.robot)
+    n = sc.robot.n_cables
+    assert names[:3] == [f"A{c}_{sc.robot.cable_names[0]}" for c in "xyz"]
+    assert len(names) == 3 * n + 1 and names[-1] == "Gy"
+
+
+def _eval(res, y, space, p, **kw):
+    l0, e = space.cable_parameters(p)
+    return res.evaluate(y[None], l0, e, **space.residual_inputs(p), **kw)
+
+
+@pytest.mark.parametrize("case", ["planar", "spatial"])
+def test_geometry_columns_match_finite_differences(case, spatial_dict):
+    if case == "planar":
+        d = planar({"young_modulus": [5.0e6, 5.0e6], "anchor_tolerance": 0.01,
+                    "attachment_tolerance": 0.01, "center_of_mass_tolerance": 0.01,
+                    "mass": [0.9, 1.1]})
+    else:
+        d = spatial_dict()
+        m = d["robot"]["platform"]["mass"]
+        d["uncertainty"] = {"anchor_tolerance": 0.01, "attachment_tolerance": 0.01,
+                            "center_of_mass_tolerance": 0.01, "mass": [0.9 * m, 1.1 * m]}
+        d["nominal"]["pose"] = [0.0, 0.0, -0.1, 0.03, -0.02, 0.01]
+    sc = scenario_from_dict(d)
+    nom = nominal_state(sc.robot, sc.nominal.pose, sc.nominal.lengths, sc.nominal.redundancy)
+    assert nom.success, nom.message
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    res = Residual(sc.robot, compiled=False)
+    rng = np.random.default_rng(5)
+    p = space.lower + rng.uniform(size=space.m) * (space.upper - space.lower)
+    y = nom.y + 1e-3 * rng.standard_normal(nom.y.shape) * (1.0 + np.abs(nom.y))
+    ev = _eval(res, y, space, p[None], parameter_jacobian=True, geometry_jacobian=True)
+    checked = 0
+    for j, par in enumerate(space.parameters):
+        dp = np.zeros(space.m)
+        dp[j] = 1e-6
+        fd = (_eval(res, y, space, (p + dp)[None]).h[0]
+              - _eval(res, y, space, (p - dp)[None]).h[0]) / 2e-6
+        if par.kind == "mass":       # the constant column and the moment of the offset
+            col = space.load_columns()[:, j] + ev.jac_m[0]
+        elif par.kind == "G":
+            col = ev.jac_g[0, :, par.component]
+        else:
+            col = (ev.jac_a if par.kind == "A" else ev.jac_b)[0, :, par.cable, par.component]
+        np.testing.assert_allclose(col, fd, rtol=1e-6, atol=1e-6 * (1 + np.abs(fd).max()))
+        checked += 1
+    assert checked == space.m
+    # the pose Jacobian with a centre-of-mass offset, against finite differences
+    jac = ev.dh_dy()[0]
+    for k in range(space.robot.dof):
+        dy = np.zeros_like(y)
+        dy[k] = 1e-6
+        fd = (_eval(res, y + dy, space, p[None]).h[0] - _eval(res, y - dy, space, p[None]).h[0])
+        np.testing.assert_allclose(jac[:, k], fd / 2e-6, rtol=1e-6,
+                                   atol=1e-6 * (1 + np.abs(fd / 2e-6).max()))
+
+
+def test_the_compiled_residual_agrees_at_the_robot_geometry():
+    sc = scenario_from_dict(planar({"anchor_tolerance": 0.001}))
+    nom = nominal_state(sc.robot, sc.nominal.pose, sc.nominal.lengths, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    p = space.nominal_vector()[None]
+    a = _eval(Residual(sc.robot, compiled=True), nom.y, space, p).h
+    b = Residual(sc.robot, compiled=True).evaluate(nom.y[None], *space.cable_parameters(p)).h
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("case", ["planar", "spatial"])
+def test_step1_vertices_agree_with_the_independent_statics(case, spatial_dict):
+    if case == "planar":
+        d = planar({"young_modulus": [5.0e6, 5.0e6], "anchor_tolerance": [[0.002, 0.001]] * 4,
+                    "attachment_tolerance": [[0.001, 0.0]] * 4,
+                    "center_of_mass_tolerance": [0.003, 0.0], "mass": [0.95, 1.05]},
+                   {"certify": False})
+    else:
+        d = spatial_dict()
+        d["uncertainty"] = {"anchor_tolerance": [[0.002, 0.0, 0.0]] + [[0.0] * 3] * 7,
+                            "attachment_tolerance": [[0.0, 0.001, 0.0]] + [[0.0] * 3] * 7,
+                            "center_of_mass_tolerance": [0.0, 0.0, 0.002]}
+        d["analysis"] = {"certify": False}
+    sc = scenario_from_dict(d)
+    rep = analyze_scenario(sc)
+    assert rep.success and rep.status == Status.ESTIMATE, rep.message
+    space = ParameterSpace(sc.robot, sc.uncertainty, np.asarray(rep.lengths),
+                           sc.robot.young_moduli)
+    codes = [pc for pc in rep.per_code if pc.solved]
+    rng = np.random.default_rng(1)
+    pick = rng.choice(len(codes), size=min(12, len(codes)), replace=False)
+    ints = [sum(1 << j for j, sg in enumerate(codes[k].code) if sg > 0) for k in pick]
+    ps = space.values_at_codes(ints)
+    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    for row, k in enumerate(pick):
+        np.testing.assert_allclose(codes[k].error, err[row], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(codes[k].winch, tau_a[row], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(codes[k].platform, tau_b[row], rtol=1e-9, atol=1e-9)
+    assert len(pick) >= min(12, len(codes)) > 0
+
+
+def test_step2_reports_geometry_not_certified_and_the_proofs_refuse_it():
+    sc = scenario_from_dict(planar({"anchor_tolerance": 0.001}))
+    rep = analyze_scenario(sc)
+    assert rep.success and not rep.certified and rep.status == Status.NOT_CERTIFIED
+    assert "geometry parameters (Ax_cable_1, Az_cable_1" in rep.message
+    js = rep.to_dict()
+    assert js["status"] == "not_certified" and not any(js["lower_certified"])
+    # the proofs themselves refuse a space with geometry parameters
+    space = ParameterSpace(sc.robot, sc.uncertainty, np.asarray(rep.lengths),
+                           sc.robot.young_moduli)
+    nom = nominal_state(sc.robot, lengths=rep.lengths)
+    p0 = space.nominal_vector()[None]
+    assert not prove_points(space, nom.y[None], p0).ok.any()
+    enc = enclose_branch(space, nom.y[None], space.lower[None], space.upper[None])
+    assert not enc.ok.any()
+
+
+def test_platform_frame_tolerances_with_a_turned_nominal_are_refused(spatial_dict):
+    d = spatial_dict()
+    d["uncertainty"] = {"attachment_tolerance": 0.001}
+    d["nominal"]["pose"] = [0.0, 0.0, -0.1, 0.03, -0.02, 0.01]
+    rep = analyze_scenario(scenario_from_dict(d))
+    assert not rep.success and rep.status == Status.FAILED
+    assert "attachment tolerances (platform frame) need a nominal orientation" in rep.message
+    # anchors are in the world frame: a turned nominal is fine
+    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.001, 0.0]] + [[0.0] * 3] * 7}
+    d["analysis"] = {"certify": False}
+    rep = analyze_scenario(scenario_from_dict(d))
+    assert rep.success and rep.status == Status.ESTIMATE, rep.message
