@@ -190,9 +190,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         return base
     skipped = (certified_continuation is None and certify
                and space.m > CERTIFY_WALK_MAX_PARAMETERS)
-    # the interval model has no terms of the geometry parameters yet (docs/method.md
-    # §13): step 1 runs uncertified and step 2 reports every side not certified
-    geometry = [space.names[j] for j in space.geometry_indices]
+    # the slope Hessian has no geometry terms for spatial robots yet (docs/method.md
+    # §13): there step 1 runs uncertified and step 2 reports every side not certified
+    geometry = [] if robot.planar else [space.names[j] for j in space.geometry_indices]
     if certified_continuation is None:
         certified_continuation = certify and not skipped and not geometry
     certifier = None
@@ -232,8 +232,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     if rep.success and certify and geometry:
         rep.status = Status.NOT_CERTIFIED
         notes.append("step 2: the geometry parameters (" + ", ".join(geometry[:6])
-                     + (", ..." if len(geometry) > 6 else "") + ") have no interval "
-                     "enclosure yet: the bounds are the step-1 candidates of the status codes")
+                     + (", ..." if len(geometry) > 6 else "") + ") of a spatial robot have "
+                     "no interval enclosure yet: the bounds are the step-1 candidates of the "
+                     "status codes")
     elif rep.success and certify:
         t2 = time.perf_counter()
         notes += _verify(rep, space, nom, walk, alpha,

@@ -35,7 +35,7 @@ from .interval_residual import (
     slope_jacobian,
 )
 from .krawczyk import preconditioners
-from .parameter_boxes import cable_boxes, q_box, q_columns, q_to_p, wrench_box
+from .parameter_boxes import cable_boxes, geometry_box, q_box, q_columns, q_to_p, wrench_box
 from .slope_hessian import slope_hessian
 
 # the first remainder box holds this multiple of the float second-order estimate
@@ -70,11 +70,12 @@ def float_sensitivities(space: ParameterSpace, res: Residual, y: np.ndarray,
     """
     l0, e = space.cable_parameters(p)
     dof = space.robot.dof
-    ev = res.evaluate(y, l0, e, parameter_jacobian=True)
+    ev = res.evaluate(y, l0, e, parameter_jacobian=True, geometry_jacobian=space.has_geometry,
+                      **space.residual_inputs(p))
     jac = slope_jacobian(ev.jac, slope_coordinates(y, dof), dof) if slope else ev.jac
     precond, good = preconditioners(jac)
     jac_k = -ev.jac_e * (e * e)[:, None, :]             # dH/dkappa = -E^2 dH/dE
-    jq = q_columns(space, ev.jac_l0, jac_k)
+    jq = q_columns(space, ev.jac_l0, jac_k, ev)
     sens = -(precond @ jq)
     return precond, good, sens, jac
 
@@ -246,8 +247,8 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     q_c = qb.mid()
     p_c = q_to_p(space, q_c)
     good = np.all(np.isfinite(y_c), axis=1)
-    # the interval model has no terms of the geometry parameters yet: no proof
-    good &= not space.has_geometry
+    # the slope Hessian has geometry terms for planar robots only: no proof elsewhere
+    good &= not (space.has_geometry and not space.robot.planar)
     # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
     good &= np.all(y_c[:, dof:dof + n] > 0.0, axis=1)
     y_c = np.where(good[:, None], y_c, np.where(np.arange(size) < dof, 0.0, 1.0))
@@ -271,14 +272,20 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     l0_b, e_b = cable_boxes(space, qb)
     l0_c, e_c = cable_boxes(space, IA(q_c))
     qvars = [(par.kind, par.cable) for par in space.parameters]
+    # the geometry parameters (and the mass, whose weight acts at an uncertain centre of
+    # mass) with their coordinates, for the geometry terms of the slope Hessian
+    qgeo = [(j, par.kind, par.cable, par.component) for j, par in enumerate(space.parameters)
+            if par.kind in ("A", "B", "G") or (par.kind == "mass" and space.has_geometry)]
     # G, its Jacobian and dG/dq at the centre (point boxes; q_c enters as a tiny E
     # interval; in slope coordinates G(v_c) = H(y') on the tiny box y' = (pose, Fx, Fx t))
     y_at_c = force_coordinates(IA(v_c), dof)
-    evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True, wrench=wrench_box(space, IA(q_c)))
+    geo_c, geo_b = geometry_box(space, IA(q_c)), geometry_box(space, qb)
+    evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True, wrench=wrench_box(space, IA(q_c)),
+                        **geo_c)
     h_c = rotate_rows(evc.h, tau, n)                               # P G at the centre
     ch = (precond @ h_c[..., None])[..., 0]
     jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)
-    jq_c = rotate_rows(q_columns(space, evc.jac_l0, evc.jac_k), tau, n, -2)
+    jq_c = rotate_rows(q_columns(space, evc.jac_l0, evc.jac_k, evc), tau, n, -2)
     cj_c = precond @ jac_c                                 # C J(v_c, q_c)
     cd_c = cj_c @ sens + precond @ jq_c
     d_c = jac_c @ sens + jq_c                              # D at the centre
@@ -287,7 +294,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     # parameter-dependent preconditioner C(q) = C + sum_l E_l (q_l - q_c,l) with
     # E_l = -C (dJ/dq_l) C (dJ/dq_l: along the branch at the centre), so that
     # I - C(q) J(y(q), q) is of second order in the box width (any float E_l is valid)
-    hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars, tau).mid()
+    hs_c = slope_hessian(ires, IA(v_c), l0_c, e_c, qvars, tau, geo_c, qgeo).mid()
     hs_c = np.where(np.isfinite(hs_c), hs_c, 0.0)
     dj = (hs_c @ wmat[:, None])[:, :, :size, :]           # (B, N, N, m)
     emat = -(precond[:, None] @ dj.transpose(0, 3, 1, 2)
@@ -308,7 +315,8 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
         """Krawczyk image, M = I - C(q) J and C(q) D over the tube, for ``rows``."""
         ybox = y0[rows] + z
         # second-order forms around the centre with the Hessian over the box
-        hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows])
+        hs = slope_hessian(ires, ybox, l0_b[rows], e_b[rows], qvars, tau[rows],
+                           {k: v[rows] for k, v in geo_b.items()}, qgeo)
         if ires.compiled and size <= COMPILED_TERMS_MAX_UNKNOWNS:
             out = compiled_enclosure.enclosure_terms(
                 hs, precond[rows], wmat[rows], z, dq[rows], h_c[rows], d_c[rows], ch[rows],

@@ -162,6 +162,13 @@ class IntervalResidualEval:
     jac_l0: IA
     jac_e: IA
     jac_k: IA
+    #: with per-row geometry and the Jacobian: dH/dA, dH/db (B, N, n, 3), dH/dg
+    #: (B, N, 3) and the moment of the centre-of-mass offset per kg (B, N), as in
+    #: :class:`~cdpr_accuracy.kinematics.residual.ResidualEval`
+    jac_a: IA | None = None
+    jac_b: IA | None = None
+    jac_g: IA | None = None
+    jac_m: IA | None = None
 
 
 class IntervalResidual:
@@ -227,9 +234,12 @@ class IntervalResidual:
                                       else (-pose.hi[..., j], -pose.lo[..., j]))
         return IA(lo, hi)
 
-    def rotated_attachments(self, pose: IA) -> tuple[IA, IA, IA, IA, IA]:
-        """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3)."""
-        if self.compiled:
+    def rotated_attachments(self, pose: IA, attachments: IA | None = None
+                            ) -> tuple[IA, IA, IA, IA, IA]:
+        """Spatial pose, Rodrigues coefficients, [r]x, [r]x^2 and ``R b_i`` (B, n, 3);
+        ``attachments`` (B, n, 3) boxes per row instead of the robot's (numpy code).
+        """
+        if self.compiled and attachments is None:
             out = compiled_residual.rotated_bounds(self.kernel_geometry(), pose.pairs())
             sp, coeffs, k, k2, rb = (IA.from_pairs(v) for v in out)
             return sp, coeffs, k, k2, rb
@@ -239,25 +249,35 @@ class IntervalResidual:
         k = skew(r)                                                    # (B, 3, 3)
         k2 = small_matmul(k, k)
         rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + np.eye(3)
-        rb = (rot[:, None, :, :] * self.attachments[None, :, None, :]).sum(axis=-1)  # (B,n,3)
+        att = self.attachments[None] if attachments is None else attachments
+        rb = (rot[:, None, :, :] * att[:, :, None, :]).sum(axis=-1)                # (B,n,3)
         return sp, coeffs, k, k2, rb
 
     def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True,
-                 wrench: IA | None = None) -> IntervalResidualEval:
+                 wrench: IA | None = None, anchors: IA | None = None,
+                 attachments: IA | None = None, com: IA | None = None,
+                 com_mass: IA | None = None) -> IntervalResidualEval:
         """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
         parameter boxes ``l0``, ``e`` (B, n); ``wrench`` (B, 6) boxes of the external
         wrench (N, N m, world frame; default the robot's ``external_wrench``), which
         enters the equilibrium rows additively (the Jacobians do not depend on it).
+        ``anchors``, ``attachments`` (B, n, 3), ``com`` (B, 3) and ``com_mass`` (B,):
+        boxes of the geometry per row, as in
+        :meth:`~cdpr_accuracy.kinematics.residual.Residual.evaluate` (numpy code); with
+        any of them and ``jacobian`` the geometry columns are enclosed too.
         """
+        geometry = {k: v for k, v in (("anchors", anchors), ("attachments", attachments),
+                                      ("com", com), ("com_mass", com_mass)) if v is not None}
         with np.errstate(all="ignore"):
-            ev = self._evaluate(y, l0, e, jacobian)
+            ev = self._evaluate(y, l0, e, jacobian, **geometry)
             w = self.robot.external_wrench
             if wrench is None and not np.any(w):
                 return ev
             wb = _pt(w) if wrench is None else wrench
             wb = wb[..., PLANAR_EQ_ROWS] if self.robot.planar else wb
             h = concatenate([ev.h[:, :2 * self.n], ev.h[:, 2 * self.n:] + wb], 1)
-            return IntervalResidualEval(h, ev.jac, ev.jac_l0, ev.jac_e, ev.jac_k)
+            return IntervalResidualEval(h, ev.jac, ev.jac_l0, ev.jac_e, ev.jac_k, ev.jac_a,
+                                        ev.jac_b, ev.jac_g, ev.jac_m)
 
     def _evaluate_compiled(self, y: IA, l0: IA, e: IA, jacobian: bool
                            ) -> IntervalResidualEval:
@@ -268,15 +288,19 @@ class IntervalResidual:
         return IntervalResidualEval(_from(h), _from(jac) if jacobian else None, _from(jl0),
                                     _from(je), _from(jk))
 
-    def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool) -> IntervalResidualEval:
-        if self.compiled:
+    def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool, anchors: IA | None = None,
+                  attachments: IA | None = None, com: IA | None = None,
+                  com_mass: IA | None = None) -> IntervalResidualEval:
+        per_row = not (anchors is None and attachments is None and com is None)
+        if self.compiled and not per_row:
             return self._evaluate_compiled(y, l0, e, jacobian)
         robot, n, dof = self.robot, self.n, self.dof
         batch = y.shape[0]
         pose, fx, fz = y[:, :dof], y[:, dof:dof + n], y[:, dof + n:]
-        sp, coeffs, k, k2, rb = self.rotated_attachments(pose)
+        sp, coeffs, k, k2, rb = self.rotated_attachments(pose, attachments)
         eye = np.eye(3)
-        delta = sp[:, None, 0:3] + rb - self.anchors[None]
+        a_pts = self.anchors[None] if anchors is None else anchors
+        delta = sp[:, None, 0:3] + rb - a_pts
         dx, dy, dz = delta[..., 0], delta[..., 1], delta[..., 2]
         xh = (dx.sqr() + dy.sqr()).sqrt()
         u0, u1 = _horizontal_direction(dx, dy)
@@ -288,6 +312,16 @@ class IntervalResidual:
         force = f.sum(axis=1) - _place((3,), [((2,), self.mass_g)])
         skrb = skew(rb)                                                # (B, n, 3, 3)
         mom = small_matmul(skrb, f[..., None])[..., 0].sum(axis=1)
+        rot = rg = w_com = None
+        if per_row:
+            rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + eye
+        if com is not None:                  # the weight acts at C + R g
+            assert rot is not None
+            rg = small_matmul(rot, com[..., None])[..., 0]                  # (B, 3)
+            m_g = (self.mass_g * np.ones(batch) if com_mass is None
+                   else com_mass * float(robot.gravity))
+            w_com = _place((batch, 3), [((slice(None), 2), -m_g)])
+            mom = mom + small_matmul(skew(rg), w_com[..., None])[..., 0]
         eq6 = concatenate([force, mom], -1)
         eq = eq6[:, PLANAR_EQ_ROWS] if robot.planar else eq6
         h = concatenate([cab.x - xh, cab.z - dz, eq], 1)
@@ -331,6 +365,12 @@ class IntervalResidual:
         drb = concatenate([IA(np.zeros(drb_dr.shape)), drb_dr], -1)[..., pcols]
         sk_m = skrb[..., mrows, :]                                      # (B, n, M, 3)
         dm_dpose = (small_matmul(sk_m, dfp) - small_matmul(skew(f)[..., mrows, :], drb)).sum(axis=1)
+        if rg is not None:
+            # d((R g) x W)/dr = -[W]x d(R g)/dr, d(R g)/dr = -[R g]x J_l
+            assert w_com is not None
+            d_rg = small_matmul(skew(w_com), small_matmul(skew(rg), jl))           # (B, 3, 3)
+            full_g = concatenate([IA(np.zeros((batch, 3, 3))), d_rg], -1)[:, mrows][..., pcols]
+            dm_dpose = dm_dpose + full_g
         dm_dfx = small_matmul(sk_m, dfx[..., None])[..., 0]                      # (B, n, M)
         dm_dfz = -sk_m[..., :, 2]                                       # df/dFz = -e_z
         nf, nm = len(frows), len(mrows)
@@ -361,7 +401,67 @@ class IntervalResidual:
             lo3, hi3 = lo[:, :, 0:3].copy(), hi[:, :, 0:3].copy()
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
-        return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
+        if not per_row:
+            return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
+        assert rot is not None
+        cols = self._geometry_columns(batch, u0, u1, p00, p01, p11, fx, f, skrb, rot, rg,
+                                      w_com)
+        return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k, *cols)
+
+    def _geometry_columns(self, batch, u0, u1, p00, p01, p11, fx, f, skrb, rot, rg, w_com):
+        """Enclosures of dH/dA_i, dH/db_i (B, N, n, 3), dH/dg (B, N, 3) and of the moment
+        of the centre-of-mass offset per kg (B, N): the formulas of
+        :meth:`~cdpr_accuracy.kinematics.residual.Residual._geometry_columns` on boxes.
+        """
+        n = self.n
+        rows6 = 2 * n + 6
+        zero = IA(np.zeros(u0.shape))
+        one = IA(np.ones(u0.shape))
+        # D_i = dH/d delta_i: (B, n, rows6, 3), assembled per row block
+        u3 = concatenate([u0[..., None], u1[..., None], zero[..., None]], -1)        # (B,n,3)
+        ez = concatenate([zero[..., None], zero[..., None], one[..., None]], -1)
+        proj = concatenate([concatenate([p00[..., None], p01[..., None], zero[..., None]],
+                                        -1)[..., None, :],
+                            concatenate([p01[..., None], p11[..., None], zero[..., None]],
+                                        -1)[..., None, :],
+                            concatenate([zero[..., None]] * 3, -1)[..., None, :]], -2)
+        df = -(fx[..., None, None] * proj)                                         # (B,n,3,3)
+        dm = small_matmul(skrb, df)                                                # (B,n,3,3)
+        lo = np.zeros((batch, n, rows6, 3))
+        hi = np.zeros_like(lo)
+        idx = np.arange(n)
+        lo[:, idx, idx, :], hi[:, idx, idx, :] = (-u3).lo, (-u3).hi
+        lo[:, idx, n + idx, :], hi[:, idx, n + idx, :] = (-ez).lo, (-ez).hi
+        lo[:, :, 2 * n:2 * n + 3], hi[:, :, 2 * n:2 * n + 3] = df.lo, df.hi
+        lo[:, :, 2 * n + 3:], hi[:, :, 2 * n + 3:] = dm.lo, dm.hi
+        d_delta = IA(lo, hi)
+        jac_a = -d_delta
+        jac_b = small_matmul(d_delta, rot[:, None])                                # (B,n,r,3)
+        direct = -small_matmul(skew(f), rot[:, None])                              # (B,n,3,3)
+        lo_b, hi_b = jac_b.lo.copy(), jac_b.hi.copy()
+        mb = jac_b[:, :, 2 * n + 3:] + direct
+        lo_b[:, :, 2 * n + 3:], hi_b[:, :, 2 * n + 3:] = mb.lo, mb.hi
+        jac_b = IA(lo_b, hi_b)
+        lo_g = np.zeros((batch, rows6, 3))
+        hi_g = np.zeros_like(lo_g)
+        lo_m = np.zeros((batch, rows6))
+        hi_m = np.zeros_like(lo_m)
+        if rg is not None:
+            g_m = -small_matmul(skew(w_com), rot)                                  # (B, 3, 3)
+            lo_g[:, 2 * n + 3:], hi_g[:, 2 * n + 3:] = g_m.lo, g_m.hi
+            wz = _place((batch, 3), [((slice(None), 2), IA(np.full(batch,
+                                                                   -float(self.robot.gravity))))])
+            m_m = small_matmul(skew(rg), wz[..., None])[..., 0]
+            lo_m[:, 2 * n + 3:], hi_m[:, 2 * n + 3:] = m_m.lo, m_m.hi
+        # (B, n, rows, 3) -> (B, rows, n, 3), the robot's rows
+        jac_a, jac_b = (IA(x.lo.transpose(0, 2, 1, 3), x.hi.transpose(0, 2, 1, 3))
+                        for x in (jac_a, jac_b))
+        jac_g, jac_m = IA(lo_g, hi_g), IA(lo_m, hi_m)
+        if self.robot.planar:
+            rows = np.concatenate([np.arange(2 * n), 2 * n + PLANAR_EQ_ROWS])
+            jac_a, jac_b, jac_g, jac_m = jac_a[:, rows], jac_b[:, rows], jac_g[:, rows], \
+                jac_m[:, rows]
+        return jac_a, jac_b, jac_g, jac_m
 
 
 def slope_coordinates(y: np.ndarray | IA, dof: int = 3) -> np.ndarray | IA:

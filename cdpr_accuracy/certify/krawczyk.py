@@ -46,17 +46,21 @@ class KrawczykResult:
 
 
 def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e: IA,
-                  precond: np.ndarray, wrench: IA | None = None) -> KrawczykResult:
+                  precond: np.ndarray, wrench: IA | None = None,
+                  geometry: dict[str, IA] | None = None) -> KrawczykResult:
     """Batched Krawczyk test on boxes ``box`` (B, N) with parameter boxes ``l0``, ``e``
-    (B, n), external wrench boxes ``wrench`` (B, 6) (default the robot's) and
-    preconditioners ``precond`` (B, N, N).
+    (B, n), external wrench boxes ``wrench`` (B, 6) (default the robot's), geometry
+    boxes ``geometry`` (keyword arguments of the interval residual, per row; default
+    the robot's) and preconditioners ``precond`` (B, N, N).
 
     The parameter dependence uses the mean-value form
     ``H(c, P) in H(c, p_m) + J_p(Y, P) (P - p_m)`` with the product ``C J_p`` formed
     first, so that the correlation of the residual components along P is kept. The
     moduli enter through their compliances ``kappa = 1/E``, in which H is linear. H is
     affine in the wrench with a constant Jacobian, so ``H(c, p_m)`` is taken over the
-    whole wrench box (exact for that term).
+    whole wrench box (exact for that term). The geometry enters the same way, by the
+    natural extension over its boxes at the centre and in the Jacobians over the box
+    (valid, if wider than a mean-value form; point proofs take tiny boxes).
     """
     batch, size = center.shape
     l0_m = l0.mid()
@@ -67,7 +71,8 @@ def krawczyk_test(ires: IntervalResidual, box: IA, center: np.ndarray, l0: IA, e
     l0s = concatenate([IA(l0_m), l0])
     es = concatenate([e_m, e])
     ws = None if wrench is None else concatenate([wrench, wrench])
-    ev = ires.evaluate(ys, l0s, es, jacobian=True, wrench=ws)
+    geo = {k: concatenate([v, v]) for k, v in (geometry or {}).items()}
+    ev = ires.evaluate(ys, l0s, es, jacobian=True, wrench=ws, **geo)
     h_c = ev.h[:batch]
     # J_p over the whole box (contains J_p(c, P)); J over the box
     jp_l0, jp_k = ev.jac_l0[batch:], ev.jac_k[batch:]

@@ -17,7 +17,8 @@ import numpy as np
 from ..model.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 
-__all__ = ["box_centres", "cable_boxes", "q_box", "q_columns", "q_to_p", "wrench_box"]
+__all__ = ["box_centres", "cable_boxes", "geometry_box", "q_box", "q_columns", "q_to_p",
+           "wrench_box"]
 
 
 def q_box(space: ParameterSpace, p_lo: np.ndarray, p_hi: np.ndarray) -> IA:
@@ -71,36 +72,76 @@ def wrench_box(space: ParameterSpace, q: IA) -> IA | None:
     return IA(lo, hi)
 
 
-def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray | IA
-              ) -> np.ndarray | IA:
+def geometry_box(space: ParameterSpace, q: IA) -> dict[str, IA]:
+    """Boxes of the geometry over the boxes ``q`` (B, m) as keyword arguments of
+    :meth:`~cdpr_accuracy.certify.interval_residual.IntervalResidual.evaluate`:
+    ``anchors``, ``attachments`` (B, n, 3), ``com`` (B, 3) (m) and ``com_mass`` (B,)
+    (kg), those the parameters move (q = p for them); empty without geometry.
+    """
+    if not space.has_geometry:
+        return {}
+    batch = q.shape[0]
+    pts = space.geometry(np.zeros((batch, space.m)) + space.nominal_vector())
+    lo = {k: np.array(v, float) for k, v in pts.items()}
+    hi = {k: np.array(v, float) for k, v in pts.items()}
+    for j in space.geometry_indices:
+        par = space.parameters[j]
+        key = {"A": "anchors", "B": "attachments", "G": "com"}[par.kind]
+        at = (slice(None), par.component) if key == "com" else (slice(None), par.cable,
+                                                                   par.component)
+        lo[key][at], hi[key][at] = q.lo[:, j], q.hi[:, j]
+    if "com_mass" in lo:
+        jm = [j for j in space.load_indices if space.parameters[j].kind == "mass"]
+        if jm:
+            lo["com_mass"], hi["com_mass"] = q.lo[:, jm[0]].copy(), q.hi[:, jm[0]].copy()
+    return {k: IA(lo[k], hi[k]) for k in lo}
+
+
+def q_columns(space: ParameterSpace, jac_l0: np.ndarray | IA, jac_k: np.ndarray | IA,
+              ev: object = None) -> np.ndarray | IA:
     """dH/dq (..., N, m) from the per-cable columns dH/dL0 and dH/dkappa (..., N, n),
     floats or intervals (the type of ``jac_l0``); the load parameters' columns are the
     constant :meth:`~cdpr_accuracy.model.parameters.ParameterSpace.load_columns`
-    (exact floats).
+    (exact floats), plus the moment of a centre-of-mass offset for the mass; the
+    geometry parameters' columns come from ``ev``, an evaluation with the geometry
+    Jacobians (``jac_a``, ``jac_b``, ``jac_g``, ``jac_m``; without them: the whole
+    line, floats NaN).
     """
     shape = jac_l0.shape[:-1]
     load = np.broadcast_to(space.load_columns(), shape + (space.m,))
+    is_ia = isinstance(jac_l0, IA)
+    geo = {k: getattr(ev, k, None) for k in ("jac_a", "jac_b", "jac_g", "jac_m")}
 
-    def column(x: np.ndarray, x_k: np.ndarray, j: int, bound: float) -> np.ndarray:
+    def part(x, which: str):
+        return x if not is_ia else getattr(x, which)
+
+    def column(x, x_k, j: int, which: str) -> np.ndarray:
         p = space.parameters[j]
+        bound = {"lo": -np.inf, "hi": np.inf, "": np.nan}[which]
         if p.kind in ("A", "B", "G"):
-            # no columns of the geometry parameters here yet: the whole line (floats NaN)
-            return np.full(shape, bound)
+            src = geo["jac_a" if p.kind == "A" else "jac_b" if p.kind == "B" else "jac_g"]
+            if src is None:
+                return np.full(shape, bound)
+            src = part(src, which)
+            return src[..., p.cable, p.component] if p.kind != "G" else src[..., p.component]
+        if p.kind == "mass" and geo["jac_m"] is not None:
+            # outward: the constant column plus the moment's enclosure, in intervals
+            total = (IA(np.ascontiguousarray(load[..., j])) + geo["jac_m"]) if is_ia \
+                else load[..., j] + geo["jac_m"]
+            return part(total, which)
         return (x_k[..., :, p.cable] if p.kind == "E" else x[..., :, p.cable]
                 if p.kind == "L0" else load[..., j])
 
     if space.m == 0:
         empty = np.zeros(shape + (0,))
-        return IA(empty, empty) if isinstance(jac_l0, IA) else empty
-    if isinstance(jac_l0, IA):
-        assert isinstance(jac_k, IA)
-        lo = np.stack([column(jac_l0.lo, jac_k.lo, j, -np.inf) for j in range(space.m)],
-                      axis=-1)
-        hi = np.stack([column(jac_l0.hi, jac_k.hi, j, np.inf) for j in range(space.m)],
-                      axis=-1)
+        return IA(empty, empty) if is_ia else empty
+    if is_ia:
+        assert isinstance(jac_l0, IA) and isinstance(jac_k, IA)
+        lo = np.stack([column(jac_l0.lo, jac_k.lo, j, "lo") for j in range(space.m)], axis=-1)
+        hi = np.stack([column(jac_l0.hi, jac_k.hi, j, "hi") for j in range(space.m)], axis=-1)
         return IA(lo, hi)
     assert not isinstance(jac_k, IA)
-    return np.stack([column(jac_l0, jac_k, j, np.nan) for j in range(space.m)], axis=-1)
+    return np.stack([column(jac_l0, jac_k, j, "") for j in range(space.m)], axis=-1)
 
 
 def q_to_p(space: ParameterSpace, q: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from ..model.parameters import ParameterSpace
 from .interval import IntervalArray as IA
 from .interval_residual import IntervalResidual
 from .krawczyk import krawczyk_test, preconditioners
-from .parameter_boxes import wrench_box
+from .parameter_boxes import geometry_box, wrench_box
 
 __all__ = ["PointProof", "prove_points"]
 
@@ -48,10 +48,9 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     ires = ires or IntervalResidual(space.robot)
     y = np.atleast_2d(np.asarray(y, float))
     l0_p, e_p = space.cable_parameters(p)
-    precond, good = preconditioners(res.evaluate(y, l0_p, e_p).dh_dy())
+    precond, good = preconditioners(res.evaluate(y, l0_p, e_p,
+                                                 **space.residual_inputs(p)).dh_dy())
     good &= np.all(np.isfinite(y), axis=1)
-    # the interval model has no terms of the geometry parameters yet: no proof
-    good &= not space.has_geometry
     ysafe = np.where(good[:, None], y, 0.0)
     r = radius * (1.0 + np.abs(ysafe))
     box = IA(ysafe - r, ysafe + r)
@@ -59,12 +58,14 @@ def prove_points(space: ParameterSpace, y: np.ndarray, p: np.ndarray,
     if p_hi is None:
         l0_b, e_b = IA(l0_p), IA(e_p)
         w_b = wrench_box(space, IA(p))
+        g_b = geometry_box(space, IA(p))
     else:
-        w_b = wrench_box(space, IA(np.minimum(p, p_hi), np.maximum(p, p_hi)))
+        p_box = IA(np.minimum(p, p_hi), np.maximum(p, p_hi))
+        w_b, g_b = wrench_box(space, p_box), geometry_box(space, p_box)
         l0_h, e_h = space.cable_parameters(p_hi)
         l0_b = IA(np.minimum(l0_p, l0_h), np.maximum(l0_p, l0_h))
         e_b = IA(np.minimum(e_p, e_h), np.maximum(e_p, e_h))
-    kr = krawczyk_test(ires, box, ysafe, l0_b, e_b, precond, wrench=w_b)
+    kr = krawczyk_test(ires, box, ysafe, l0_b, e_b, precond, wrench=w_b, geometry=g_b)
     ok = good & kr.ok
     t = kr.image.intersect(box)
     t = IA(np.where(ok[:, None], t.lo, -np.inf), np.where(ok[:, None], t.hi, np.inf))

@@ -221,7 +221,9 @@ def _finish(hb: _HessianBuilder, n: int, tau: np.ndarray | None, direct: list,
 
 def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
                          qvars: list[tuple[str, int]],
-                         tau: np.ndarray | None = None) -> IA | None:
+                         tau: np.ndarray | None = None,
+                         geometry: dict[str, IA] | None = None,
+                         qgeo: list[tuple[int, str, int, int]] | None = None) -> IA | None:
     """Enclosure over boxes of the Hessian tensor ``d2 G_i / dw_a dw_b`` (B, N, V, V)
     of a planar robot's residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope
     coordinates ``v = (x, z, theta, Fx_1..n, t_1..n)`` (:func:`slope_coordinates`)
@@ -254,18 +256,35 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     ``M_i = Fx (rb_x t - sigma rb_z)`` has ``M_thth = -M_i``,
     ``M_thFx = -(sigma rb_x + t rb_z)``, ``M_tht = -Fx rb_z``, ``M_Fxt = rb_x``; the
     vertical force ``-sum Fx t`` has ``-1`` in (Fx, t); the horizontal one is linear.
+
+    ``geometry``: boxes of the anchors, attachments, centre-of-mass offset and its mass
+    per row (:func:`~cdpr_accuracy.certify.parameter_boxes.geometry_box`); ``qgeo``:
+    ``(column, kind, cable, coordinate)`` of the geometry parameters (and of the mass
+    with a centre-of-mass offset) among the q columns. With ``(p, q) = R e_x`` and
+    ``(r, s) = R e_z`` (x, z components): an anchor enters linearly (no second
+    derivatives); an attachment has ``(theta, b_x)`` ``sigma q`` in the x row and ``-p``
+    in the z row, ``(theta, b_z)`` ``sigma s`` and ``-r``, and in the moment
+    ``(b_x, Fx) = t p - sigma q``, ``(b_x, t) = Fx p``, ``(b_x, theta) = -Fx (t q +
+    sigma p)``, ``(b_z, Fx) = t r - sigma s``, ``(b_z, t) = Fx r``, ``(b_z, theta) =
+    -Fx (t s + sigma r)``; the weight at the offset ``g`` adds the moment ``m g_0
+    (R g)_x`` (``g_0`` the gravity): ``(theta, theta) = -m g_0 (R g)_x``, ``(theta,
+    g_x) = -m g_0 q``, ``(theta, g_z) = -m g_0 s``, ``(theta, m) = -g_0 (R g)_z``,
+    ``(g_x, m) = g_0 p``, ``(g_z, m) = g_0 r``.
     """
     robot = ires.robot
     if not robot.planar:
         return None
+    geometry = geometry or {}
     n = ires.n
     hb = _HessianBuilder(v.shape[0], ires.size, len(qvars))
     put = hb.put
     batch = hb.batch
     cab = np.arange(n)
-    rb = ires.rotated_attachments(v[:, 0:3])[-1]
+    rb = ires.rotated_attachments(v[:, 0:3], geometry.get("attachments"))[-1]
     rbx, rbz = rb[..., 0], rb[..., 2]                                 # (B, n)
-    dx = v[:, 0:1] + rbx - ires.anchors[None, :, 0]
+    anchors = geometry.get("anchors")
+    ax = ires.anchors[None, :, 0] if anchors is None else anchors[..., 0]
+    dx = v[:, 0:1] + rbx - ax
     sigma = np.where(dx.lo > 0.0, 1.0, np.where(dx.hi < 0.0, -1.0, np.nan))
     fx = v[:, 3:3 + n]
     t = v[:, 3 + n:3 + 2 * n]
@@ -285,9 +304,59 @@ def planar_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     put(np.full(n, fz_row), col_fx, col_t, IA(np.full((batch, n), -1.0)))
     m_sum = (fx * (rbx * t - rbz * sigma)).sum(axis=1)
     put(np.array([mom]), np.array([2]), np.array([2]), -m_sum[:, None])
+    if qgeo or "com" in geometry:
+        _planar_geometry_terms(hb, ires, v, geometry, qgeo or [], sigma, fx, t, mom)
     # a cable whose dx straddles 0 (vertical) has no constant sigma: whole line
     bad = np.any(np.isnan(sigma), axis=1) | ~np.all(fx.lo > 0.0, axis=1)
     return _finish(hb, n, tau, direct, bad)
+
+
+def _planar_geometry_terms(hb: _HessianBuilder, ires: IntervalResidual, v: IA,
+                           geometry: dict[str, IA], qgeo: list[tuple[int, str, int, int]],
+                           sigma: np.ndarray, fx: IA, t: IA, mom: int) -> None:
+    """The second derivatives of a planar residual in the geometry parameters and the
+    weight at an offset centre of mass (see :func:`planar_slope_hessian`), added to
+    ``hb``.
+    """
+    n, size, batch = ires.n, ires.size, hb.batch
+    units = IA(np.broadcast_to(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), (batch, 2, 3)))
+    ru = ires.rotated_attachments(v[:, 0:3], units)[-1]                 # (B, 2, 3)
+    p_, q_ = ru[:, 0, 0], ru[:, 0, 2]                                   # R e_x
+    r_, s_ = ru[:, 1, 0], ru[:, 1, 2]                                   # R e_z
+    put = hb.put
+    theta = np.array([2])
+    for col, kind, i, c in qgeo:
+        w = np.array([size + col])
+        if kind != "B":
+            continue
+        sg = sigma[:, i]
+        fx_i, t_i = fx[:, i], t[:, i]
+        a, b = (p_, q_) if c == 0 else (r_, s_)                         # R e_c (x, z)
+        put(np.array([i]), theta, w, (b * sg)[:, None], add=True)       # x row
+        put(np.array([n + i]), theta, w, (-a)[:, None], add=True)      # z row
+        put(np.array([mom]), w, np.array([3 + i]), (t_i * a - b * sg)[:, None], add=True)
+        put(np.array([mom]), w, np.array([3 + n + i]), (fx_i * a)[:, None], add=True)
+        put(np.array([mom]), w, theta, (-(fx_i * (t_i * b + a * sg)))[:, None], add=True)
+    com = geometry.get("com")
+    if com is None:
+        return
+    g0 = float(ires.robot.gravity)
+    m = geometry.get("com_mass")
+    mass = IA(np.full(batch, float(ires.robot.mass))) if m is None else m
+    rg_x = com[:, 0] * p_ + com[:, 2] * r_
+    rg_z = com[:, 0] * q_ + com[:, 2] * s_
+    put(np.array([mom]), theta, theta, (-(mass * g0 * rg_x))[:, None], add=True)
+    mass_col = [size + col for col, kind, _, _ in qgeo if kind == "mass"]
+    for col, kind, _, c in qgeo:
+        if kind != "G":
+            continue
+        w = np.array([size + col])
+        a, b = (p_, q_) if c == 0 else (r_, s_)
+        put(np.array([mom]), theta, w, (-(mass * g0 * b))[:, None], add=True)
+        if mass_col:
+            put(np.array([mom]), w, np.array(mass_col), (a * g0)[:, None], add=True)
+    if mass_col:
+        put(np.array([mom]), theta, np.array(mass_col), (-(rg_z * g0))[:, None], add=True)
 
 
 def _cross(a: IA, b: IA) -> IA:
@@ -440,10 +509,19 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
 
 
 def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
-                  qvars: list[tuple[str, int]], tau: np.ndarray | None = None) -> IA:
+                  qvars: list[tuple[str, int]], tau: np.ndarray | None = None,
+                  geometry: dict[str, IA] | None = None,
+                  qgeo: list[tuple[int, str, int, int]] | None = None) -> IA:
     """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot;
     with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`).
+    The geometry terms (``geometry``, ``qgeo``) exist for planar robots only: a
+    spatial robot with them gets the whole line (no enclosure, so no proof).
     """
     if ires.robot.planar:
-        return planar_slope_hessian(ires, v, l0, e, qvars, tau)
-    return spatial_slope_hessian(ires, v, l0, e, qvars, tau)
+        out = planar_slope_hessian(ires, v, l0, e, qvars, tau, geometry, qgeo)
+        assert out is not None
+        return out
+    hs = spatial_slope_hessian(ires, v, l0, e, qvars, tau)
+    if geometry or qgeo:
+        return IA(np.full(hs.shape, -np.inf), np.full(hs.shape, np.inf))
+    return hs

@@ -158,32 +158,82 @@ def test_step1_vertices_agree_with_the_independent_statics(case, spatial_dict):
     assert len(pick) >= min(12, len(codes)) > 0
 
 
-def test_step2_reports_geometry_not_certified_and_the_proofs_refuse_it():
-    sc = scenario_from_dict(planar({"anchor_tolerance": 0.001}))
+def test_spatial_step2_reports_geometry_not_certified_and_the_proofs_refuse_it(spatial_dict):
+    d = spatial_dict()
+    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.0, 0.0]] + [[0.0] * 3] * 7}
+    d["analysis"] = {"certify": True, "alpha": 1e-4}
+    sc = scenario_from_dict(d)
     rep = analyze_scenario(sc)
     assert rep.success and not rep.certified and rep.status == Status.NOT_CERTIFIED
-    assert "geometry parameters (Ax_cable_1, Az_cable_1" in rep.message
+    assert "geometry parameters (Ax_c1) of a spatial robot" in rep.message
     js = rep.to_dict()
     assert js["status"] == "not_certified" and not any(js["lower_certified"])
-    # the proofs themselves refuse a space with geometry parameters
+    # the enclosures refuse a spatial space with geometry parameters
     space = ParameterSpace(sc.robot, sc.uncertainty, np.asarray(rep.lengths),
                            sc.robot.young_moduli)
     nom = nominal_state(sc.robot, lengths=rep.lengths)
-    p0 = space.nominal_vector()[None]
-    assert not prove_points(space, nom.y[None], p0).ok.any()
     enc = enclose_branch(space, nom.y[None], space.lower[None], space.upper[None])
     assert not enc.ok.any()
+    # point proofs hold: the geometry enters them through its boxes
+    assert prove_points(space, nom.y[None], space.nominal_vector()[None]).ok.all()
 
 
-def test_platform_frame_tolerances_with_a_turned_nominal_are_refused(spatial_dict):
-    d = spatial_dict()
-    d["uncertainty"] = {"attachment_tolerance": 0.001}
-    d["nominal"]["pose"] = [0.0, 0.0, -0.1, 0.03, -0.02, 0.01]
-    rep = analyze_scenario(scenario_from_dict(d))
-    assert not rep.success and rep.status == Status.FAILED
-    assert "attachment tolerances (platform frame) need a nominal orientation" in rep.message
-    # anchors are in the world frame: a turned nominal is fine
-    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.001, 0.0]] + [[0.0] * 3] * 7}
-    d["analysis"] = {"certify": False}
-    rep = analyze_scenario(scenario_from_dict(d))
-    assert rep.success and rep.status == Status.ESTIMATE, rep.message
+PLANAR_GEOMETRY = {
+    "anchors": {"young_modulus": [5.0e6, 5.0e6], "anchor_tolerance": 0.001},
+    "attachments": {"young_modulus": [5.0e6, 5.0e6], "attachment_tolerance": 0.001},
+    "com_and_mass": {"young_modulus": [5.0e6, 5.0e6], "center_of_mass_tolerance": 0.005,
+                     "mass": [0.9, 1.1]},
+    "moduli_anchors_attachments": {"young_modulus": [4.5e6, 5.0e6],
+                                   "anchor_tolerance": [[0.001, 0.001], [0.001, 0.0],
+                                                        [0.0, 0.0], [0.0, 0.001]],
+                                   "attachment_tolerance": [[0.0, 0.0005]] * 4},
+}
+
+
+@pytest.mark.parametrize("case", sorted(PLANAR_GEOMETRY))
+def test_planar_geometry_certified_and_sound(case):
+    from certified_checks import assert_inside
+    from independent_statics import box_of, sample_points
+
+    sc = scenario_from_dict(planar(PLANAR_GEOMETRY[case]))
+    rep = analyze_scenario(sc)
+    assert rep.success and rep.certified, rep.message
+    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
+    ps = sample_points(lower, upper, 300, np.random.default_rng(23))
+    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    assert len(err) == 300
+    assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
+    assert max(u - lo for u, lo in zip(rep.upper, rep.lower, strict=True)) > 1e-5
+
+
+def test_a_planar_certificate_blind_to_the_attachments_is_caught(monkeypatch):
+    """Weakened on purpose: the columns dH/db of the attachments are taken as zero in
+    the enclosures (float and interval); the analysis then calls its bounds certified,
+    and the independent solutions leave them."""
+    from certified_checks import assert_inside
+    from independent_statics import box_of, sample_points
+
+    import cdpr_accuracy.certify.enclosure as enclosure_module
+    from cdpr_accuracy.certify import parameter_boxes
+
+    def blind(space, jac_l0, jac_k, ev=None):
+        out = parameter_boxes.q_columns(space, jac_l0, jac_k, ev)
+        cols = [j for j, par in enumerate(space.parameters) if par.kind == "B"]
+        if isinstance(out, np.ndarray):
+            out = out.copy()
+            out[..., cols] = 0.0
+            return out
+        lo, hi = out.lo.copy(), out.hi.copy()
+        lo[..., cols] = hi[..., cols] = 0.0
+        return type(out)(lo, hi)
+
+    monkeypatch.setattr(enclosure_module, "q_columns", blind)
+    sc = scenario_from_dict(planar(PLANAR_GEOMETRY["attachments"], {"max_time": 20}))
+    rep = analyze_scenario(sc)
+    monkeypatch.undo()
+    assert rep.certified, rep.message
+    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
+    ps = sample_points(lower, upper, 60, np.random.default_rng(2), vertices=False)
+    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    with pytest.raises(AssertionError):
+        assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
