@@ -38,11 +38,14 @@ from .validation import (
     CERTIFY_DEFAULT,
     CERTIFY_NO,
     CERTIFY_YES,
+    LOAD_FIELDS,
     InputError,
     cable_lengths_from_joint_state,
     certify_choice,
     finite_number,
     lengths_from_joint_state,
+    load_uncertainty,
+    scenario_error,
     scenario_from_robot_parameters,
     target_pose,
     uncertainty_override,
@@ -56,4 +59,5 @@ __all__ = ["OK", "ESTIMATE", "NOT_CERTIFIED", "FAILED", "InputError", "status_co
            "platform_transform", "WS_OK", "WS_PARTIAL", "WS_FAILED", "WS_CANCELED",
            "workspace_grid", "workspace_status", "workspace_result_fields",
            "workspace_feedback_fields", "CERTIFY_DEFAULT", "CERTIFY_YES", "CERTIFY_NO",
-           "certify_choice", "finite_number", "STATUS_CODES"]
+           "certify_choice", "finite_number", "STATUS_CODES", "load_uncertainty",
+           "scenario_error", "LOAD_FIELDS"]

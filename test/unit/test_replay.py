@@ -196,6 +196,10 @@ def test_robot_parameters_in_the_bag_give_the_description(tmp_path, scenario, pu
                   diameters=np.array([0.006]), linear_densities=np.array([0.2219]),
                   young_moduli=np.array([5e6]), young_modulus_lower=np.array([4e6]),
                   young_modulus_upper=np.array([5e6]), length_tolerances=np.array([], f),
+                  **{k: np.array([], f) for k in (
+                      "mass_range", "external_force_lower", "external_force_upper",
+                      "external_moment_lower", "external_moment_upper", "anchor_tolerances",
+                      "attachment_tolerances", "center_of_mass_tolerance")},
                   alpha=0.0)
 
     def sample(sec):
@@ -218,3 +222,52 @@ def test_robot_parameters_in_the_bag_give_the_description(tmp_path, scenario, pu
     want = analyze(r, scenario.uncertainty, lengths=published_lengths, certify=False)
     for _, b in outputs[BOUNDS_TOPIC]:                   # both with the first description
         assert b.upper.tolist() == want.upper and list(b.cable_names) == CABLES
+
+
+def test_a_bag_with_the_previous_robot_parameters_definition_still_replays(
+        tmp_path, scenario, published_lengths):
+    """RobotParameters gained the load and geometry fields: a bag recorded with the
+    definition before them carries that definition, and the replay reads its messages
+    with it (the new fields are then empty: certain)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from cdpr_accuracy.replay import PARAMS_TYPE, msg_definitions
+
+    new_fields = ("mass_range", "external_force_lower", "external_force_upper",
+                  "external_moment_lower", "external_moment_upper", "anchor_tolerances",
+                  "attachment_tolerances", "center_of_mass_tolerance")
+    text = msg_definitions()[PARAMS_TYPE]
+    old_text = "\n".join(line for line in text.splitlines()
+                         if not any(line.startswith(f"float64[] {f} ") for f in new_fields))
+    assert len(old_text.splitlines()) == len(text.splitlines()) - len(new_fields)
+    old = get_typestore(Stores.ROS2_JAZZY)
+    old.register(get_types_from_msg(old_text, PARAMS_TYPE))
+    rp, hdr, tm = (old.types[PARAMS_TYPE], old.types["std_msgs/msg/Header"],
+                   old.types["builtin_interfaces/msg/Time"])
+    js = old.types["sensor_msgs/msg/JointState"]
+    r = scenario.robot
+    f = np.float64
+    msg = rp(header=hdr(stamp=tm(sec=1, nanosec=0), frame_id=""), name="old_bag",
+             planar=True, gravity=9.81, platform_mass=1.0, cable_names=CABLES,
+             anchors=np.array([v for a in r.anchors for v in (a[0], a[2])], f),
+             attachments=np.array([v for a in r.attachments for v in (a[0], a[2])], f),
+             diameters=np.array([0.006]), linear_densities=np.array([0.2219]),
+             young_moduli=np.array([5e6]), young_modulus_lower=np.array([4e6]),
+             young_modulus_upper=np.array([5e6]), length_tolerances=np.array([], f),
+             alpha=0.0)
+    sample = js(header=hdr(stamp=tm(sec=2, nanosec=0), frame_id=""), name=CABLES,
+                position=np.array(published_lengths), velocity=np.array([], f),
+                effort=np.array([], f))
+    inp = tmp_path / "in"
+    with Writer(inp, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cp = w.add_connection("/robot_parameters", PARAMS_TYPE, typestore=old)
+        cl = w.add_connection("/cable_lengths", "sensor_msgs/msg/JointState", typestore=old)
+        w.write(cp, 1_000_000_000, old.serialize_cdr(msg, PARAMS_TYPE))
+        w.write(cl, 2_000_000_000, old.serialize_cdr(sample, js.__msgtype__))
+    s = replay(inp, tmp_path / "out", scenario=None, certify=False, progress=False)
+    assert s.inputs == s.outputs == 1 and s.description_updates == 1
+    outputs, _ = read_outputs(tmp_path / "out")
+    want = analyze(r, scenario.uncertainty, lengths=published_lengths, certify=False)
+    (_, b), = outputs[BOUNDS_TOPIC]
+    assert b.upper.tolist() == want.upper
