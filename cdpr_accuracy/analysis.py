@@ -250,8 +250,9 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
 def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             walk: WalkResult, alpha: float, budget) -> list[str]:
     """Step 2 into the report: certified bounds replace the candidates side by side."""
-    vertex_y, vertex_ok = walk.vertex_arrays()
-    vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y)
+    vertex_codes, vertex_y, vertex_ok = walk.vertex_table()
+    vr = verify_extrema(space, nom.pose, vertex_y, vertex_ok, alpha, budget, nominal_y=nom.y,
+                        vertex_codes=vertex_codes)
     rep.certificates = {name: {"min": lo, "max": hi} for name, (lo, hi) in vr.sides.items()}
     rep.verification_stats = vr.stats
     for k, name in enumerate(rep.dof_names):

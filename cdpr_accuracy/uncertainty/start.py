@@ -32,7 +32,8 @@ def in_end_box(t: IA, y_walk: np.ndarray) -> np.ndarray:
 
 def vertex_candidates(paving: Paving, objectives: list[Objective],
                       value: Callable[[Objective, IA, np.ndarray], IA],
-                      vertex_y: np.ndarray, vertex_ok: np.ndarray, roots: list[int]
+                      vertex_y: np.ndarray, vertex_ok: np.ndarray, roots: list[int],
+                      vertex_codes: np.ndarray | None = None
                       ) -> tuple[np.ndarray, list[list]]:
     """Best proven values ``best`` (n_obj, 2) of ``s f`` (s = -1, +1) on the branch and
     their parameter points ``best_pt`` from the step-1 vertex solutions ``vertex_y``
@@ -40,6 +41,7 @@ def vertex_candidates(paving: Paving, objectives: list[Objective],
     on the branch if it lies in the tube of a root containing the vertex (the roots
     are linked into one branch at the end) or in the step-1 end box of a certified
     walk. ``value(obj, t, p)`` encloses an objective at proven solutions.
+    ``vertex_codes`` (K,): the code of each row (None: row = code).
     """
     sp, n_obj = paving.space, len(objectives)
     best = np.full((n_obj, 2), -np.inf)
@@ -50,7 +52,7 @@ def vertex_candidates(paving: Paving, objectives: list[Objective],
     if not good_v.any():
         return best, best_pt
     gi = np.flatnonzero(good_v)
-    pv = sp.values_at_codes(gi)
+    pv = sp.values_at_codes(gi if vertex_codes is None else np.asarray(vertex_codes)[gi])
     _, okp, t = paving.prove(vertex_y[gi], pv)
     on_branch = vertex_ok[gi] & in_end_box(t, vertex_y[gi])
     if roots:

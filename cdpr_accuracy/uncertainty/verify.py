@@ -55,11 +55,16 @@ class ExtremaVerifier(BranchAndBound):
     def __init__(self, space: ParameterSpace, nominal_pose: np.ndarray,
                  vertex_y: np.ndarray, vertex_ok: np.ndarray, alpha: float,
                  budget: Budget, objectives: list[Objective],
-                 nominal_y: np.ndarray | None = None):
+                 nominal_y: np.ndarray | None = None,
+                 vertex_codes: np.ndarray | None = None):
         super().__init__(space, space, nominal_pose, alpha, budget, objectives)
         self.nominal_y = None if nominal_y is None else np.asarray(nominal_y, float)
         self.vertex_y = vertex_y
         self.vertex_ok = vertex_ok
+        self.vertex_codes = (np.arange(len(vertex_y), dtype=np.int64) if vertex_codes is None
+                             else np.asarray(vertex_codes, dtype=np.int64))
+        self.vertex_row = {int(c): k for k, c in enumerate(self.vertex_codes)}
+        self.full_row = self.vertex_row.get((1 << space.m) - 1)
         rot_nominal = (not self.robot.planar) and bool(np.any(self.nominal[3:6] != 0.0))
         self.unsupported_mask = np.array([o.kind == "pose" and rot_nominal and o.index >= 3
                                           for o in self.objs], dtype=bool)
@@ -91,11 +96,14 @@ class ExtremaVerifier(BranchAndBound):
         p = np.atleast_2d(p)
         mid = 0.5 * (sp.lower + sp.upper)
         out = np.empty((len(p), self.vertex_y.shape[1]))
+        nan = np.full(self.vertex_y.shape[1], np.nan)
+        top = nan if self.full_row is None else self.vertex_y[self.full_row]
         for k, pk in enumerate(p):
             code = int(sum(1 << j for j in range(sp.m) if pk[j] >= mid[j]))
-            y = self.vertex_y[code]
+            row = self.vertex_row.get(code)
+            y = nan if row is None else self.vertex_y[row]
             if not np.all(np.isfinite(y)):
-                y = self.vertex_y[-1] if self.nominal_y is None else self.nominal_y
+                y = top if self.nominal_y is None else self.nominal_y
             out[k] = y
         if self.nominal_y is not None:
             cr = continue_batch(self.res, sp, np.repeat(self.nominal_y[None], len(p), 0),
@@ -117,9 +125,14 @@ class ExtremaVerifier(BranchAndBound):
                 _, okp, t = self.paving.prove(self.nominal_y[None], p0[None])
                 return p0, t, bool(okp[0]), "the nominal solution at the nominal parameters"
         top = sp.upper
-        _, okp, t = self.paving.prove(self.vertex_y[-1][None], top[None])
-        okp &= in_end_box(t, self.vertex_y[-1][None])
-        ok = bool(okp[0] and self.vertex_ok[-1])
+        if self.full_row is None:
+            return top, IA(np.full((1, self.vertex_y.shape[1]), -np.inf),
+                           np.full((1, self.vertex_y.shape[1]), np.inf)), False, \
+                "the step-1 solution at the vertex 'all +1' (not solved)"
+        y_top = self.vertex_y[self.full_row][None]
+        _, okp, t = self.paving.prove(y_top, top[None])
+        okp &= in_end_box(t, y_top)
+        ok = bool(okp[0] and self.vertex_ok[self.full_row])
         return top, t, ok, "the step-1 solution at the vertex 'all +1'"
 
     def initial_items(self) -> tuple[WorkItems, str]:
@@ -128,7 +141,8 @@ class ExtremaVerifier(BranchAndBound):
         """
         roots, reason = self.paving.cover(self.over_budget)
         self.best, self.best_pt = vertex_candidates(self.paving, self.objs, self.value,
-                                                    self.vertex_y, self.vertex_ok, roots)
+                                                    self.vertex_y, self.vertex_ok, roots,
+                                                    self.vertex_codes)
         if reason:
             # the cover is incomplete: every supported side stays open with the reason
             self.open_count[np.flatnonzero(~self.unsupported_mask), :] += 1
@@ -240,7 +254,8 @@ class ExtremaVerifier(BranchAndBound):
 def verify_extrema(space: ParameterSpace, nominal_pose: np.ndarray, vertex_y: np.ndarray,
                    vertex_ok: np.ndarray, alpha: float, budget: Budget | None = None,
                    objectives: list[Objective] | None = None,
-                   nominal_y: np.ndarray | None = None) -> VerificationResult:
+                   nominal_y: np.ndarray | None = None,
+                   vertex_codes: np.ndarray | None = None) -> VerificationResult:
     """Verify every objective's min and max over the parameter box of ``space``.
 
     ``vertex_y`` (2^m, N): step-1 solutions at the vertices (integer code order; NaN
@@ -251,11 +266,13 @@ def verify_extrema(space: ParameterSpace, nominal_pose: np.ndarray, vertex_y: np
     branch is the one through it and the step-1 continuation need not be certified
     (a vertex solution counts as a proven value when it lies in a root's tube);
     otherwise the branch starts at the certified step-1 solution of the vertex
-    "all +1".
+    "all +1". ``vertex_codes`` (K,): the codes of the rows of ``vertex_y`` and
+    ``vertex_ok`` (a compact table of the visited codes); None: row = code (2^m rows).
     """
     if not (np.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha must be a positive number, got {alpha!r}")
     ver = ExtremaVerifier(space, nominal_pose, np.asarray(vertex_y, float),
                           np.asarray(vertex_ok, bool), alpha, budget or Budget(),
-                          objectives or objectives_for(space.robot), nominal_y)
+                          objectives or objectives_for(space.robot), nominal_y,
+                          vertex_codes)
     return ver.run()

@@ -37,8 +37,9 @@ __all__ = ["ExtremalWalk", "WalkResult", "pose_error", "MAX_WALK_PARAMETERS",
 # The plain walk keeps every code's solution and certifies all steps in batches;
 # beyond 2^12 codes its memory grows past what a workstation should spend on it.
 MAX_WALK_PARAMETERS = 12
-# The predicted walk keeps one float vector per code (2^20 x N floats at most).
-MAX_PREDICTED_PARAMETERS = 20
+# The predicted walk keeps the codes it visits only (polynomially many in m); codes are
+# int64 bit masks.
+MAX_PREDICTED_PARAMETERS = 62
 # Rounds of the 1-flip local search of the predicted walk.
 LOCAL_SEARCH_ROUNDS = 64
 STRATEGIES = ("all", "predicted")
@@ -101,16 +102,78 @@ class WalkResult:
     failures: dict[int, PathStop] = field(default_factory=dict)
     unreached: dict[int, int] = field(default_factory=dict)
 
+    def vertex_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The visited codes (K,), their solutions (K, N; NaN where not solved) and
+        continuation certificates (K,).
+        """
+        return self.codes, self.y, self.certified_codes
+
     def vertex_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Solutions (2^m, N) and continuation certificates (2^m,) indexed by code, NaN /
-        False for the codes the walk did not visit.
+        False for the codes the walk did not visit (for up to 2^24 codes).
         """
+        if len(self.parameter_names) > 24:
+            raise ValueError("vertex_arrays: 2^m codes are too many; use vertex_table")
         n_codes = 1 << len(self.parameter_names)
         y = np.full((n_codes, self.y.shape[1]), np.nan)
         ok = np.zeros(n_codes, dtype=bool)
         y[self.codes] = self.y
         ok[self.codes] = self.certified_codes
         return y, ok
+
+
+class _CodeTable:
+    """The walk's state per code, kept for the codes it visits only (rows in visit
+    order): ``y`` (rows, N), ``solved``, ``attempted``, ``certified``, ``parent_of``
+    (-1: none). Read the arrays after :meth:`rows`, which may grow them.
+    """
+
+    def __init__(self, size: int):
+        self.row: dict[int, int] = {}
+        self.code_list: list[int] = []
+        self.y = np.full((64, size), np.nan)
+        self.solved = np.zeros(64, dtype=bool)
+        self.attempted = np.zeros(64, dtype=bool)
+        self.certified = np.zeros(64, dtype=bool)
+        self.parent_of = np.full(64, -1, dtype=np.int64)
+
+    def rows(self, codes) -> np.ndarray:
+        """Row indices (K,) of ``codes`` (K,), new codes added with default state."""
+        codes = np.asarray(codes, dtype=np.int64).reshape(-1)
+        out = np.empty(len(codes), dtype=np.int64)
+        for k, c in enumerate(codes.tolist()):
+            r = self.row.get(c)
+            if r is None:
+                r = self.row[c] = len(self.code_list)
+                self.code_list.append(c)
+            out[k] = r
+        need = len(self.code_list)
+        if need > len(self.solved):
+            cap = max(need, 2 * len(self.solved))
+            self.y = np.vstack([self.y, np.full((cap - len(self.y), self.y.shape[1]), np.nan)])
+            for name, fill in (("solved", False), ("attempted", False), ("certified", False),
+                               ("parent_of", -1)):
+                old = getattr(self, name)
+                setattr(self, name, np.concatenate([old, np.full(cap - len(old), fill,
+                                                                 dtype=old.dtype)]))
+        return out
+
+    def codes(self, mask: np.ndarray | None = None) -> np.ndarray:
+        """The codes stored (K,) in row order, those of ``mask`` (rows) when given."""
+        c = np.array(self.code_list, dtype=np.int64)
+        return c if mask is None else c[mask[:len(c)]]
+
+    def sorted_attempted(self) -> tuple[np.ndarray, np.ndarray]:
+        """The attempted codes in increasing order and their rows."""
+        c = self.codes(self.attempted)
+        order = np.argsort(c, kind="stable")
+        c = c[order]
+        return c, self.rows(c)
+
+
+def _parent(codes: np.ndarray, full: int) -> np.ndarray:
+    """The code each code is continued from: its lowest lowered parameter raised."""
+    return codes | _lowest_zero_bit(codes, full)
 
 
 def _popcount(codes: np.ndarray, m: int) -> np.ndarray:
@@ -127,15 +190,17 @@ def _lowest_zero_bit(codes: np.ndarray, full: int) -> np.ndarray:
     return nc & -nc
 
 
-def _ancestor_closure(want: np.ndarray, parent_all: np.ndarray, full: int) -> np.ndarray:
-    """``want`` plus every code on the parent chains of its codes up to ``full``."""
-    out = want.copy()
-    frontier = np.flatnonzero(want)
+def _ancestor_closure(want: np.ndarray, full: int) -> np.ndarray:
+    """The codes ``want`` (K,) plus every code on their parent chains up to ``full``,
+    sorted.
+    """
+    out = np.unique(np.asarray(want, dtype=np.int64))
+    frontier = out
     while frontier.size:
-        par = parent_all[frontier]
-        par = par[(frontier != full) & ~out[par]]
-        out[par] = True
-        frontier = np.unique(par)
+        par = _parent(frontier[frontier != full], full)
+        new = np.setdiff1d(np.unique(par), out, assume_unique=True)
+        out = np.union1d(out, new)
+        frontier = new
     return out
 
 
@@ -179,14 +244,10 @@ class ExtremalWalk:
         if m > limit:
             raise ValueError(f"{m} uncertain parameters: 2^{m} codes exceed the limit of "
                              f"2^{limit} of the {self.strategy!r} walk")
-        n_codes = 1 << m
-        full = n_codes - 1
-        y = np.full((n_codes, res.size), np.nan)
-        solved = np.zeros(n_codes, dtype=bool)
-        attempted = np.zeros(n_codes, dtype=bool)
+        full = (1 << m) - 1
+        tab = _CodeTable(res.size)
         stats = ContinuationStats(self.strategy)
         messages: list[str] = []
-        parent_of = np.full(n_codes, -1)
         seg_parts: list[Segments] = []
         stopped: list[tuple] = []
 
@@ -210,47 +271,50 @@ class ExtremalWalk:
         cr = continue_batch(res, space, self.nominal.y[None], p_nom[None], p_top[None],
                             None, deadline=self._deadline)
         account(cr, np.array([full]), self.nominal.y[None], p_nom[None], p_top[None])
-        attempted[full] = True
+        r_full = tab.rows([full])
+        tab.attempted[r_full] = True
         if cr.success[0]:
-            y[full] = cr.y[0]
-            solved[full] = True
-        codes = np.arange(n_codes, dtype=np.int64)
-        lowered = m - _popcount(codes, m)
-        parent_all = codes | _lowest_zero_bit(codes, full)      # raise the lowest lowered
+            tab.y[r_full] = cr.y[0]
+            tab.solved[r_full] = True
 
         def solve(want: np.ndarray) -> None:
-            """Solve the codes of ``want`` (closed under parents) not attempted yet:
+            """Solve the codes ``want`` (closed under parents) not attempted yet:
             breadth-first over the layers of lowered parameters, one batch per layer.
             """
-            todo = want & ~attempted
+            want = np.unique(np.asarray(want, dtype=np.int64))
+            rows = tab.rows(want)                       # every code and parent stored
+            todo = want[~tab.attempted[rows]]
+            low = m - _popcount(todo, m)
             for k in range(1, m + 1):
-                layer = codes[todo & (lowered == k)]
+                layer = todo[low == k]
                 if layer.size == 0:
                     continue
-                attempted[layer] = True
-                parent = parent_all[layer]
-                ok_parent = solved[parent]
-                layer, parent = layer[ok_parent], parent[ok_parent]
+                lr = tab.rows(layer)
+                tab.attempted[lr] = True
+                parent = _parent(layer, full)
+                pr = tab.rows(parent)
+                ok_parent = tab.solved[pr]
+                layer, lr, parent, pr = layer[ok_parent], lr[ok_parent], parent[ok_parent], \
+                    pr[ok_parent]
                 if layer.size == 0:
                     continue
                 p_par, p_lay = space.values_at_codes(parent), space.values_at_codes(layer)
-                cr = continue_batch(res, space, y[parent], p_par, p_lay, None,
+                y_par = tab.y[pr]
+                cr = continue_batch(res, space, y_par, p_par, p_lay, None,
                                     deadline=self._deadline)
-                account(cr, layer, y[parent], p_par, p_lay)
-                parent_of[layer] = parent
-                y[layer[cr.success]] = cr.y[cr.success]
-                solved[layer[cr.success]] = True
+                account(cr, layer, y_par, p_par, p_lay)
+                tab.parent_of[lr] = parent
+                tab.y[lr[cr.success]] = cr.y[cr.success]
+                tab.solved[lr[cr.success]] = True
 
         if self.strategy == "all":
-            solve(np.ones(n_codes, dtype=bool))
-        elif solved[full]:
-            self._predicted(solve, y, solved, attempted, codes, parent_all, stats)
-        certified = np.zeros(n_codes, dtype=bool)
-        stops = self._stops(stopped, attempted, solved, parent_all)
+            solve(np.arange(1 << m, dtype=np.int64))
+        elif tab.solved[r_full[0]]:
+            self._predicted(solve, tab, stats)
+        stops = self._stops(stopped, tab, full)
         if on_float is not None:
-            on_float(self._summarise(y.copy(), solved.copy(), certified.copy(), replace(stats),
-                                     list(messages), time.perf_counter() - t0, attempted,
-                                     stops))
+            on_float(self._summarise(tab, stats, list(messages), time.perf_counter() - t0,
+                                     stops, with_certificates=False))
         if self.certifier is not None:
             t_c = time.perf_counter()
             segs = Segments.concatenate(seg_parts)
@@ -261,8 +325,8 @@ class ExtremalWalk:
                                           max_seconds=min(10.0, left))
             stats.certification = cstats
             stats.certify_time = time.perf_counter() - t_c
-            seg_ok = np.ones(n_codes, dtype=bool)
-            np.logical_and.at(seg_ok, segs.owner, ok)
+            seg_ok = np.ones(len(tab.code_list), dtype=bool)
+            np.logical_and.at(seg_ok, tab.rows(segs.owner), ok)
             # the start: a unique solution near the nominal state, at the nominal parameters
             start_ok = bool(self.certifier.certify_point(
                 self.nominal.y[None], space.nominal_vector()[None])[0])
@@ -271,38 +335,43 @@ class ExtremalWalk:
                                 "the nominal state (singular or ill-conditioned)")
             # a code is certified when its own steps and its parent's chain are
             # (layer by layer: parents first)
+            att, att_rows = tab.sorted_attempted()
+            low = m - _popcount(att, m)
             for k in range(m + 1):
-                layer = codes[attempted & (lowered == k)]
-                par = parent_of[layer]
-                up = np.where(par >= 0, certified[np.maximum(par, 0)], start_ok)
-                certified[layer] = solved[layer] & seg_ok[layer] & up
-            if start_ok and not certified[attempted].all():
-                self._redo_certified(y, solved, certified, parent_of, stats, attempted,
-                                     lowered)
-            if solved.any() and not certified[solved].all():
+                lr = att_rows[low == k]
+                par = tab.parent_of[lr]
+                up = np.full(len(lr), start_ok)
+                has = par >= 0
+                if has.any():
+                    up[has] = tab.certified[tab.rows(par[has])]
+                tab.certified[lr] = tab.solved[lr] & seg_ok[lr] & up
+            if start_ok and not tab.certified[att_rows].all():
+                self._redo_certified(tab, stats)
+            solved_rows = att_rows[tab.solved[att_rows]]
+            if solved_rows.size and not tab.certified[solved_rows].all():
                 out_of_time = (self._deadline is not None
                                and time.perf_counter() >= self._deadline)
                 why = (" (time budget exhausted)" if out_of_time
                        else " (certification budget exhausted)" if cstats.budget_exhausted
                        else "")
-                messages.append(f"{int((solved & ~certified).sum())} code(s) reached without "
-                                f"a continuation certificate{why}: their values may belong to "
-                                "another solution branch")
-        return self._summarise(y, solved, certified, stats, messages,
-                               time.perf_counter() - t0, attempted, stops)
+                messages.append(f"{int((~tab.certified[solved_rows]).sum())} code(s) reached "
+                                f"without a continuation certificate{why}: their values may "
+                                "belong to another solution branch")
+        return self._summarise(tab, stats, messages, time.perf_counter() - t0, stops,
+                               with_certificates=self.certifier is not None)
 
-    def _predicted(self, solve, y, solved, attempted, codes, parent_all, stats) -> None:
+    def _predicted(self, solve, tab: _CodeTable, stats) -> None:
         """The ``predicted`` strategy (module doc): first-order extremal codes from the
         sensitivities at the box centre, then a 1-flip local search; ``solve`` solves
-        codes with their parent chains.
+        codes with their parent chains (the state in ``tab``).
         """
         space, res = self.space, self.res
         m = space.m
         full = (1 << m) - 1
-        bits = (1 << np.arange(m)).astype(np.int64)
+        bits = (np.int64(1) << np.arange(m, dtype=np.int64)).astype(np.int64)
         lo, hi = space.lower, space.upper
         centre = 0.5 * (lo + hi)
-        cr = continue_batch(res, space, y[full][None], hi[None], centre[None], None,
+        cr = continue_batch(res, space, tab.y[tab.rows([full])], hi[None], centre[None], None,
                             deadline=self._deadline)
         targets = [full]
         if cr.success[0]:
@@ -320,18 +389,14 @@ class ExtremalWalk:
         best = None
         rounds = 0
         while True:
-            want = np.zeros(len(codes), dtype=bool)
-            want[np.asarray(targets, dtype=np.int64)] = True
-            solve(_ancestor_closure(want, parent_all, full))
-            ok = solved & attempted
+            solve(_ancestor_closure(np.asarray(targets, dtype=np.int64), full))
+            att, rows = tab.sorted_attempted()
+            ok = tab.solved[rows]
             if not ok.any():
                 return
-            f = np.full((len(codes), self._n_objectives()), np.nan)
-            sel = codes[ok]
-            f[sel] = self._objectives(y[sel], space.values_at_codes(sel))
-            fmax = np.where(ok[:, None], f, -np.inf)
-            fmin = np.where(ok[:, None], f, np.inf)
-            new_best = np.concatenate([np.argmax(fmax, axis=0), np.argmin(fmin, axis=0)])
+            sel, srow = att[ok], rows[ok]
+            f = self._objectives(tab.y[srow], space.values_at_codes(sel))
+            new_best = sel[np.concatenate([np.argmax(f, axis=0), np.argmin(f, axis=0)])]
             if best is not None and np.array_equal(new_best, best):
                 # every candidate is a 1-flip local optimum (its neighbours are solved)
                 break
@@ -342,7 +407,7 @@ class ExtremalWalk:
             best = new_best
             cand = np.unique(best)
             targets = list((cand[:, None] ^ bits[None, :]).reshape(-1)) + list(cand)
-        stats.predicted_codes = int(attempted.sum())
+        stats.predicted_codes = int(tab.attempted[:len(tab.code_list)].sum())
         stats.local_search_rounds = rounds
 
     def _n_objectives(self) -> int:
@@ -366,51 +431,55 @@ class ExtremalWalk:
         err = pose_error(self.res, pose, self.nominal.pose)
         return np.concatenate([err, tau_a, tau_b], axis=1)
 
-    def _redo_certified(self, y, solved, certified, parent_of, stats,
-                        attempted: np.ndarray, lowered: np.ndarray) -> None:
+    def _redo_certified(self, tab: _CodeTable, stats) -> None:
         """Codes whose steps could not be certified afterwards are continued again from
         their (certified) parents with the certifier inside the loop: a step is then
         accepted only when proven, otherwise halved (docs/method.md §6). Layer by
         layer, so that children start from re-done parents; bounded by
-        ``REDO_ROUNDS`` batched rounds per layer, over the ``attempted`` codes
-        (``lowered``: their numbers of lowered parameters). Updates the arrays in
-        place.
+        ``REDO_ROUNDS`` batched rounds per layer, over the attempted codes. Updates
+        ``tab`` in place.
         """
         space, res = self.space, self.res
         m = space.m
         full = (1 << m) - 1
         t0 = time.perf_counter()
         redone = 0
-        if not certified[full]:
+        r_full = tab.rows([full])[0]
+        if not tab.certified[r_full]:
             cr = continue_batch(res, space, self.nominal.y[None],
                                 space.nominal_vector()[None], space.upper[None],
                                 self.certifier, max_rounds=self.redo_rounds,
                                 deadline=self._deadline)
             if cr.success[0]:
-                y[full], solved[full], certified[full] = cr.y[0], True, True
+                tab.y[r_full], tab.solved[r_full], tab.certified[r_full] = cr.y[0], True, True
             redone += 1
-        codes = np.arange(1 << m, dtype=np.int64)
+        att, att_rows = tab.sorted_attempted()
+        low = m - _popcount(att, m)
         for k in range(1, m + 1):
-            layer = codes[attempted & (lowered == k)]
-            par = parent_of[layer]
-            todo = layer[~certified[layer] & (par >= 0)]
-            todo = todo[certified[parent_of[todo]]]
-            if todo.size == 0:
+            layer, lr = att[low == k], att_rows[low == k]
+            par = tab.parent_of[lr]
+            keep = ~tab.certified[lr] & (par >= 0)
+            layer, lr, par = layer[keep], lr[keep], par[keep]
+            if layer.size == 0:
                 continue
-            parent = parent_of[todo]
-            cr = continue_batch(res, space, y[parent], space.values_at_codes(parent),
-                                space.values_at_codes(todo), self.certifier,
+            pr = tab.rows(par)
+            keep = tab.certified[pr]
+            layer, lr, par, pr = layer[keep], lr[keep], par[keep], pr[keep]
+            if layer.size == 0:
+                continue
+            cr = continue_batch(res, space, tab.y[pr], space.values_at_codes(par),
+                                space.values_at_codes(layer), self.certifier,
                                 max_rounds=self.redo_rounds, deadline=self._deadline)
-            good = todo[cr.success]
-            y[good] = cr.y[cr.success]
-            solved[good] = True
-            certified[good] = True
-            redone += int(todo.size)
+            good = lr[cr.success]
+            tab.y[good] = cr.y[cr.success]
+            tab.solved[good] = True
+            tab.certified[good] = True
+            redone += int(layer.size)
         stats.redo_codes = redone
         stats.redo_time = time.perf_counter() - t0
 
-    def _stops(self, stopped: list[tuple], attempted: np.ndarray, solved: np.ndarray,
-               parent_all: np.ndarray) -> tuple[dict[int, PathStop], dict[int, int]]:
+    def _stops(self, stopped: list[tuple], tab: _CodeTable, full: int
+               ) -> tuple[dict[int, PathStop], dict[int, int]]:
         """Why each stopped path stopped (:func:`classify_stops`, one batch), and the
         codes attempted but never continued (their parent code unknown) with that parent.
         """
@@ -421,7 +490,9 @@ class ExtremalWalk:
             for code, stop in zip(owner, classify_stops(self.res, self.space, *cols[1:]),
                                   strict=True):
                 failures[int(code)] = stop
-        unreached = {int(c): int(parent_all[c]) for c in np.flatnonzero(attempted & ~solved)
+        att, rows = tab.sorted_attempted()
+        lost = att[~tab.solved[rows]]
+        unreached = {int(c): int(p) for c, p in zip(lost, _parent(lost, full), strict=True)
                      if int(c) not in failures}
         return failures, unreached
 
@@ -453,17 +524,21 @@ class ExtremalWalk:
                        f"from is unknown ({', '.join(str(c) for c in sorted(unreached))})")
         return out
 
-    def _summarise(self, y, solved, certified, stats, messages, elapsed,
-                   attempted: np.ndarray,
-                   stops: tuple[dict[int, PathStop], dict[int, int]] | None = None
-                   ) -> WalkResult:
+    def _summarise(self, tab: _CodeTable, stats, messages, elapsed,
+                   stops: tuple[dict[int, PathStop], dict[int, int]] | None = None,
+                   with_certificates: bool = True) -> WalkResult:
         """Per-code results and the extrema over the codes visited (all codes for the
-        plain walk, the predicted ones otherwise: only those are returned).
+        plain walk, the predicted ones otherwise: only those are returned, in increasing
+        order); ``with_certificates`` False: every code's certificate False (the float
+        walk).
         """
         space, res = self.space, self.res
         failures, unreached = stops if stops is not None else ({}, {})
-        codes = np.flatnonzero(attempted)
-        y, solved, certified = y[codes], solved[codes], certified[codes]
+        codes, rows = tab.sorted_attempted()
+        y, solved = tab.y[rows].copy(), tab.solved[rows].copy()
+        certified = (tab.certified[rows].copy() if with_certificates
+                     else np.zeros(len(rows), dtype=bool))
+        stats = replace(stats)
         l0, e = space.cable_parameters(space.values_at_codes(codes))
         pose, fx, fz = res.split(y)
         with np.errstate(invalid="ignore"):

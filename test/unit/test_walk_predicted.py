@@ -52,9 +52,8 @@ def test_predicted_walk_finds_the_plain_walks_extrema(config_dir, name, tol):
     full = (1 << space.m) - 1
     visited = np.zeros(1 << space.m, dtype=bool)
     visited[pred.codes] = True
-    codes = np.arange(1 << space.m, dtype=np.int64)
-    parent = codes | _lowest_zero_bit(codes, full)
-    assert np.array_equal(_ancestor_closure(visited, parent, full), visited)
+    assert np.array_equal(_ancestor_closure(pred.codes, full), np.sort(pred.codes))
+    assert np.all(visited[pred.codes | _lowest_zero_bit(pred.codes, full)])
     for f in ("lower_code", "upper_code"):
         assert visited[getattr(pred, f)].all()
     # the per-code values of the visited codes are those of the plain walk
