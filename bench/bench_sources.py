@@ -1,0 +1,108 @@
+"""Every uncertainty source at once: certified time and peak memory against the
+uncertified float walk of the same scenario, measured in the same child process.
+
+Each case runs in its own child process (its peak resident memory is its own):
+- baseline: the step-1 estimate (``certify: false``: the float walk over the status
+  codes, predicted where 2^m is too many), which proves nothing;
+- the certified analysis (``analyze_scenario``) with the budget ``--max-time`` (s).
+Printed per case: the parameters, both times, their ratio, the peak resident memory,
+the target, the status, the sides proven and the roots of the cover; the reason when
+not certified.
+
+Cases: the published planar robot with its moduli (E in [4e6, 5e6] Pa), anchors and
+attachments +- 1 mm, the mass +- 10 % and its rest lengths +- 0.01 m (the published
+tolerance; target 1 s) or +- 1 mm; the shipped load scenarios
+(``config/merlet2019_planar_load.yaml``, ``config/cogiro_load.yaml``); CoGiRo with its
+moduli, anchors +- 2 mm and rest lengths +- 0.5 mm (target 60 s).
+Usage: python bench/bench_sources.py [--max-time S] [--case NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config"
+
+# name: (what, target in s)
+CASES = {
+    "planar_all_published": ("planar: E, L0 +- 10 mm, A and B +- 1 mm, mass +- 10 %", 1.0),
+    "planar_all_1mm": ("planar: E, L0 +- 1 mm, A and B +- 1 mm, mass +- 10 %", 1.0),
+    "planar_load": ("planar: E, mass, force, moment (merlet2019_planar_load.yaml)", None),
+    "cogiro_load": ("CoGiRo: E, mass, force (cogiro_load.yaml)", None),
+    "cogiro_anchors": ("CoGiRo: E, anchors +- 2 mm, L0 +- 0.5 mm", 60.0),
+}
+
+CHILD = r"""
+import json, sys, time
+from pathlib import Path
+from cdpr_accuracy.analysis import analyze_scenario
+from cdpr_accuracy.model.resources import peak_mib
+from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+
+name, max_time, config = sys.argv[1], float(sys.argv[2]), Path(sys.argv[3])
+if name.startswith("planar_all"):
+    d = parse_yaml((config / "merlet2019_planar.yaml").read_text())
+    d["uncertainty"].update({"length_tolerance": 0.01 if name.endswith("published") else 0.001,
+                             "anchor_tolerance": 0.001, "attachment_tolerance": 0.001,
+                             "mass": [0.9, 1.1]})
+elif name == "planar_load":
+    d = parse_yaml((config / "merlet2019_planar_load.yaml").read_text())
+elif name == "cogiro_load":
+    d = parse_yaml((config / "cogiro_load.yaml").read_text())
+else:
+    d = parse_yaml((config / "cogiro.yaml").read_text())
+    d["uncertainty"].update({"length_tolerance": 0.0005, "anchor_tolerance": 0.002})
+sc = scenario_from_dict(d, name)
+t = time.perf_counter()
+est = analyze_scenario(sc, certify=False, max_time=max_time)
+base = time.perf_counter() - t
+t = time.perf_counter()
+rep = analyze_scenario(sc, certify=True, max_time=max_time)
+el = time.perf_counter() - t
+vs = rep.verification_stats
+print(json.dumps({"base": base, "base_status": str(est.status), "time": el,
+                  "status": str(rep.status), "m": len(rep.parameter_names),
+                  "proven": sum(c.certified for c in rep.certificate_list),
+                  "sides": len(rep.certificate_list), "roots": vs.roots if vs else 0,
+                  "message": rep.message, "peak_mib": peak_mib()}))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--max-time", type=float, default=60.0, help="budget of each analysis (s)")
+    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
+    args = ap.parse_args()
+    print(f"certified analyses with max_time {args.max_time:g} s; baseline: the float walk "
+          "(step-1 estimate) of the same scenario")
+    print("| Case | parameters | float walk (baseline) | certified | / baseline | target | "
+          "peak MiB | status | sides proven | roots |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    reasons = []
+    for name in args.case or list(CASES):
+        what, target = CASES[name]
+        out = subprocess.run([sys.executable, "-c", CHILD, name, str(args.max_time),
+                              str(CONFIG)], capture_output=True, text=True,
+                             timeout=10 * args.max_time + 600)
+        if out.returncode != 0:
+            raise SystemExit(f"{name} failed:\n{out.stderr}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        ok = target is not None and r["status"] == "ok" and r["time"] <= target
+        met = "-" if target is None else f"{target:g} s: {'met' if ok else 'not met'}"
+        print(f"| {what} | {r['m']} | {r['base']:.2f} s ({r['base_status']}) | "
+              f"{r['time']:.2f} s | {r['time'] / r['base']:.1f}x | {met} | "
+              f"{r['peak_mib']:.0f} | {r['status']} | {r['proven']}/{r['sides']} | "
+              f"{r['roots']} |", flush=True)
+        if r["status"] != "ok":
+            reasons.append(f"{what}: {r['message']}")
+    for line in reasons:
+        print("  " + line[:400])
+
+
+if __name__ == "__main__":
+    main()
