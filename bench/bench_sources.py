@@ -20,10 +20,9 @@ Usage: python bench/bench_sources.py [--max-time S] [--case NAME ...]
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 from pathlib import Path
+
+from child_runs import print_reasons, result_columns, run_child
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -86,22 +85,16 @@ def main() -> None:
     reasons = []
     for name in args.case or list(CASES):
         what, target = CASES[name]
-        out = subprocess.run([sys.executable, "-c", CHILD, name, str(args.max_time),
-                              str(CONFIG)], capture_output=True, text=True,
-                             timeout=10 * args.max_time + 600)
-        if out.returncode != 0:
-            raise SystemExit(f"{name} failed:\n{out.stderr}")
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r = run_child(CHILD, name, str(args.max_time), str(CONFIG),
+                      timeout=10 * args.max_time + 600)
         ok = target is not None and r["status"] == "ok" and r["time"] <= target
         met = "-" if target is None else f"{target:g} s: {'met' if ok else 'not met'}"
         print(f"| {what} | {r['m']} | {r['base']:.2f} s ({r['base_status']}) | "
               f"{r['time']:.2f} s | {r['time'] / r['base']:.1f}x | {met} | "
-              f"{r['peak_mib']:.0f} | {r['status']} | {r['proven']}/{r['sides']} | "
-              f"{r['roots']} |", flush=True)
+              f"{result_columns(r)}", flush=True)
         if r["status"] != "ok":
             reasons.append(f"{what}: {r['message']}")
-    for line in reasons:
-        print("  " + line[:400])
+    print_reasons(reasons)
 
 
 if __name__ == "__main__":

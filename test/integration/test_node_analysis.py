@@ -386,6 +386,17 @@ def test_parameter_changes_take_effect_and_bad_values_are_rejected(
     assert 'Traceback' not in node.output()
 
 
+def planar_description(r, **over) -> dict:
+    """The fields of a RobotParameters message of the planar robot ``r`` (its
+    geometry, 6 mm cables, E = 5e6 Pa), with ``over`` replacing or adding fields."""
+    d = dict(planar=True, gravity=9.81, platform_mass=1.0, cable_names=list(r.cable_names),
+             anchors=[v for a in r.anchors for v in (a[0], a[2])],
+             attachments=[v for a in r.attachments for v in (a[0], a[2])],
+             diameters=[0.006], linear_densities=[0.2219], young_moduli=[5e6], alpha=0.0)
+    d.update(over)
+    return d
+
+
 def test_robot_parameters_replace_the_description(start_node, probe, library):
     from cdpr_accuracy_msgs.msg import RobotParameters
 
@@ -395,13 +406,8 @@ def test_robot_parameters_replace_the_description(start_node, probe, library):
     sc, lengths, rep, budget = library
     node, nut = started(start_node, probe)
     r = sc.robot
-    msg = RobotParameters(
-        name='worn', planar=True, gravity=9.81, platform_mass=1.0,
-        cable_names=list(r.cable_names),
-        anchors=[v for a in r.anchors for v in (a[0], a[2])],
-        attachments=[v for a in r.attachments for v in (a[0], a[2])],
-        diameters=[0.006], linear_densities=[0.2219], young_moduli=[5e6],
-        young_modulus_lower=[4.5e6], young_modulus_upper=[5e6], alpha=0.0)
+    msg = RobotParameters(**planar_description(r, name='worn', young_modulus_lower=[4.5e6],
+                                               young_modulus_upper=[5e6]))
     nut.params_pub.publish(msg)
     node.wait_for_output("robot description replaced", 20.0)
     nut.send(joint_state(r.cable_names, lengths, sec=20))
@@ -424,14 +430,9 @@ def test_load_uncertainty_over_ros(start_node, probe, library):
     sc, lengths, rep, budget = library
     node, nut = started(start_node, probe)
     r = sc.robot
-    fields = dict(
-        name='loaded', planar=True, gravity=9.81, platform_mass=1.0,
-        cable_names=list(r.cable_names),
-        anchors=[v for a in r.anchors for v in (a[0], a[2])],
-        attachments=[v for a in r.attachments for v in (a[0], a[2])],
-        diameters=[0.006], linear_densities=[0.2219], young_moduli=[5e6],
-        mass_range=[0.9, 1.1], external_force_lower=[-0.2, -0.5],
-        external_force_upper=[0.2, 0.0], alpha=0.0)
+    fields = planar_description(r, name='loaded', mass_range=[0.9, 1.1],
+                                external_force_lower=[-0.2, -0.5],
+                                external_force_upper=[0.2, 0.0])
     nut.params_pub.publish(RobotParameters(**fields))
     node.wait_for_output("robot description replaced", 20.0)
     nut.send(joint_state(r.cable_names, lengths, sec=21))

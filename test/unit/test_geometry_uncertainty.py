@@ -9,28 +9,18 @@ refuse geometry parameters.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from independent_statics import branch_solutions
+from scenario_variants import planar
 
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
 from cdpr_accuracy.certify.enclosure import enclose_branch
 from cdpr_accuracy.certify.point_proofs import prove_points
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.model.parameters import ParameterSpace
-from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+from cdpr_accuracy.model.scenario import scenario_from_dict
 from cdpr_accuracy.report import Status
-
-CONFIG = Path(__file__).resolve().parents[2] / "config"
-
-
-def planar(unc: dict, analysis: dict | None = None) -> dict:
-    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
-    d["uncertainty"].update(unc)
-    d["analysis"].update(analysis or {})
-    return d
 
 
 def test_every_source_in_code_order_planar():

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from certified_checks import assert_inside
 from independent_statics import Independent, box_of, branch_solutions, embed_planar, sample_points
+from scenario_variants import planar
 
 from cdpr_accuracy.analysis import analyze_scenario
 from cdpr_accuracy.certify.interval import IntervalArray as IA
@@ -25,14 +26,6 @@ from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.scenario import ScenarioError, parse_yaml, scenario_from_dict
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-
-
-def planar(unc: dict, analysis: dict | None = None) -> dict:
-    """The published planar scenario with ``unc`` merged into its uncertainty."""
-    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
-    d["uncertainty"].update(unc)
-    d["analysis"].update(analysis or {})
-    return d
 
 
 # -- the scenario contract -------------------------------------------------------------
