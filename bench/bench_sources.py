@@ -13,7 +13,8 @@ Cases: the published planar robot with its moduli (E in [4e6, 5e6] Pa), anchors 
 attachments +- 1 mm, the mass +- 10 % and its rest lengths +- 0.01 m (the published
 tolerance; target 1 s) or +- 1 mm; the shipped load scenarios
 (``config/merlet2019_planar_load.yaml``, ``config/cogiro_load.yaml``); CoGiRo with its
-moduli, anchors +- 2 mm and rest lengths +- 0.5 mm (target 60 s).
+moduli, anchors +- 2 mm and rest lengths +- 0.5 mm (target 60 s), and with its
+anchors +- 0.5 mm alone.
 Usage: python bench/bench_sources.py [--max-time S] [--case NAME ...]
 """
 
@@ -34,6 +35,7 @@ CASES = {
     "planar_load": ("planar: E, mass, force, moment (merlet2019_planar_load.yaml)", None),
     "cogiro_load": ("CoGiRo: E, mass, force (cogiro_load.yaml)", None),
     "cogiro_anchors": ("CoGiRo: E, anchors +- 2 mm, L0 +- 0.5 mm", 60.0),
+    "cogiro_anchors_05": ("CoGiRo: anchors +- 0.5 mm (E certain)", None),
 }
 
 CHILD = r"""
@@ -53,9 +55,12 @@ elif name == "planar_load":
     d = parse_yaml((config / "merlet2019_planar_load.yaml").read_text())
 elif name == "cogiro_load":
     d = parse_yaml((config / "cogiro_load.yaml").read_text())
-else:
+elif name == "cogiro_anchors":
     d = parse_yaml((config / "cogiro.yaml").read_text())
     d["uncertainty"].update({"length_tolerance": 0.0005, "anchor_tolerance": 0.002})
+else:
+    d = parse_yaml((config / "cogiro.yaml").read_text())
+    d["uncertainty"].update({"young_modulus": [6.6e10, 6.6e10], "anchor_tolerance": 0.0005})
 sc = scenario_from_dict(d, name)
 t = time.perf_counter()
 est = analyze_scenario(sc, certify=False, max_time=max_time)

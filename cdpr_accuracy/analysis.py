@@ -190,11 +190,8 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
         return base
     skipped = (certified_continuation is None and certify
                and space.m > CERTIFY_WALK_MAX_PARAMETERS)
-    # the slope Hessian has no geometry terms for spatial robots yet (docs/method.md
-    # §13): there step 1 runs uncertified and step 2 reports every side not certified
-    geometry = [] if robot.planar else [space.names[j] for j in space.geometry_indices]
     if certified_continuation is None:
-        certified_continuation = certify and not skipped and not geometry
+        certified_continuation = certify and not skipped
     certifier = None
     if certified_continuation:
         certifier = BranchCertifier(space)
@@ -229,13 +226,7 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     notes = []
     if rep.success and certified_continuation and not rep.continuation_certified:
         notes.append(f"step 1: {walk.message}")
-    if rep.success and certify and geometry:
-        rep.status = Status.NOT_CERTIFIED
-        notes.append("step 2: the geometry parameters (" + ", ".join(geometry[:6])
-                     + (", ..." if len(geometry) > 6 else "") + ") of a spatial robot have "
-                     "no interval enclosure yet: the bounds are the step-1 candidates of the "
-                     "status codes")
-    elif rep.success and certify:
+    if rep.success and certify:
         t2 = time.perf_counter()
         notes += _verify(rep, space, nom, walk, alpha,
                          replace(budget or Budget(), since=t0))

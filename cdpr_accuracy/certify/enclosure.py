@@ -247,8 +247,6 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     q_c = qb.mid()
     p_c = q_to_p(space, q_c)
     good = np.all(np.isfinite(y_c), axis=1)
-    # the slope Hessian has geometry terms for planar robots only: no proof elsewhere
-    good &= not (space.has_geometry and not space.robot.planar)
     # the slope coordinates need Fx > 0 (taut cables): elsewhere no proof
     good &= np.all(y_c[:, dof:dof + n] > 0.0, axis=1)
     y_c = np.where(good[:, None], y_c, np.where(np.arange(size) < dof, 0.0, 1.0))

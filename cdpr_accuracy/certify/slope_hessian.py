@@ -372,7 +372,9 @@ def _stack_last(parts: list) -> IA:
 
 def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
                           qvars: list[tuple[str, int]],
-                          tau: np.ndarray | None = None) -> IA:
+                          tau: np.ndarray | None = None,
+                          geometry: dict[str, IA] | None = None,
+                          qgeo: list[tuple[int, str, int, int]] | None = None) -> IA:
     """Enclosure over boxes of the Hessian tensor (B, N, V, V) of a spatial robot's
     residual ``G(v, q) = H(pose, Fx, Fx t; q)`` in the slope coordinates ``v = (p,
     r, Fx_1..n, t_1..n)`` (position p, rotation vector r) and the uncertain
@@ -390,9 +392,17 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     are bounded by ``|b| (exp(rho) - 1)`` per component for ``|r| <= rho`` (each
     degree-n term has second derivatives of norm at most ``rho^(n-2) |b| / (n-2)!``).
     A box with a vertical cable (``xh`` reaching 0) or ``Fx <= 0`` gets the whole line.
+
+    ``geometry`` and ``qgeo`` as in :func:`planar_slope_hessian`: each cable's terms are
+    then taken in its 12 local variables ``(p, r, A_i, b_i)``, with ``d delta_i =
+    [I | d(R b_i)/dr | -I | R]`` and the second derivatives of ``R b_i`` in ``(r, r)``
+    (above) and ``(r, b_c)`` (``d(R e_c)/dr = -[R e_c]x J_l``); the weight at the offset
+    ``g`` adds the moment ``(R g) x (0, 0, -m g0)`` with its ``(r, r)``, ``(r, g)``,
+    ``(r, m)`` and ``(g, m)`` terms.
     """
     from .interval import expm1
 
+    geometry = geometry or {}
     n = ires.n
     size = ires.size
     hb = _HessianBuilder(v.shape[0], size, len(qvars))
@@ -403,22 +413,27 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
     t = v[:, 6 + n:6 + 2 * n]
     direct = _cable_block(hb, ires, fx, t, l0, e, qvars, 6, tau)
     # rotation: R b (B, n, 3), its first derivatives (B, n, 3 comp, 3 r)
-    sp, coeffs, k, k2, rb = ires.rotated_attachments(v[:, 0:6])
+    sp, coeffs, k, k2, rb = ires.rotated_attachments(v[:, 0:6], geometry.get("attachments"))
     jl = k * coeffs[:, 1, None, None] + k2 * coeffs[:, 2, None, None] + np.eye(3)
     drb_dr = -small_matmul(skew(rb), jl[:, None])                           # (B, n, 3, 3)
     # second derivatives of R b: (B, n, 3 comp, 3, 3)
-    b = ires.attachments                                             # (n, 3) (boxes)
+    b = geometry.get("attachments", ires.attachments[None])         # (B or 1, n, 3) boxes
     rho = v[:, 3:6].mag()
     rho = (IA(rho).sqr().sum(axis=1)).sqrt().hi                       # |r| <= rho (B,)
-    tail = (expm1(IA(rho))[:, None] * (b.sqr().sum(axis=1)).sqrt()[None, :]).hi   # (B, n)
-    eye3 = np.eye(3)
-    const = ((b[:, None, :, None] * eye3[None, :, None, :]               # e_k[c] b_j
-              + b[:, None, None, :] * eye3[None, :, :, None]) * 0.5      # e_j[c] b_k
-             - b[:, :, None, None] * eye3[None, None, :, :])             # (n, 3c, 3j, 3k)
-    d2rb = const[None] + IA(-tail[:, :, None, None, None],
-                            tail[:, :, None, None, None])               # (B, n, 3, 3, 3)
+
+    def second_rotation(b: IA) -> IA:
+        """Enclosure of d2(R b)/dr2 (B, K, 3 comp, 3, 3) for points b (B or 1, K, 3)."""
+        tail = (expm1(IA(rho))[:, None] * (b.sqr().sum(axis=-1)).sqrt()).hi          # (B, K)
+        eye3 = np.eye(3)
+        const = ((b[..., None, :, None] * eye3[None, None, :, None, :]   # e_k[c] b_j
+                  + b[..., None, None, :] * eye3[None, None, :, :, None]) * 0.5
+                 - b[..., :, None, None] * eye3[None, None, None, :, :])  # (., K, 3c, 3j, 3k)
+        return const + IA(-tail[..., None, None, None], tail[..., None, None, None])
+
+    d2rb = second_rotation(b)                                          # (B, n, 3, 3, 3)
     # delta and its pose derivatives: D (B, n, 3 comp, 6 pose)
-    delta = sp[:, None, 0:3] + rb - ires.anchors[None]
+    anchors = geometry.get("anchors", ires.anchors[None])
+    delta = sp[:, None, 0:3] + rb - anchors
     dx, dy = delta[..., 0], delta[..., 1]
     xh2 = dx.sqr() + dy.sqr()
     xh = xh2.sqrt()
@@ -504,8 +519,161 @@ def spatial_slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
             put(np.full(n, r), col_fx, np.full(n, a), d_fx[:, :, a, c])
             put(np.full(n, r), col_t, np.full(n, a), d_t[:, :, a, c])
         put(np.full(pairs, r), iu, ju, pp[:, iu, ju, c])
+    if qgeo or "com" in geometry:
+        rot = k * coeffs[:, 0, None, None] + k2 * coeffs[:, 1, None, None] + np.eye(3)
+        _spatial_geometry_terms(hb, ires, geometry, qgeo or [], fx, t, rb, rot, jl, dmat,
+                                d2rb, (g_xh, h_xh), (g_u0, h_u0), (g_u1, h_u1), w_vec,
+                                second_rotation)
     bad = ~np.all(xh.lo > 0.0, axis=1) | ~np.all(fx.lo > 0.0, axis=1)
     return _finish(hb, n, tau, direct, bad)
+
+
+def _spatial_geometry_terms(hb: _HessianBuilder, ires: IntervalResidual,
+                            geometry: dict[str, IA], qgeo: list[tuple[int, str, int, int]],
+                            fx: IA, t: IA, rb: IA, rot: IA, jl: IA, dmat: IA, d2rb: IA,
+                            xh_gh: tuple[IA, IA], u0_gh: tuple[IA, IA], u1_gh: tuple[IA, IA],
+                            w_vec: IA, second_rotation) -> None:
+    """The entries of a spatial residual's Hessian that involve a geometry parameter
+    (see :func:`spatial_slope_hessian`), added to ``hb``: per cable in its local
+    variables ``z = (p, r, A_i, b_i)`` (12), only the pairs with an uncertain anchor or
+    attachment coordinate; then the weight at the centre-of-mass offset.
+    """
+    n, size, batch = ires.n, ires.size, hb.batch
+    put = hb.put
+    col = {(kind, i, c): size + j for j, kind, i, c in qgeo if kind in ("A", "B")}
+    eye_b = IA(np.broadcast_to(np.eye(3), (batch, n, 3, 3)))
+    rot_b = IA(np.broadcast_to(rot.lo[:, None], (batch, n, 3, 3)),
+               np.broadcast_to(rot.hi[:, None], (batch, n, 3, 3)))
+    # d delta / dz (B, n, 3, 12) and its second derivatives (B, n, 3, 12, 12)
+    d12 = concatenate([dmat, -eye_b, rot_b], -1)
+    # d(R e_c)/dr_j = (-[R e_c]x J_l)[comp, j]: (B, 3 comp, 3 j, 3 c)
+    de = concatenate([(-small_matmul(skew(rot[:, :, c]), jl))[..., None] for c in range(3)],
+                     -1)
+    lo = np.zeros((batch, n, 3, 12, 12))
+    hi = np.zeros_like(lo)
+    lo[..., 3:6, 3:6], hi[..., 3:6, 3:6] = d2rb.lo, d2rb.hi
+    lo[..., 3:6, 9:12], hi[..., 3:6, 9:12] = de.lo[:, None], de.hi[:, None]
+    lo[..., 9:12, 3:6] = np.swapaxes(de.lo, -1, -2)[:, None]
+    hi[..., 9:12, 3:6] = np.swapaxes(de.hi, -1, -2)[:, None]
+    d2 = IA(lo, hi)
+    d12_t = d12.swapaxes(-1, -2)                                        # (B, n, 12, 3)
+
+    def grad12(g: IA) -> IA:
+        return (d12_t * g[..., None, :]).sum(axis=-1)                   # (B, n, 12)
+
+    def hess12(g: IA, h: IA) -> IA:
+        hd = (h[..., :, :, None] * d12[..., None, :, :]).sum(axis=-2)  # (B, n, 3, 12)
+        out = (d12_t[..., :, :, None] * hd[..., None, :, :]).sum(axis=-2)
+        return out + (g[..., :, None, None] * d2).sum(axis=-3)          # (B, n, 12, 12)
+
+    # the pairs (a, b), a <= b, with at least one geometry variable of a cable
+    pairs = [(a, bb) for a in range(12) for bb in range(a, 12) if bb >= 6]
+
+    def glob(i: int, a: int) -> int | None:
+        if a < 6:
+            return a
+        kind, c = ("A", a - 6) if a < 9 else ("B", a - 9)
+        return col.get((kind, i, c))
+
+    hxh = hess12(*xh_gh)
+    du = [grad12(u0_gh[0]), grad12(u1_gh[0])]
+    hu = [hess12(*u0_gh), hess12(*u1_gh)]
+    # moment: M = -sum Fx (R b) x w, w = (u0, u1, t); rb's derivatives in z
+    lo = np.zeros((batch, n, 12, 3))
+    hi = np.zeros_like(lo)
+    drb_r = d12[..., 3:6].swapaxes(-1, -2)                              # (B, n, 3 r, 3)
+    lo[..., 3:6, :], hi[..., 3:6, :] = drb_r.lo, drb_r.hi
+    lo[..., 9:12, :], hi[..., 9:12, :] = rot_b.swapaxes(-1, -2).lo, rot_b.swapaxes(-1, -2).hi
+    drb = IA(lo, hi)                                                    # (B, n, 12, 3)
+    d2rb12 = d2.swapaxes(-3, -1).swapaxes(-3, -2)                       # (B, n, 12, 12, 3)
+    lo2 = np.zeros((batch, n, 12, 12, 3))
+    hi2 = np.zeros_like(lo2)
+    for cmp_, hh in enumerate(hu):
+        lo2[..., cmp_], hi2[..., cmp_] = hh.lo, hh.hi
+    dw = concatenate([du[0][..., None], du[1][..., None], IA(np.zeros(du[0].shape))[..., None]],
+                     -1)                                                # (B, n, 12, 3)
+    d2w = IA(lo2, hi2)
+    ez = IA(np.broadcast_to(np.array([0.0, 0.0, 1.0]), rb.shape))
+    d_fx = -(_cross(drb, w_vec[..., None, :]) + _cross(rb[..., None, :], dw))   # (B,n,12,3)
+    d_t = -(fx[..., None, None] * _cross(drb, ez[..., None, :]))        # (B, n, 12, 3)
+    pp = (_cross(d2rb12, w_vec[..., None, None, :])
+          + _cross(drb[..., :, None, :], dw[..., None, :, :])
+          + _cross(drb[..., None, :, :], dw[..., :, None, :])
+          + _cross(rb[..., None, None, :], d2w))                        # (B, n, 12, 12, 3)
+    pp = -(fx[..., None, None, None] * pp)
+    f0, m0 = 2 * n, 2 * n + 3
+    for i in range(n):
+        for a, bb in pairs:
+            ga, gb = glob(i, a), glob(i, bb)
+            if ga is None or gb is None:
+                continue
+            ra, rb_ = np.array([ga]), np.array([gb])
+            put(np.array([i]), ra, rb_, -hxh[:, i, a, bb][:, None], add=True)      # x row
+            put(np.array([n + i]), ra, rb_, -d2[:, i, 2, a, bb][:, None], add=True)  # z row
+            for c in range(2):                                          # force rows
+                put(np.array([f0 + c]), ra, rb_, -(fx[:, i] * hu[c][:, i, a, bb])[:, None],
+                    add=True)
+            for c in range(3):                                          # moment rows
+                put(np.array([m0 + c]), ra, rb_, pp[:, i, a, bb, c][:, None], add=True)
+        for a in range(6, 12):
+            ga = glob(i, a)
+            if ga is None:
+                continue
+            ra, cf, ct = np.array([ga]), np.array([6 + i]), np.array([6 + n + i])
+            for c in range(2):
+                put(np.array([f0 + c]), cf, ra, -du[c][:, i, a][:, None], add=True)
+            for c in range(3):
+                put(np.array([m0 + c]), cf, ra, d_fx[:, i, a, c][:, None], add=True)
+                put(np.array([m0 + c]), ct, ra, d_t[:, i, a, c][:, None], add=True)
+    com = geometry.get("com")
+    if com is None:
+        return
+    _spatial_com_terms(hb, ires, geometry, qgeo, com, rot, jl, second_rotation)
+
+
+def _spatial_com_terms(hb: _HessianBuilder, ires: IntervalResidual, geometry: dict[str, IA],
+                       qgeo: list[tuple[int, str, int, int]], com: IA, rot: IA, jl: IA,
+                       second_rotation) -> None:
+    """The moment ``(R g) x W`` of the weight ``W = (0, 0, -m g0)`` at the offset ``g``:
+    its second derivatives in ``(r, r)``, ``(r, g)``, ``(r, m)`` and ``(g, m)``, added
+    to ``hb``.
+    """
+    n, size, batch = ires.n, ires.size, hb.batch
+    put = hb.put
+    g0 = float(ires.robot.gravity)
+    m = geometry.get("com_mass")
+    mass = IA(np.full(batch, float(ires.robot.mass))) if m is None else m
+    w = _stack_last([IA(np.zeros(batch)), IA(np.zeros(batch)), -(mass * g0)])     # (B, 3)
+    wz = _stack_last([IA(np.zeros(batch)), IA(np.zeros(batch)), IA(np.full(batch, -g0))])
+    rg = small_matmul(rot, com[..., None])[..., 0]                                  # (B, 3)
+    d_rg = -small_matmul(skew(rg), jl)                                  # (B, 3 comp, 3 r)
+    d2rg = second_rotation(com[:, None, :])[:, 0]                       # (B, 3, 3, 3)
+    m0 = 2 * n + 3
+    ri, rj = np.triu_indices(3)
+    for c in range(3):
+        # (r, r): d2(R g) x W
+        rr = _cross(d2rg.swapaxes(-3, -1).swapaxes(-3, -2), w[:, None, None, :])   # (B,3,3,3)
+        put(np.full(len(ri), m0 + c), 3 + ri, 3 + rj, rr[:, ri, rj, c], add=True)
+    gcols = {cc: size + j for j, kind, _, cc in qgeo if kind == "G"}
+    mcol = [size + j for j, kind, _, _ in qgeo if kind == "mass"]
+    for cc, gc in gcols.items():
+        de = -small_matmul(skew(rot[:, :, cc]), jl)                     # d(R e_cc)/dr (B,3,3)
+        for j in range(3):
+            v_rg = _cross(de[:, :, j], w)                               # (B, 3)
+            for c in range(3):
+                put(np.array([m0 + c]), np.array([3 + j]), np.array([gc]), v_rg[:, c][:, None],
+                    add=True)
+        if mcol:
+            v_gm = _cross(rot[:, :, cc], wz)
+            for c in range(3):
+                put(np.array([m0 + c]), np.array([gc]), np.array(mcol), v_gm[:, c][:, None],
+                    add=True)
+    if mcol:
+        for j in range(3):
+            v_rm = _cross(d_rg[:, :, j], wz)
+            for c in range(3):
+                put(np.array([m0 + c]), np.array([3 + j]), np.array(mcol), v_rm[:, c][:, None],
+                    add=True)
 
 
 def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
@@ -514,14 +682,10 @@ def slope_hessian(ires: IntervalResidual, v: IA, l0: IA, e: IA,
                   qgeo: list[tuple[int, str, int, int]] | None = None) -> IA:
     """:func:`planar_slope_hessian` or :func:`spatial_slope_hessian` for the robot;
     with ``tau`` (B, n) that of the rotated residual ``P G`` (:func:`rotate_rows`).
-    The geometry terms (``geometry``, ``qgeo``) exist for planar robots only: a
-    spatial robot with them gets the whole line (no enclosure, so no proof).
+    With the geometry terms (``geometry``, ``qgeo``) of both.
     """
     if ires.robot.planar:
         out = planar_slope_hessian(ires, v, l0, e, qvars, tau, geometry, qgeo)
         assert out is not None
         return out
-    hs = spatial_slope_hessian(ires, v, l0, e, qvars, tau)
-    if geometry or qgeo:
-        return IA(np.full(hs.shape, -np.inf), np.full(hs.shape, np.inf))
-    return hs
+    return spatial_slope_hessian(ires, v, l0, e, qvars, tau, geometry, qgeo)

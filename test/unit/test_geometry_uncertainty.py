@@ -148,24 +148,39 @@ def test_step1_vertices_agree_with_the_independent_statics(case, spatial_dict):
     assert len(pick) >= min(12, len(codes)) > 0
 
 
-def test_spatial_step2_reports_geometry_not_certified_and_the_proofs_refuse_it(spatial_dict):
+def test_spatial_geometry_certified_and_sound(spatial_dict):
+    """A spatial robot with uncertain anchors, an attachment and the centre of mass with
+    the mass: every side certified, and 300 independent solutions inside the bounds."""
+    from certified_checks import assert_inside
+    from independent_statics import box_of, sample_points
+
     d = spatial_dict()
-    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.0, 0.0]] + [[0.0] * 3] * 7}
-    d["analysis"] = {"certify": True, "alpha": 1e-4}
+    m = d["robot"]["platform"]["mass"]
+    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.001, 0.0], [0.0, 0.0, 0.001]]
+                        + [[0.0] * 3] * 6,
+                        "attachment_tolerance": [[0.0] * 3] * 4 + [[0.0005, 0.0, 0.0005]]
+                        + [[0.0] * 3] * 3,
+                        "center_of_mass_tolerance": [0.0, 0.002, 0.0], "mass": [0.95 * m, 1.05 * m]}
+    d["analysis"] = {"certify": True, "alpha": 1e-5}
     sc = scenario_from_dict(d)
     rep = analyze_scenario(sc)
-    assert rep.success and not rep.certified and rep.status == Status.NOT_CERTIFIED
-    assert "geometry parameters (Ax_c1) of a spatial robot" in rep.message
-    js = rep.to_dict()
-    assert js["status"] == "not_certified" and not any(js["lower_certified"])
-    # the enclosures refuse a spatial space with geometry parameters
+    assert rep.success and rep.certified, rep.message
+    assert len(rep.parameter_names) == 7
+    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
+    ps = sample_points(lower, upper, 300, np.random.default_rng(29))
+    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    assert len(err) == 300
+    assert_inside(rep, err, tau_a, tau_b, slack=1e-9, rel=1e-12)
+    # the proofs take the geometry of each box: point proofs and the enclosure of a
+    # small box hold
     space = ParameterSpace(sc.robot, sc.uncertainty, np.asarray(rep.lengths),
                            sc.robot.young_moduli)
     nom = nominal_state(sc.robot, lengths=rep.lengths)
-    enc = enclose_branch(space, nom.y[None], space.lower[None], space.upper[None])
-    assert not enc.ok.any()
-    # point proofs hold: the geometry enters them through its boxes
     assert prove_points(space, nom.y[None], space.nominal_vector()[None]).ok.all()
+    mid = space.nominal_vector()
+    small = 0.05 * (space.upper - space.lower)
+    enc = enclose_branch(space, nom.y[None], (mid - small)[None], (mid + small)[None])
+    assert enc.ok.all()
 
 
 PLANAR_GEOMETRY = {
@@ -227,3 +242,97 @@ def test_a_planar_certificate_blind_to_the_attachments_is_caught(monkeypatch):
     err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
     with pytest.raises(AssertionError):
         assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
+
+
+def test_platform_frame_tolerances_with_a_turned_nominal_are_refused(spatial_dict):
+    d = spatial_dict()
+    d["uncertainty"] = {"attachment_tolerance": 0.001}
+    d["nominal"]["pose"] = [0.0, 0.0, -0.1, 0.03, -0.02, 0.01]
+    rep = analyze_scenario(scenario_from_dict(d))
+    assert not rep.success and rep.status == Status.FAILED
+    assert "attachment tolerances (platform frame) need a nominal orientation" in rep.message
+    # anchors are in the world frame: a turned nominal is fine
+    d["uncertainty"] = {"anchor_tolerance": [[0.001, 0.001, 0.0]] + [[0.0] * 3] * 7}
+    d["analysis"] = {"certify": False}
+    rep = analyze_scenario(scenario_from_dict(d))
+    assert rep.success and rep.status == Status.ESTIMATE, rep.message
+
+
+@pytest.mark.parametrize("case", ["planar", "spatial"])
+def test_slope_hessian_geometry_terms_match_finite_differences(case, spatial_dict):
+    """The second derivatives of the residual in the slope coordinates and the geometry
+    parameters (attachments, anchors, centre of mass with the mass) against central
+    differences of the float Jacobian; and a point's Hessian inside a box's."""
+    from cdpr_accuracy.certify.interval import IntervalArray as IA
+    from cdpr_accuracy.certify.interval_residual import (
+        IntervalResidual,
+        force_coordinates,
+        slope_coordinates,
+        slope_jacobian,
+    )
+    from cdpr_accuracy.certify.parameter_boxes import geometry_box, q_columns
+    from cdpr_accuracy.certify.slope_hessian import slope_hessian
+
+    unc = {"anchor_tolerance": 0.01, "attachment_tolerance": 0.01,
+           "center_of_mass_tolerance": 0.01}
+    if case == "planar":
+        sc = scenario_from_dict(planar({"young_modulus": [5.0e6, 5.0e6], "mass": [0.9, 1.1],
+                                        **unc}))
+    else:
+        d = spatial_dict()
+        m = d["robot"]["platform"]["mass"]
+        d["uncertainty"] = {"mass": [0.9 * m, 1.1 * m], **unc}
+        sc = scenario_from_dict(d)
+    nom = nominal_state(sc.robot, sc.nominal.pose, sc.nominal.lengths, sc.nominal.redundancy)
+    assert nom.success, nom.message
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    res, ires = Residual(sc.robot, compiled=False), IntervalResidual(sc.robot)
+    qvars = [(par.kind, par.cable) for par in space.parameters]
+    qgeo = [(j, par.kind, par.cable, par.component) for j, par in enumerate(space.parameters)
+            if par.kind in ("A", "B", "G", "mass")]
+    l0, e = space.cable_parameters(space.nominal_vector())
+    dof = sc.robot.dof
+
+    def jw(v, p):
+        ev = res.evaluate(force_coordinates(v, dof)[None], l0, e, parameter_jacobian=True,
+                          geometry_jacobian=True, **space.residual_inputs(p[None]))
+        jk = -ev.jac_e * (e * e)[:, None, :]
+        return np.concatenate([slope_jacobian(ev.jac, v[None], dof),
+                               q_columns(space, ev.jac_l0, jk, ev)], axis=-1)[0]
+
+    rng = np.random.default_rng(3)
+    v0 = slope_coordinates(nom.y, dof)
+    size = len(v0)
+    checked = 0
+    for k in range(4):
+        v = v0 + 1e-3 * rng.uniform(-1, 1, size) * (1 + np.abs(v0))
+        turned = dof == 6 and k == 3
+        if dof == 6:
+            # at r = 0 the series bound of d2(R b)/dr2 vanishes and the point Hessian is
+            # exact; a turned platform (last) is checked for containment
+            v[3:6] = [0.03, -0.02, 0.04] if turned else 0.0
+        p = space.lower + rng.uniform(size=space.m) * (space.upper - space.lower)
+        w0 = np.r_[v, p]
+        steps = 1e-6 * (1 + np.abs(w0))
+        fd = np.zeros((size, len(w0), len(w0)))
+        for b in range(len(w0)):
+            wp, wm = w0.copy(), w0.copy()
+            wp[b] += steps[b]
+            wm[b] -= steps[b]
+            fd[:, :, b] = (jw(wp[:size], wp[size:]) - jw(wm[:size], wm[size:])) / (2 * steps[b])
+        hp = slope_hessian(ires, IA(v)[None], IA(l0), IA(e), qvars, None,
+                           geometry_box(space, IA(p[None])), qgeo)
+        tol = 1e-5 * np.abs(fd) + 1e-6 * (1 + np.abs(fd).max())
+        if turned:
+            assert np.all(hp.lo[0] - tol <= fd) and np.all(fd <= hp.hi[0] + tol)
+        else:
+            np.testing.assert_array_less(np.abs(hp.mid()[0] - fd), tol)
+        checked += 1
+    assert checked == 4
+    # a point's Hessian lies in the enclosure over a box holding it
+    box = IA(v0 - 1e-3 * (1 + np.abs(v0)), v0 + 1e-3 * (1 + np.abs(v0)))[None]
+    q_all = IA(space.lower[None], space.upper[None])
+    hbox = slope_hessian(ires, box, IA(l0), IA(e), qvars, None, geometry_box(space, q_all), qgeo)
+    hpt = slope_hessian(ires, IA(v0)[None], IA(l0), IA(e), qvars, None,
+                        geometry_box(space, IA(space.nominal_vector()[None])), qgeo)
+    assert np.all(hbox.lo <= hpt.lo) and np.all(hpt.hi <= hbox.hi)
