@@ -238,6 +238,35 @@ def analyze(robot: RobotModel, uncertainty: UncertaintyModel, pose: ArrayLike | 
     return rep
 
 
+def _shrunk(uncertainty: UncertaintyModel, robot: RobotModel, young_bounds: np.ndarray,
+            scale: float) -> UncertaintyModel:
+    """The uncertainty model with every range shrunk to ``scale`` around the nominal
+    state: the moduli ``young_bounds`` (given), the rest-length and geometry tolerances
+    times ``scale``, the mass around the robot's, the force and moment around their
+    midpoints.
+    """
+    def around(b: np.ndarray | None, centre) -> np.ndarray | None:
+        if b is None:
+            return None
+        b = np.asarray(b, float)
+        c = np.asarray(centre, float)
+        return np.stack([c + scale * (b[..., 0] - c), c + scale * (b[..., 1] - c)], -1)
+
+    def times(t: np.ndarray | None) -> np.ndarray | None:
+        return None if t is None else scale * np.asarray(t, float)
+
+    unc = uncertainty
+    mid_f = (None if unc.external_force is None
+             else 0.5 * (unc.external_force[:, 0] + unc.external_force[:, 1]))
+    mid_m = (None if unc.external_moment is None
+             else 0.5 * (unc.external_moment[:, 0] + unc.external_moment[:, 1]))
+    return UncertaintyModel(
+        young_bounds, scale * np.asarray(unc.length_tolerance),
+        around(unc.mass_bounds, robot.mass), around(unc.external_force, mid_f),
+        around(unc.external_moment, mid_m), times(unc.anchor_tolerance),
+        times(unc.attachment_tolerance), times(unc.center_of_mass_tolerance))
+
+
 def _verify(rep: AnalysisReport, space: ParameterSpace, nom: KinematicsResult,
             walk: WalkResult, alpha: float, budget) -> list[str]:
     """Step 2 into the report: certified bounds replace the candidates side by side."""
@@ -292,7 +321,7 @@ def _shrink(rep: AnalysisReport, inputs: dict, uncertainty: UncertaintyModel,
                 return
             sub_budget = replace(budget, max_time=left)
         sub_e = np.where(bounds[:, 1:] > bounds[:, :1], e_n + scale * (bounds - e_n), bounds)
-        smaller = UncertaintyModel(sub_e, scale * np.asarray(uncertainty.length_tolerance))
+        smaller = _shrunk(uncertainty, robot, sub_e, scale)
         sub = analyze(uncertainty=smaller, budget=sub_budget, shrink_on_failure=False,
                       **inputs)
         if sub.success:

@@ -271,3 +271,23 @@ def test_a_certificate_blind_to_the_load_is_caught_by_the_samples(monkeypatch):
     err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
     with pytest.raises(AssertionError):
         assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
+
+
+def test_the_shrunk_box_keeps_the_load_and_the_geometry():
+    """The box shrunk around the nominal state (after step 1 fails) shrinks every range,
+    the load's and the geometry's too, instead of dropping them."""
+    from cdpr_accuracy.analysis import _shrunk
+
+    sc = scenario_from_dict(planar({"mass": [0.9, 1.1],
+                                    "external_force": [[-1.0, 1.0], [-2.0, 0.0]],
+                                    "external_moment": [[0.0, 0.2]],
+                                    "anchor_tolerance": 0.002,
+                                    "center_of_mass_tolerance": [0.004, 0.0]}))
+    u = _shrunk(sc.uncertainty, sc.robot, sc.uncertainty.young_modulus_bounds, 0.5)
+    assert u.parameter_names(sc.robot) == sc.uncertainty.parameter_names(sc.robot)
+    np.testing.assert_allclose(u.mass_bounds, [0.95, 1.05])
+    np.testing.assert_allclose(u.external_force[[0, 2]], [[-0.5, 0.5], [-1.5, -0.5]])
+    np.testing.assert_allclose(u.external_moment[1], [0.05, 0.15])
+    np.testing.assert_allclose(u.anchor_tolerance[:, [0, 2]], 0.001)
+    np.testing.assert_allclose(u.center_of_mass_tolerance, [0.002, 0.0, 0.0])
+    np.testing.assert_array_equal(u.nominal_wrench(), sc.uncertainty.nominal_wrench())
