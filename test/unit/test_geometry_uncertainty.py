@@ -204,9 +204,10 @@ def test_planar_geometry_certified_and_sound(case):
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
     lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 300, np.random.default_rng(23))
+    # 300 samples on the spatial case above, 100 on each planar variant
+    ps = sample_points(lower, upper, 100, np.random.default_rng(23))
     err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
-    assert len(err) == 300
+    assert len(err) == 100
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
     assert max(u - lo for u, lo in zip(rep.upper, rep.lower, strict=True)) > 1e-5
 

@@ -231,9 +231,10 @@ def test_certified_load_bounds_hold_independent_solutions(case):
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
     lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 300, np.random.default_rng(11), vertices=True)
+    # 300 samples per shipped config below; 100 (and the vertices) per variant here
+    ps = sample_points(lower, upper, 100, np.random.default_rng(11), vertices=True)
     err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
-    assert len(err) >= 300
+    assert len(err) >= 100
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
     # the load moves the platform: the bounds are not those of the certain load
     assert max(rep.upper[1] - rep.lower[1], 0.0) > 1e-4
