@@ -63,8 +63,10 @@ def classify_stops(res: Residual, space: ParameterSpace, y_start: np.ndarray,
         return []
     robot = space.robot
     dof = robot.dof
-    l0_b, e_b = space.cable_parameters(np.concatenate([p_start, p_stop]))
-    ev = res.evaluate(np.concatenate([y_start, y_stop]), l0_b, e_b)
+    p_both = np.concatenate([p_start, p_stop])
+    l0_b, e_b = space.cable_parameters(p_both)
+    ev = res.evaluate(np.concatenate([y_start, y_stop]), l0_b, e_b,
+                      **space.residual_inputs(p_both))
     cond = _condition(ev.dh_dy())
     k = len(y_stop)
     cond_a, cond_b = cond[:k], cond[k:]
