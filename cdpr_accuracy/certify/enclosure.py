@@ -279,7 +279,7 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
     y_at_c = force_coordinates(IA(v_c), dof)
     geo_c, geo_b = geometry_box(space, IA(q_c)), geometry_box(space, qb)
     evc = ires.evaluate(y_at_c, l0_c, e_c, jacobian=True, wrench=wrench_box(space, IA(q_c)),
-                        **geo_c)
+                        geometry_jacobian=space.has_geometry, **geo_c)
     h_c = rotate_rows(evc.h, tau, n)                               # P G at the centre
     ch = (precond @ h_c[..., None])[..., 0]
     jac_c = rotate_rows(slope_jacobian(evc.jac, IA(v_c), dof), tau, n, -2)

@@ -256,20 +256,23 @@ class IntervalResidual:
     def evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool = True,
                  wrench: IA | None = None, anchors: IA | None = None,
                  attachments: IA | None = None, com: IA | None = None,
-                 com_mass: IA | None = None) -> IntervalResidualEval:
+                 com_mass: IA | None = None,
+                 geometry_jacobian: bool = False) -> IntervalResidualEval:
         """Enclosures of H and its Jacobians over boxes ``y`` (B, N) of unknowns and
         parameter boxes ``l0``, ``e`` (B, n); ``wrench`` (B, 6) boxes of the external
         wrench (N, N m, world frame; default the robot's ``external_wrench``), which
         enters the equilibrium rows additively (the Jacobians do not depend on it).
         ``anchors``, ``attachments`` (B, n, 3), ``com`` (B, 3) and ``com_mass`` (B,):
         boxes of the geometry per row, as in
-        :meth:`~cdpr_accuracy.kinematics.residual.Residual.evaluate` (numpy code); with
-        any of them and ``jacobian`` the geometry columns are enclosed too.
+        :meth:`~cdpr_accuracy.kinematics.residual.Residual.evaluate` (numpy code);
+        ``geometry_jacobian`` (with per-row geometry and ``jacobian``) encloses the
+        geometry columns too.
         """
         geometry = {k: v for k, v in (("anchors", anchors), ("attachments", attachments),
                                       ("com", com), ("com_mass", com_mass)) if v is not None}
         with np.errstate(all="ignore"):
-            ev = self._evaluate(y, l0, e, jacobian, **geometry)
+            ev = self._evaluate(y, l0, e, jacobian, geometry_jacobian=geometry_jacobian,
+                                **geometry)
             w = self.robot.external_wrench
             if wrench is None and not np.any(w):
                 return ev
@@ -290,7 +293,8 @@ class IntervalResidual:
 
     def _evaluate(self, y: IA, l0: IA, e: IA, jacobian: bool, anchors: IA | None = None,
                   attachments: IA | None = None, com: IA | None = None,
-                  com_mass: IA | None = None) -> IntervalResidualEval:
+                  com_mass: IA | None = None,
+                  geometry_jacobian: bool = False) -> IntervalResidualEval:
         per_row = not (anchors is None and attachments is None and com is None)
         if self.compiled and not per_row:
             return self._evaluate_compiled(y, l0, e, jacobian)
@@ -401,7 +405,7 @@ class IntervalResidual:
             lo3, hi3 = lo[:, :, 0:3].copy(), hi[:, :, 0:3].copy()
             lo[:, :, 0:3] = np.where(neg, -hi3, lo3)
             hi[:, :, 0:3] = np.where(neg, -lo3, hi3)
-        if not per_row:
+        if not (per_row and geometry_jacobian):
             return IntervalResidualEval(h, IA(lo, hi), jac_l0, jac_e, jac_k)
         assert rot is not None
         cols = self._geometry_columns(batch, u0, u1, p00, p01, p11, fx, f, skrb, rot, rg,

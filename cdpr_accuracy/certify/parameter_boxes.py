@@ -78,22 +78,9 @@ def geometry_box(space: ParameterSpace, q: IA) -> dict[str, IA]:
     ``anchors``, ``attachments`` (B, n, 3), ``com`` (B, 3) (m) and ``com_mass`` (B,)
     (kg), those the parameters move (q = p for them); empty without geometry.
     """
-    if not space.has_geometry:
-        return {}
-    batch = q.shape[0]
-    pts = space.geometry(np.zeros((batch, space.m)) + space.nominal_vector())
-    lo = {k: np.array(v, float) for k, v in pts.items()}
-    hi = {k: np.array(v, float) for k, v in pts.items()}
-    for j in space.geometry_indices:
-        par = space.parameters[j]
-        key = {"A": "anchors", "B": "attachments", "G": "com"}[par.kind]
-        at = (slice(None), par.component) if key == "com" else (slice(None), par.cable,
-                                                                   par.component)
-        lo[key][at], hi[key][at] = q.lo[:, j], q.hi[:, j]
-    if "com_mass" in lo:
-        jm = [j for j in space.load_indices if space.parameters[j].kind == "mass"]
-        if jm:
-            lo["com_mass"], hi["com_mass"] = q.lo[:, jm[0]].copy(), q.hi[:, jm[0]].copy()
+    # the geometry places its parameters' values unchanged (no arithmetic, so no
+    # rounding): the boxes are the geometry at the lower and at the upper ends
+    lo, hi = space.geometry(q.lo), space.geometry(q.hi)
     return {k: IA(lo[k], hi[k]) for k in lo}
 
 

@@ -109,6 +109,8 @@ class ParameterSpace:
         #: indices of the load parameters (mass, force, moment)
         self.load_indices = np.array([j for j, q in enumerate(params) if q.kind in LOAD_KINDS],
                                      dtype=np.int64)
+        #: index of the mass parameter (None: the mass is certain)
+        self.mass_index = next((j for j, q in enumerate(params) if q.kind == "mass"), None)
         #: indices of the geometry parameters (anchors, attachments, centre of mass)
         self.geometry_indices = np.array([j for j, q in enumerate(params)
                                           if q.kind in GEOMETRY_KINDS], dtype=np.int64)
@@ -187,9 +189,8 @@ class ParameterSpace:
         if "G" in kinds:
             out["com"] = np.zeros((batch, 3))
             # the whole weight acts at the centre of mass: its moment takes the mass
-            jm = [j for j in self.load_indices if self.parameters[j].kind == "mass"]
-            out["com_mass"] = (p[:, jm[0]].copy() if jm
-                               else np.full(batch, float(self.robot.mass)))
+            out["com_mass"] = (np.full(batch, float(self.robot.mass)) if self.mass_index is None
+                               else p[:, self.mass_index].copy())
         for j in self.geometry_indices:
             par = self.parameters[j]
             if par.kind == "G":
