@@ -368,12 +368,14 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
     return np.array(errs), np.array(tau_a), np.array(tau_b)
 
 
-def branch_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int = 4):
+def branch_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int = 4,
+                   vertices: bool | None = None):
     """:func:`branch_solutions` at ``count`` parameter vectors of the report's box
-    (:func:`sample_points`: uniform, near faces, near and at vertices; every vertex for
-    up to 4 parameters)."""
+    (:func:`sample_points`: uniform, near faces, near and at vertices; with
+    ``vertices`` every vertex too, by default for up to 4 parameters)."""
     lower, upper = box_of(robot, unc, rep)
-    ps = sample_points(lower, upper, count, rng, vertices=len(lower) <= 4)
+    every = len(lower) <= 4 if vertices is None else vertices
+    ps = sample_points(lower, upper, count, rng, vertices=every)
     out = branch_solutions(robot, rep, ps, steps)
     assert len(out[0]) == len(ps) >= count
     return out

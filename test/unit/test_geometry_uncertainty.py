@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from independent_statics import branch_solutions
+from independent_statics import branch_samples, branch_solutions
 from scenario_variants import planar
 
 from cdpr_accuracy.analysis import analyze_scenario, nominal_state
@@ -152,7 +152,6 @@ def test_spatial_geometry_certified_and_sound(spatial_dict):
     """A spatial robot with uncertain anchors, an attachment and the centre of mass with
     the mass: every side certified, and 300 independent solutions inside the bounds."""
     from certified_checks import assert_inside
-    from independent_statics import box_of, sample_points
 
     d = spatial_dict()
     m = d["robot"]["platform"]["mass"]
@@ -166,9 +165,8 @@ def test_spatial_geometry_certified_and_sound(spatial_dict):
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
     assert len(rep.parameter_names) == 7
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 300, np.random.default_rng(29))
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 300,
+                                       np.random.default_rng(29), vertices=False)
     assert len(err) == 300
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9, rel=1e-12)
     # the proofs take the geometry of each box: point proofs and the enclosure of a
@@ -198,15 +196,13 @@ PLANAR_GEOMETRY = {
 @pytest.mark.parametrize("case", sorted(PLANAR_GEOMETRY))
 def test_planar_geometry_certified_and_sound(case):
     from certified_checks import assert_inside
-    from independent_statics import box_of, sample_points
 
     sc = scenario_from_dict(planar(PLANAR_GEOMETRY[case]))
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
     # 300 samples on the spatial case above, 100 on each planar variant
-    ps = sample_points(lower, upper, 100, np.random.default_rng(23))
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 100,
+                                       np.random.default_rng(23), vertices=False)
     assert len(err) == 100
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
     assert max(u - lo for u, lo in zip(rep.upper, rep.lower, strict=True)) > 1e-5
@@ -217,7 +213,6 @@ def test_a_planar_certificate_blind_to_the_attachments_is_caught(monkeypatch):
     the enclosures (float and interval); the analysis then calls its bounds certified,
     and the independent solutions leave them."""
     from certified_checks import assert_inside
-    from independent_statics import box_of, sample_points
 
     import cdpr_accuracy.certify.enclosure as enclosure_module
     from cdpr_accuracy.certify import parameter_boxes
@@ -238,9 +233,8 @@ def test_a_planar_certificate_blind_to_the_attachments_is_caught(monkeypatch):
     rep = analyze_scenario(sc)
     monkeypatch.undo()
     assert rep.certified, rep.message
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 60, np.random.default_rng(2), vertices=False)
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 60,
+                                       np.random.default_rng(2), vertices=False)
     with pytest.raises(AssertionError):
         assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
 

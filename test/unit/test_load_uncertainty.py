@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from certified_checks import assert_inside
-from independent_statics import Independent, box_of, branch_solutions, embed_planar, sample_points
+from independent_statics import Independent, branch_samples, embed_planar, sample_points
 from scenario_variants import planar
 
 from cdpr_accuracy.analysis import analyze_scenario
@@ -230,10 +230,9 @@ def test_certified_load_bounds_hold_independent_solutions(case):
     sc = scenario_from_dict(planar(SOUND_CASES[case]))
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
     # 300 samples per shipped config below; 100 (and the vertices) per variant here
-    ps = sample_points(lower, upper, 100, np.random.default_rng(11), vertices=True)
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 100,
+                                       np.random.default_rng(11), vertices=True)
     assert len(err) >= 100
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
     # the load moves the platform: the bounds are not those of the certain load
@@ -248,9 +247,8 @@ def test_shipped_load_configs_hold_300_independent_solutions(config):
     rep = analyze_scenario(sc)
     assert rep.success and rep.certified, rep.message
     assert {"mass", "Fx_ext", "Fz_ext"} <= set(rep.parameter_names)
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 300, np.random.default_rng(17))
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 300,
+                                       np.random.default_rng(17), vertices=False)
     assert len(err) == 300          # every sample reached the check (or the test failed)
     assert_inside(rep, err, tau_a, tau_b, slack=1e-9, rel=1e-12)
 
@@ -267,9 +265,8 @@ def test_a_certificate_blind_to_the_load_is_caught_by_the_samples(monkeypatch):
     rep = analyze_scenario(sc)
     assert rep.certified, rep.message
     monkeypatch.undo()
-    lower, upper = box_of(sc.robot, sc.uncertainty, rep)
-    ps = sample_points(lower, upper, 60, np.random.default_rng(2), vertices=True)
-    err, tau_a, tau_b = branch_solutions(sc.robot, rep, ps)
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 60,
+                                       np.random.default_rng(2), vertices=True)
     with pytest.raises(AssertionError):
         assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
 
