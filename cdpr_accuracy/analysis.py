@@ -387,12 +387,15 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
 
 def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: ArrayLike,
                        l_hi: ArrayLike, alpha: float = defaults.ALPHA,
-                       budget: Budget | None = None) -> AnalysisReport:
+                       budget: Budget | None = None,
+                       pose: ArrayLike | None = None) -> AnalysisReport:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
     nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (docs/method.md §9), the length
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
-    nominal moduli; the branch is the one through the DK at the centre of the box.
-    Planar robots.
+    nominal moduli; the branch is the one through the DK at the centre of the box
+    (``pose``: its optional initial guess, as in :func:`nominal_state`). The
+    orientation error of a spatial robot is the rotation vector of ``R_r R_n^T``
+    (rad), both rotations varying over the box.
     """
     t0 = time.perf_counter()
     base = AnalysisReport.failed("", robot, alpha=alpha)
@@ -407,8 +410,13 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
         base.message = (f"length box: need {robot.n_cables} finite pairs 0 < lo <= hi, got "
                         f"{base.lengths_box}")
         return base
+    points, com = uncertainty.geometry_names(robot)
+    if uncertainty.uncertain_mass or uncertainty.uncertain_wrench or points or com:
+        base.message = ("length box: not available with an uncertain load or geometry yet "
+                        "(analyse the rest lengths as a point)")
+        return base
     centre = 0.5 * (lo + hi)
-    nom = solve_direct_kinematics(robot, centre)
+    nom = nominal_state(robot, pose, centre, None)
     base.timings = {"nominal": time.perf_counter() - t0}
     if not nom.success:
         base.message = f"nominal state at the centre of the length box: {nom.message}"
@@ -416,6 +424,9 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
     base.nominal_pose, base.lengths = nom.pose.tolist(), centre.tolist()
     base.nominal_fx, base.nominal_fz = nom.fx.tolist(), nom.fz.tolist()
     base.redundancy_resolution = "none (box of rest lengths given)"
+    if not robot.planar and np.any(nom.pose[3:6] != 0.0):
+        # R = exp([s]) R_c: the error log(R_r R_n^T) is that of the turned unknowns
+        robot, nom = identity_nominal(robot, nom)
     try:
         vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha,
                                replace(budget or Budget(), since=t0))
@@ -473,7 +484,7 @@ def analyze_scenario(scenario: Scenario, alpha: float | None = None,
         box = np.array(nom.lengths_box, dtype=float)
         return analyze_length_box(scenario.robot, scenario.uncertainty, box[:, 0], box[:, 1],
                                   alpha=scenario.analysis.alpha if alpha is None else alpha,
-                                  budget=budget)
+                                  budget=budget, pose=nom.pose)
     return analyze(scenario.robot, scenario.uncertainty, pose=nom.pose, lengths=nom.lengths,
                    redundancy=nom.redundancy,
                    alpha=scenario.analysis.alpha if alpha is None else alpha,

@@ -354,8 +354,6 @@ def _nominal_from_dict(d: dict, robot: RobotModel) -> NominalSpec:
         if lengths is not None or ik is not None:
             raise ScenarioError("nominal: give one of 'inverse_kinematics', 'lengths' and "
                                 "'lengths_box'")
-        if not robot.planar:
-            raise ScenarioError("nominal.lengths_box: implemented for planar robots only")
         if not (isinstance(box, (list, tuple)) and len(box) == robot.n_cables):
             raise ScenarioError(f"nominal.lengths_box: must be a list of {robot.n_cables} "
                                 "[lo, hi] pairs")

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..certify.interval import IntervalArray as IA
 from ..certify.interval import round_down, round_up
+from ..certify.rotation_error import rotation_error
 from ..model.parameters import ParameterSpace, UncertainParameter
 from ..model.robot import RobotModel, UncertaintyModel
 from .branch_and_bound import BranchAndBound, Budget, VerificationResult
@@ -129,6 +130,30 @@ class LengthBoxVerifier(BranchAndBound):
             out[jf] = self.centre[p.cable] if p.kind == "L0" else self.e_nominal[p.cable]
         return out
 
+    # -- the orientation error of a spatial robot -----------------------------------
+    def is_rotation(self, obj: Objective) -> bool:
+        """Whether ``obj`` is a component of the orientation error of a spatial robot,
+        ``log(R_r R_n^T)``, not a difference of unknowns.
+        """
+        return obj.kind == "pose" and self.dof == 6 and obj.index >= 3
+
+    def rotation_gradient(self, k: int, y1: IA, d1: IA, y2: IA, d2: IA) -> list[IA]:
+        """The columns (K,) per extended parameter of ``dz_k/dq`` for the orientation
+        error ``z = log(exp([a]) exp([b])^T)``, a and b the real and nominal rotation
+        unknowns over the hulls ``y1``, ``y2`` (K, N) with derivatives ``d1``, ``d2``
+        (K, N, m_full): ``dz/da da/dq + dz/db db/dq``, where only the commanded lengths
+        l move the nominal b.
+        """
+        _, ja, jb = rotation_error(y1[:, 3:6], y2[:, 3:6])
+        assert ja is not None and jb is not None
+        cols = []
+        for role, jf in self.ext_role:
+            c = (ja[:, k, :] * d1[:, 3:6, jf]).sum(axis=1)
+            if role == "l":
+                c = c + (jb[:, k, :] * d2[:, 3:6, jf]).sum(axis=1)
+            cols.append(c)
+        return cols
+
     # -- hooks ---------------------------------------------------------------------
     def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
         """The nominal solution at the centre of the length box."""
@@ -187,14 +212,18 @@ class LengthBoxVerifier(BranchAndBound):
         for oi in np.unique(objs_k):
             sel = np.flatnonzero(objs_k == oi)
             obj = self.objs[oi]
-            gf = objective_gradient(obj, self.space, y1[sel], d1[sel], l0_real[sel],
-                                    self.ires.weight, dof, n)          # (K, m_full)
-            cols = []
-            for role, jf in self.ext_role:
-                c = gf[:, jf]
-                if role == "l" and obj.kind == "pose":
-                    c = c - d2[sel][:, obj.index, jf]
-                cols.append(c)
+            if self.is_rotation(obj):
+                cols = self.rotation_gradient(obj.index - 3, y1[sel], d1[sel], y2[sel],
+                                              d2[sel])
+            else:
+                gf = objective_gradient(obj, self.space, y1[sel], d1[sel], l0_real[sel],
+                                        self.ires.weight, dof, n)          # (K, m_full)
+                cols = []
+                for role, jf in self.ext_role:
+                    c = gf[:, jf]
+                    if role == "l" and obj.kind == "pose":
+                        c = c - d2[sel][:, obj.index, jf]
+                    cols.append(c)
             g = IA(np.stack([c.lo for c in cols], -1), np.stack([c.hi for c in cols], -1))
             g = g * sign_k[sel][:, None]
             g_lo[sel], g_hi[sel] = g.lo, g.hi
@@ -216,7 +245,11 @@ class LengthBoxVerifier(BranchAndBound):
         for oi in np.unique(objs_k):
             sel = np.flatnonzero(objs_k == oi)
             obj = self.objs[oi]
-            if obj.kind == "pose":
+            if self.is_rotation(obj):
+                k = obj.index - 3
+                v = rotation_error(t1[sel][:, 3:6], t2[sel][:, 3:6], jacobian=False)[0][:, k]
+                vh = rotation_error(y1[sel][:, 3:6], y2[sel][:, 3:6], jacobian=False)[0][:, k]
+            elif obj.kind == "pose":
                 v = t1[sel][:, obj.index] - t2[sel][:, obj.index]
                 vh = y1[sel][:, obj.index] - y2[sel][:, obj.index]
             else:
@@ -239,9 +272,6 @@ def verify_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_
     """
     if not (np.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha must be a positive number, got {alpha!r}")
-    if not robot.planar:
-        raise ValueError("length boxes are implemented for planar robots only (the "
-                         "orientation error of a spatial robot is not a difference)")
     l_lo, l_hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
     if np.any(l_lo > l_hi):
         raise ValueError("length box: need l_lo <= l_hi")

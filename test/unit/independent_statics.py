@@ -28,7 +28,8 @@ from scipy.spatial.transform import Rotation
 from cdpr_accuracy.model.robot import RobotModel
 
 __all__ = ["Independent", "box_of", "branch_samples", "branch_solutions", "ea_of",
-           "embed_planar", "irvine", "rodrigues", "sample_points", "solve_branch"]
+           "embed_planar", "irvine", "length_box_samples", "rodrigues", "sample_points",
+           "solve_branch"]
 
 
 def irvine(fx, fz, l0, ea, w):
@@ -379,3 +380,45 @@ def branch_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int = 4,
     out = branch_solutions(robot, rep, ps, steps)
     assert len(out[0]) == len(ps) >= count
     return out
+
+
+def length_box_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int = 4):
+    """Pose errors ``X_r(l + d, E) - X_n(l)`` (K, dof; spatial orientation: the rotation
+    vector of ``R_r R_n^T``) and the real tensions at A and B (K, n) at ``count``
+    random points ``(l, d, E)`` of a length-box report's box (its ``lengths_box``, the
+    length tolerances and modulus ranges of ``unc``; uniform, with every fourth point
+    pushed to a vertex), both ends solved by :func:`solve_branch` from the report's
+    nominal state at the centre of the box, none by the library's solvers."""
+    spatial = RobotModel.build("independent", False, robot.gravity, robot.mass,
+                               list(robot.cables))
+    ind = Independent(spatial)
+    box = np.asarray(rep.lengths_box, float)
+    tol = np.asarray(unc.length_tolerance, float)
+    e_b = np.asarray(unc.young_modulus_bounds, float)
+    n = robot.n_cables
+    u = rng.uniform(0, 1, (count, 3, n))
+    u[::4] = np.round(u[::4])
+    lv = box[:, 0] + (box[:, 1] - box[:, 0]) * u[:, 0]
+    d = tol * (2 * u[:, 1] - 1)
+    e = e_b[:, 0] + (e_b[:, 1] - e_b[:, 0]) * u[:, 2]
+    pose_c = np.asarray(rep.nominal_pose, float)
+    pose0 = embed_planar(pose_c) if robot.planar else pose_c
+    l0_c = np.asarray(rep.lengths, float)
+    ea_n = ea_of(robot, robot.young_moduli)
+    fx0, fz0 = np.asarray(rep.nominal_fx), np.asarray(rep.nominal_fz)
+    errs, tau_a, tau_b = [], [], []
+    for k in range(count):
+        real = solve_branch(ind, pose0, fx0, fz0, l0_c, ea_n, lv[k] + d[k],
+                            ea_of(robot, e[k]), steps=steps)
+        nomi = solve_branch(ind, pose0, fx0, fz0, l0_c, ea_n, lv[k], ea_n, steps=steps)
+        assert real is not None and nomi is not None, k
+        (pr, fx, fz), pn = real, nomi[0]
+        if robot.planar:
+            errs.append([pr[0] - pn[0], pr[2] - pn[2], -(pr[4] - pn[4])])
+        else:
+            rel = Rotation.from_matrix(rodrigues(pr[3:6]) @ rodrigues(pn[3:6]).T)
+            errs.append(np.concatenate([pr[:3] - pn[:3], rel.as_rotvec()]))
+        tau_b.append(np.hypot(fx, fz))
+        tau_a.append(np.hypot(fx, fz - ind.w * (lv[k] + d[k])))
+    assert len(errs) == count and len(tau_a[0]) == n
+    return np.array(errs), np.array(tau_a), np.array(tau_b)

@@ -8,13 +8,20 @@ import pytest
 from certified_checks import assert_inside
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from independent_statics import length_box_samples
 
 from cdpr_accuracy.analysis import analyze, analyze_length_box, analyze_scenario
 from cdpr_accuracy.kinematics.residual import Residual
 from cdpr_accuracy.kinematics.solvers import solve_direct_kinematics
 from cdpr_accuracy.model.parameters import ParameterSpace
 from cdpr_accuracy.model.robot import UncertaintyModel
-from cdpr_accuracy.model.scenario import ScenarioError, load_scenario, scenario_from_dict
+from cdpr_accuracy.model.scenario import (
+    ScenarioError,
+    load_scenario,
+    parse_yaml,
+    scenario_from_dict,
+)
+from cdpr_accuracy.uncertainty import length_box as length_box_module
 from cdpr_accuracy.uncertainty.continuation import continue_batch
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -23,33 +30,12 @@ CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 def check_box_sound(robot, unc, lo, hi, rep, rng, samples):
     """X_r(l + d, E) - X_n(l) and the real tensions at random (l, d, E) of the box,
-    solved by continuation from the nominal state at the centre, lie in the bounds."""
-    res = Residual(robot)
-    centre = 0.5 * (lo + hi)
-    tol = unc.length_tolerance
-    full = ParameterSpace(robot, UncertaintyModel(unc.young_modulus_bounds,
-                                                  0.5 * (hi - lo) + tol + 1e-9),
-                          centre, robot.young_moduli)
-    nom = solve_direct_kinematics(robot, centre)
-    assert nom.success
-    n = robot.n_cables
-    lv = lo + (hi - lo) * rng.uniform(0, 1, (samples, n))
-    d = tol * rng.uniform(-1, 1, (samples, n))
-    e_b = unc.young_modulus_bounds
-    e = e_b[:, 0] + (e_b[:, 1] - e_b[:, 0]) * rng.uniform(0, 1, (samples, n))
-    n_e = len(unc.uncertain_moduli)
-    p_real = np.hstack([e[:, unc.uncertain_moduli], lv + d])
-    p_nom = np.hstack([np.tile(robot.young_moduli[unc.uncertain_moduli], (samples, 1)), lv])
-    assert full.m == n_e + n
-    start = np.repeat(full.nominal_vector()[None], samples, 0)
-    y0 = np.repeat(nom.y[None], samples, 0)
-    real = continue_batch(res, full, y0, start, p_real, None)
-    nomi = continue_batch(res, full, y0.copy(), start, p_nom, None)
-    assert real.success.all() and nomi.success.all()
-    err = real.y[:, :3] - nomi.y[:, :3]
-    l0, ee = full.cable_parameters(p_real)
-    ev = res.evaluate(real.y, l0, ee, jacobian=False)
-    assert_inside(rep, err, ev.cable.tau_a, ev.cable.tau_b)
+    solved by the independent statics from the nominal state at the centre, lie in the
+    bounds."""
+    np.testing.assert_array_equal(np.array(rep.lengths_box), np.stack([lo, hi], -1))
+    err, tau_a, tau_b = length_box_samples(robot, unc, rep, samples, rng)
+    assert err.shape == (samples, 3)
+    assert_inside(rep, err, tau_a, tau_b)
     return err
 
 
@@ -166,3 +152,74 @@ def test_a_length_box_stopped_by_its_budget_says_where():
     assert "side(s) (" in why and ("of the parameter ranges" in why or "points" in why), why
     fraction = re.search(r"down to 1/(\d+) of", why)
     assert fraction is None or 1 <= int(fraction.group(1)) < 10**6, why
+
+
+@pytest.fixture(scope="module")
+def cogiro_box():
+    """The shipped CoGiRo length box and its analysis."""
+    sc = load_scenario(CONFIG / "cogiro_length_box.yaml")
+    return sc, analyze_scenario(sc)
+
+
+def check_spatial_box(sc, rep, count, seed):
+    """Independent solutions at ``count`` points of the box lie in the bounds and reach
+    into them (the box is not a loose cover)."""
+    err, tau_a, tau_b = length_box_samples(sc.robot, sc.uncertainty, rep, count,
+                                           np.random.default_rng(seed), steps=1)
+    assert err.shape == (count, 6)
+    assert_inside(rep, err, tau_a, tau_b)
+    span = np.array(rep.upper) - np.array(rep.lower)
+    reach = (err.max(axis=0) - err.min(axis=0)) / span
+    assert np.all(reach > 0.4), reach
+
+
+def test_shipped_spatial_length_box_is_certified_and_sound(cogiro_box):
+    sc, rep = cogiro_box
+    assert rep.success and rep.certified and rep.status == "ok", rep.message
+    assert len(rep.parameter_names) == 24 and rep.dof_names[3:] == ["rx", "ry", "rz"]
+    for name, sides in rep.certificates.items():
+        for side, c in sides.items():
+            assert c.certified and abs(c.bound - c.best) <= rep.alpha, (name, side)
+    # the orientation error is not zero-width: the moduli turn the platform by ~1 mrad
+    assert min(rep.upper[3:6]) > 5e-4 and max(rep.lower[3:6]) < -5e-4
+    check_spatial_box(sc, rep, 40, 5)
+
+
+@pytest.mark.slow
+def test_shipped_spatial_length_box_300_independent_solutions(cogiro_box):
+    sc, rep = cogiro_box
+    assert rep.certified, rep.message
+    check_spatial_box(sc, rep, 300, 15)
+
+
+def test_the_spatial_samples_catch_a_weakened_orientation_error(cogiro_box, monkeypatch):
+    """Halve the enclosure of log(R_r R_n^T) and its Jacobians: the analysis certifies
+    the wrong function, and independent samples leave its orientation bounds."""
+    sc, good = cogiro_box
+    real = length_box_module.rotation_error
+
+    def weakened(a, b, jacobian=True):
+        return tuple(None if v is None else v * 0.5 for v in real(a, b, jacobian))
+
+    monkeypatch.setattr(length_box_module, "rotation_error", weakened)
+    rep = analyze_scenario(sc)
+    assert rep.certified, rep.message
+    assert np.max(np.array(good.upper[3:]) - np.array(rep.upper[3:])) > 1e-4
+    err, _, _ = length_box_samples(sc.robot, sc.uncertainty, rep, 20,
+                                   np.random.default_rng(6), steps=1)
+    outside = (err[:, 3:] > np.array(rep.upper[3:]) + 1e-9) | (
+        err[:, 3:] < np.array(rep.lower[3:]) - 1e-9)
+    assert outside.any()
+
+
+def test_spatial_length_box_refusals(cogiro_box):
+    sc, _ = cogiro_box
+    d = parse_yaml((CONFIG / "cogiro_length_box.yaml").read_text())
+    d["uncertainty"]["anchor_tolerance"] = 0.001
+    with pytest.raises(ScenarioError, match="lengths_box.*uncertain load or geometry"):
+        scenario_from_dict(d)
+    box = np.array(sc.nominal.lengths_box)
+    unc = UncertaintyModel(sc.uncertainty.young_modulus_bounds, np.zeros(8),
+                           mass_bounds=np.array([90.0, 92.0]))
+    rep = analyze_length_box(sc.robot, unc, box[:, 0], box[:, 1])
+    assert rep.status == "failed" and "uncertain load or geometry" in rep.message
