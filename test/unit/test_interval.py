@@ -1156,3 +1156,15 @@ def test_exact_zeros_stay_exact_in_midrad_products():
     tiny = IA(np.full((1, 2), 1e-200))
     u = iv.matmul(tiny, np.full((2, 1), 1e-200), method="midrad-blas")
     assert u.lo[0, 0] <= 2e-400 <= u.hi[0, 0] and u.hi[0, 0] > 0.0
+
+
+def test_div_broadcasts_a_divisor_that_contains_zero():
+    """(B, 6) / (B, 1) with 0 in one divisor: the whole line on that row only (the
+    zero mask broadcasts to the quotient's shape)."""
+    x = IA(np.arange(12.0).reshape(2, 6), np.arange(12.0).reshape(2, 6) + 1.0)
+    y = IA(np.array([[-1.0], [2.0]]), np.array([[1.0], [4.0]]))
+    q = x / y
+    assert q.shape == (2, 6)
+    assert np.all(q.lo[0] == -INF) and np.all(q.hi[0] == INF)
+    assert np.all(np.isfinite(q.lo[1])) and np.all(q.lo[1] <= x.lo[1] / 4.0)
+    assert np.all(q.hi[1] >= x.hi[1] / 2.0)

@@ -147,7 +147,7 @@ def div_bounds(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray
         hi = ru(hi)
         zero = (bl <= 0.0) & (bh >= 0.0)
         if zero.any():
-            zero &= ~np.isnan(al)
+            zero = zero & ~np.isnan(al)          # broadcast: a may have more rows
             lo = np.where(zero, -_INF, lo)
             hi = np.where(zero, _INF, hi)
     return lo, hi
