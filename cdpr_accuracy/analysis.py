@@ -20,6 +20,7 @@ from .certify.branch_certifier import BranchCertifier
 from .certify.interval import IntervalArray as IA
 from .certify.interval import round_up
 from .certify.interval_residual import IntervalResidual
+from .certify.pose_cell import enclose_ik_over_cell
 from .kinematics.inverse import solve_inverse_kinematics
 from .kinematics.residual import rotation_matrix
 from .kinematics.solvers import KinematicsResult, solve_direct_kinematics
@@ -388,14 +389,17 @@ def _report_from_walk(base: AnalysisReport, robot, nom: KinematicsResult,
 def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: ArrayLike,
                        l_hi: ArrayLike, alpha: float = defaults.ALPHA,
                        budget: Budget | None = None,
-                       pose: ArrayLike | None = None) -> AnalysisReport:
+                       pose: ArrayLike | None = None,
+                       start: KinematicsResult | None = None) -> AnalysisReport:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the tensions over a box of
     nominal rest lengths ``[l_lo, l_hi]`` (n,) (m) (docs/method.md §9), the length
     tolerances ``d`` and the moduli of ``uncertainty``. ``X_n(l)`` is the DK at the
     nominal moduli; the branch is the one through the DK at the centre of the box
     (``pose``: its optional initial guess, as in :func:`nominal_state`). The
     orientation error of a spatial robot is the rotation vector of ``R_r R_n^T``
-    (rad), both rotations varying over the box.
+    (rad), both rotations varying over the box. ``start``: a nominal state (nominal
+    moduli) at rest lengths inside the box, the branch's start instead of the DK at
+    the centre (a cell of poses, :func:`analyze_pose_cell`).
     """
     t0 = time.perf_counter()
     base = AnalysisReport.failed("", robot, alpha=alpha)
@@ -416,20 +420,24 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
                         "(analyse the rest lengths as a point)")
         return base
     centre = 0.5 * (lo + hi)
-    nom = nominal_state(robot, pose, centre, None)
+    nom = nominal_state(robot, pose, centre, None) if start is None else start
     base.timings = {"nominal": time.perf_counter() - t0}
     if not nom.success:
         base.message = f"nominal state at the centre of the length box: {nom.message}"
         return base
-    base.nominal_pose, base.lengths = nom.pose.tolist(), centre.tolist()
+    start_lengths = None if start is None else np.asarray(start.lengths, float)
+    base.nominal_pose = nom.pose.tolist()
+    base.lengths = (centre if start_lengths is None else start_lengths).tolist()
     base.nominal_fx, base.nominal_fz = nom.fx.tolist(), nom.fz.tolist()
-    base.redundancy_resolution = "none (box of rest lengths given)"
+    base.redundancy_resolution = ("none (box of rest lengths given)" if start is None
+                                  else start.redundancy)
     if not robot.planar and np.any(nom.pose[3:6] != 0.0):
         # R = exp([s]) R_c: the error log(R_r R_n^T) is that of the turned unknowns
         robot, nom = identity_nominal(robot, nom)
     try:
         vr = verify_length_box(robot, uncertainty, lo, hi, nom.y, alpha,
-                               replace(budget or Budget(), since=t0))
+                               replace(budget or Budget(), since=t0),
+                               start_lengths=start_lengths)
     except ValueError as exc:
         base.message = f"length box: {exc}"
         return base
@@ -460,6 +468,59 @@ def analyze_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo: A
                             + ([f"step 2: {vr.warning}"] if vr.warning else []))
     rep.timings["step2"] = vr.elapsed
     rep.timings["total"] = time.perf_counter() - t0
+    return rep
+
+
+def analyze_pose_cell(robot: RobotModel, uncertainty: UncertaintyModel, lo: ArrayLike,
+                      hi: ArrayLike, redundancy: Redundancy, alpha: float = defaults.ALPHA,
+                      budget: Budget | None = None) -> AnalysisReport:
+    """Bound the pose error and the tensions at every nominal pose of the cell
+    ``[lo, hi]`` (dof,) (m, rad; world frame, z up), not only at its centre
+    (docs/method.md §13): the IK (``redundancy`` must fix values) is proven over the
+    cell (:func:`~cdpr_accuracy.certify.pose_cell.enclose_ik_over_cell`), which gives
+    a box of rest lengths containing those of every pose of the cell, and
+    :func:`analyze_length_box` bounds ``X_r(l + d, E) - X_n(l)`` over it on the branch
+    through the IK solution at the centre of the cell. The report's ``pose_box`` is
+    the cell; ``certified`` means the bounds hold for every pose in it.
+    """
+    t0 = time.perf_counter()
+    lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
+    base = AnalysisReport.failed("", robot, alpha=alpha)
+    base.pose_box = [[float(a), float(b)] for a, b in zip(lo_a, hi_a, strict=False)]
+    if (lo_a.shape != (robot.dof,) or hi_a.shape != lo_a.shape
+            or not np.all(np.isfinite(lo_a) & np.isfinite(hi_a)) or np.any(lo_a > hi_a)):
+        base.message = (f"pose cell: need {robot.dof} finite pairs lo <= hi, got "
+                        f"{base.pose_box}")
+        return base
+    centre = 0.5 * (lo_a + hi_a)
+    ik = nominal_state(robot, centre, None, redundancy)
+    base.timings = {"nominal": time.perf_counter() - t0}
+    if not ik.success:
+        base.message = f"nominal state at the centre of the cell: {ik.message}"
+        return base
+    # the first box of the IK: the hull of the float IK at the corners of the cell
+    wide = np.flatnonzero(hi_a > lo_a)
+    sols = [np.concatenate([ik.lengths, ik.fx, ik.fz])]
+    for k in range(1 << len(wide)):
+        corner = lo_a.copy()
+        for j, axis in enumerate(wide):
+            if k >> j & 1:
+                corner[axis] = hi_a[axis]
+        got = solve_inverse_kinematics(robot, corner, redundancy)
+        if got.success:
+            sols.append(np.concatenate([got.lengths, got.fx, got.fz]))
+    guess = np.stack([np.min(sols, axis=0), np.max(sols, axis=0)], -1)
+    cell = enclose_ik_over_cell(robot, lo_a, hi_a, redundancy, ik.lengths, ik.fx, ik.fz,
+                                guess=guess)
+    base.timings["cell"] = time.perf_counter() - t0
+    if not cell.ok:
+        base.message = f"pose cell: {cell.message}"
+        return base
+    rep = analyze_length_box(robot, uncertainty, cell.lengths[:, 0], cell.lengths[:, 1],
+                             alpha=alpha, budget=replace(budget or Budget(), since=t0),
+                             start=ik)
+    rep.pose_box = base.pose_box
+    rep.timings["cell"] = base.timings["cell"]
     return rep
 
 

@@ -114,6 +114,10 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
     if _bad_budget_args(args):
         return 2
+    if args.max_depth < 0:
+        print(f"cdpr-accuracy: error: --max-depth must be at least 0, got {args.max_depth}",
+              file=sys.stderr)
+        return 2
     if args.workers is not None and args.workers < 1:
         print(f"cdpr-accuracy: error: --workers must be at least 1, got {args.workers}",
               file=sys.stderr)
@@ -161,7 +165,11 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
                                    certify=False if args.no_certify else None,
                                    max_time=args.max_time, workers=args.workers,
                                    scheduler=args.scheduler, progress=progress,
-                                   cancel=lambda: bool(interrupted))
+                                   cancel=lambda: bool(interrupted), cells=args.cells,
+                                   max_depth=args.max_depth)
+    except ValueError as exc:
+        print(f"cdpr-accuracy: error: {exc}", file=sys.stderr)
+        return 2
     finally:
         signal.signal(signal.SIGINT, old_handler)
         if bar is not None:
@@ -269,6 +277,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", default=None,
                    help="run the cells on a Dask distributed cluster at this scheduler "
                         "address (e.g. tcp://10.0.0.5:8786) instead of a local pool")
+    w.add_argument("--cells", action="store_true",
+                   help="certify every pose of each grid cell (the box half a spacing "
+                        "around each grid point), not only the grid points; needs an IK "
+                        "resolution that fixes values")
+    w.add_argument("--max-depth", type=int, default=2,
+                   help="with --cells: split a cell not certified in 2 along each gridded "
+                        "axis up to this many times (default 2)")
     _batch_options(w, "cell")
     w.set_defaults(func=_cmd_workspace)
     k = sub.add_parser("warmup", help="compile (first run after an install, about 40 s) or "

@@ -109,8 +109,10 @@ class AnalysisReport:
     (``"min"``/``"max"``) a :class:`SideCertificate`. ``lengths_box``: the box of
     nominal rest lengths analysed (docs/method.md §9): ``X_n`` then depends on the
     lengths, ``nominal_pose``/``lengths`` are at its centre, and there are no status
-    codes (no step 1). ``per_code``: a :class:`CodeResult` per status code visited.
-    ``verification_stats``: the step-2
+    codes (no step 1). ``pose_box``: the cell of nominal poses analysed (docs/method.md
+    §13; ``lengths_box`` then encloses their rest lengths, ``nominal_pose`` is the centre
+    of the cell and the bounds hold for every pose of the cell). ``per_code``: a
+    :class:`CodeResult` per status code visited. ``verification_stats``: the step-2
     :class:`~cdpr_accuracy.uncertainty.verify.VerificationStats` (None when step 2
     did not run). ``reduced``: when step 1 could not reach every code (a fold of the
     branch, a slack cable), the analysis of the largest box shrunk towards the nominal
@@ -146,6 +148,7 @@ class AnalysisReport:
     certificates: dict[str, dict[str, SideCertificate]] = field(default_factory=dict)
     verification_stats: VerificationStats | None = None
     lengths_box: list[list[float]] = field(default_factory=list)
+    pose_box: list[list[float]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     reduced: AnalysisReport | None = None
     reduced_scale: float = math.nan
@@ -216,6 +219,10 @@ class AnalysisReport:
             f"{n}: {v:.9f} m" for n, v in zip(self.cable_names, self.lengths, strict=False)))
         if self.redundancy_resolution:
             lines.append(f"IK redundancy resolution: {self.redundancy_resolution}")
+        if self.pose_box:
+            lines.append("cell of nominal poses: " + ", ".join(
+                f"{n}: [{a:.9g}, {b:.9g}]" for n, (a, b) in zip(self.dof_names, self.pose_box,
+                                                               strict=False)))
         if self.lengths_box:
             lines.append("box of nominal rest lengths: " + ", ".join(
                 f"{n}: [{a:.9f}, {b:.9f}] m" for n, (a, b) in zip(self.cable_names,

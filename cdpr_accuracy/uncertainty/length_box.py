@@ -61,7 +61,7 @@ class LengthBoxVerifier(BranchAndBound):
 
     def __init__(self, robot: RobotModel, uncertainty: UncertaintyModel, l_lo: np.ndarray,
                  l_hi: np.ndarray, nominal_y: np.ndarray, alpha: float, budget: Budget,
-                 objectives: list[Objective]):
+                 objectives: list[Objective], start_lengths: np.ndarray | None = None):
         n = robot.n_cables
         self.l_lo, self.l_hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
         tol = np.asarray(uncertainty.length_tolerance, float)
@@ -76,6 +76,8 @@ class LengthBoxVerifier(BranchAndBound):
         self.nominal_y = np.asarray(nominal_y, float)
         super().__init__(full, self.ext, nominal_y[:robot.dof], alpha, budget, objectives)
         self.centre = centre
+        # the rest lengths (in the box) at which nominal_y solves the nominal statics
+        self.start = centre if start_lengths is None else np.asarray(start_lengths, float)
         self.n_cables = n
         # index maps: ext dimension -> full column
         fcol_l0 = {p.cable: j for j, p in enumerate(full.parameters) if p.kind == "L0"}
@@ -123,11 +125,13 @@ class LengthBoxVerifier(BranchAndBound):
                 n_lo[:, jf] = n_hi[:, jf] = self.e_nominal[p.cable]
         return r_lo, r_hi, n_lo, n_hi
 
-    def centre_full(self) -> np.ndarray:
-        """The full-space point (m_full,) of the centre of the length box, nominal E."""
+    def start_full(self) -> np.ndarray:
+        """The full-space point (m_full,) of the start lengths (default the centre of
+        the length box), nominal E.
+        """
         out = np.empty(self.space.m)
         for jf, p in enumerate(self.space.parameters):
-            out[jf] = self.centre[p.cable] if p.kind == "L0" else self.e_nominal[p.cable]
+            out[jf] = self.start[p.cable] if p.kind == "L0" else self.e_nominal[p.cable]
         return out
 
     # -- the orientation error of a spatial robot -----------------------------------
@@ -156,10 +160,10 @@ class LengthBoxVerifier(BranchAndBound):
 
     # -- hooks ---------------------------------------------------------------------
     def start_point(self) -> tuple[np.ndarray, IA, bool, str]:
-        """The nominal solution at the centre of the length box."""
-        top = self.centre_full()
+        """The nominal solution at the start lengths (the centre of the length box)."""
+        top = self.start_full()
         _, okp, t = self.paving.prove(self.nominal_y[None], top[None])
-        return top, t, bool(okp[0]), "the nominal solution at the centre of the length box"
+        return top, t, bool(okp[0]), "the nominal solution at the start of the length box"
 
     def root_guess(self, p: np.ndarray) -> np.ndarray:
         """The nominal solution at the centre (the only step-free guess), per row of
@@ -264,19 +268,24 @@ class LengthBoxVerifier(BranchAndBound):
 
 def verify_length_box(robot: RobotModel, uncertainty: UncertaintyModel, l_lo, l_hi,
                       nominal_y: np.ndarray, alpha: float, budget: Budget | None = None,
-                      objectives: list[Objective] | None = None) -> VerificationResult:
+                      objectives: list[Objective] | None = None,
+                      start_lengths: np.ndarray | None = None) -> VerificationResult:
     """Bound the pose error ``X_r(l + d, E) - X_n(l)`` and the real tensions over the
     box of nominal rest lengths ``[l_lo, l_hi]`` (n,) (m), the length tolerances and
-    moduli of ``uncertainty``; ``nominal_y`` a solution at the centre of the box with
-    the nominal moduli (the branch).
+    moduli of ``uncertainty``; ``nominal_y`` a solution with the nominal moduli at
+    ``start_lengths`` (n,) in the box (default its centre): the branch.
     """
     if not (np.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha must be a positive number, got {alpha!r}")
     l_lo, l_hi = np.asarray(l_lo, float), np.asarray(l_hi, float)
     if np.any(l_lo > l_hi):
         raise ValueError("length box: need l_lo <= l_hi")
+    if start_lengths is not None and not np.all((l_lo <= start_lengths)
+                                                & (start_lengths <= l_hi)):
+        raise ValueError("length box: the start lengths lie outside the box")
     ver = LengthBoxVerifier(robot, uncertainty, l_lo, l_hi, np.asarray(nominal_y, float),
-                            alpha, budget or Budget(), objectives or objectives_for(robot))
+                            alpha, budget or Budget(), objectives or objectives_for(robot),
+                            start_lengths)
     if ver.ext.m == 0:
         raise ValueError("length box: no uncertain parameter and no box width")
     return ver.run()

@@ -35,13 +35,17 @@ def csv_header(result: WorkspaceResult) -> list[str]:
     """The CSV columns: ``index``, ``pose_<dof>``, ``success``, ``status``,
     ``certified``, the error norms, ``lower_<dof>``/``upper_<dof>``, per cable
     ``winch_min_<c>``, ``winch_max_<c>``, ``platform_min_<c>``, ``platform_max_<c>``,
-    ``time`` (s) and ``message``.
+    with ``--cells`` the cell's box ``cell_lower_<dof>``/``cell_upper_<dof>`` and
+    ``subcells``, then ``time`` (s) and ``message``.
     """
     cols = ["index"] + [f"pose_{n}" for n in result.dof_names]
     cols += ["success", "status", "certified", "position_error", "orientation_error"]
     cols += [f"{s}_{n}" for n in result.dof_names for s in ("lower", "upper")]
     cols += [f"{end}_{s}_{c}" for c in result.cable_names for end in ("winch", "platform")
              for s in ("min", "max")]
+    if result.cells_mode:
+        cols += [f"cell_{s}_{n}" for n in result.dof_names for s in ("lower", "upper")]
+        cols += ["subcells"]
     return cols + ["time", "message"]
 
 
@@ -61,6 +65,11 @@ def write_csv(result: WorkspaceResult, path: str | Path) -> None:
             for k in range(nc):
                 row += [repr(c.winch_min[k]), repr(c.winch_max[k]),
                         repr(c.platform_min[k]), repr(c.platform_max[k])]
+            if result.cells_mode:
+                clo = c.cell_lower or [math.nan] * nd
+                chi = c.cell_upper or [math.nan] * nd
+                row += [repr(v) for k in range(nd) for v in (clo[k], chi[k])]
+                row += [c.subcells]
             w.writerow(row + [f"{c.time:.4f}", c.message])
 
 

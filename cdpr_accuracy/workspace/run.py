@@ -28,15 +28,17 @@ from typing import Any
 import numpy as np
 
 from ..model.scenario import Scenario, load_scenario
-from ..report import AnalysisReport, Status
+from ..report import AnalysisReport, Status, TensionReport
 from . import executors, output
 from .grid import GridAxis, WorkspaceGrid
 
 __all__ = ["CellJob", "CellResult", "WorkspaceResult", "analyze_cell", "analyze_workspace",
            "cell_from_report", "failed_cell"]
 
-#: The arguments of :func:`analyze_cell`: scenario, index, pose, alpha, certify, max_time.
-CellJob = tuple[Scenario, int, np.ndarray, float, bool, float]
+#: The arguments of :func:`analyze_cell`: scenario, index, pose, alpha, certify,
+#: max_time, and for a cell of poses (``--cells``) its half widths (dof,) and the depth
+#: of its splits.
+CellJob = tuple[Scenario, int, np.ndarray, float, bool, float, np.ndarray | None, int]
 
 
 @dataclass
@@ -62,6 +64,11 @@ class CellResult:
     platform_min: list[float] = field(default_factory=list)
     platform_max: list[float] = field(default_factory=list)
     time: float = 0.0
+    #: a cell of poses (``--cells``): its box (m, rad; empty for a grid point) and the
+    #: number of sub-cells it was analysed as (1: not split)
+    cell_lower: list[float] = field(default_factory=list)
+    cell_upper: list[float] = field(default_factory=list)
+    subcells: int = 1
 
 
 def _box_norm(lower: np.ndarray, upper: np.ndarray) -> float:
@@ -100,24 +107,135 @@ def cell_from_report(index: int, pose: np.ndarray, rep: AnalysisReport,
 
 
 def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
-                 certify: bool, max_time: float) -> CellResult:
-    """Analyse one cell (top level, so that process pools and Dask can ship it).
-    Never raises for a bad cell: an exception becomes a failed cell with its text.
+                 certify: bool, max_time: float, half: np.ndarray | None = None,
+                 depth: int = 0) -> CellResult:
+    """Analyse one cell (top level, so that process pools and Dask can ship it): the
+    grid point ``pose``, or with ``half`` (dof,) the box ``pose +- half`` of poses
+    (:func:`certify_pose_cell`, split up to ``depth`` times). Never raises for a bad
+    cell: an exception becomes a failed cell with its text.
     """
     from ..analysis import analyze
     from ..uncertainty.verify import Budget
 
     t0 = time.perf_counter()
+    budget = Budget(max_time=max_time, max_boxes=scenario.analysis.max_boxes,
+                    max_memory=scenario.analysis.max_memory)
     try:
+        if half is not None:
+            return certify_pose_cell(scenario, index, pose, np.asarray(half, float), alpha,
+                                     budget, depth)
         rep = analyze(scenario.robot, scenario.uncertainty, pose=pose,
                       redundancy=scenario.nominal.redundancy, alpha=alpha, certify=certify,
-                      budget=Budget(max_time=max_time, max_boxes=scenario.analysis.max_boxes,
-                                    max_memory=scenario.analysis.max_memory),
-                      walk=scenario.analysis.walk)
+                      budget=budget, walk=scenario.analysis.walk)
     except Exception as exc:  # noqa: BLE001 - a cell never takes the run down
         rep = AnalysisReport.failed(f"internal error: {type(exc).__name__}: {exc}",
                                     scenario.robot)
     return cell_from_report(index, pose, rep, time.perf_counter() - t0)
+
+
+def _sub_cells(lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 2^d halves of the box ``[lo, hi]`` along its d axes of nonzero width."""
+    wide = np.flatnonzero(hi > lo)
+    mid = 0.5 * (lo + hi)
+    out = []
+    for k in range(1 << len(wide)):
+        a, b = lo.copy(), hi.copy()
+        for j, axis in enumerate(wide):
+            if k >> j & 1:
+                a[axis] = mid[axis]
+            else:
+                b[axis] = mid[axis]
+        out.append((a, b))
+    return out
+
+
+def certify_pose_cell(scenario: Scenario, index: int, pose: np.ndarray, half: np.ndarray,
+                      alpha: float, budget: Any, depth: int) -> CellResult:
+    """Certify the error bounds over the whole cell ``[pose - half, pose + half]``
+    (m, rad; :func:`~cdpr_accuracy.analysis.analyze_pose_cell`, docs/method.md §13). A
+    cell (or sub-cell) that is not certified is split in two along every axis of
+    nonzero width and its halves analysed, up to ``depth`` levels; the cell's bounds
+    are then the hull of its sub-cells', certified when every sub-cell's is. The time
+    budget covers the whole cell; the message of a cell not certified names the first
+    sub-cell that was not, with its reason.
+    """
+    from dataclasses import replace
+
+    from ..analysis import analyze_pose_cell
+
+    t0 = time.perf_counter()
+    deadline = t0 + budget.max_time
+    pending = [(pose - half, pose + half, 0)]
+    done: list[AnalysisReport] = []
+    failure = ""
+    while pending:
+        lo, hi, level = pending.pop()
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            failure = (f"time budget of the cell ({budget.max_time:g} s) spent with "
+                       f"{len(pending) + 1} sub-cell(s) left")
+            break
+        rep = analyze_pose_cell(scenario.robot, scenario.uncertainty, lo, hi,
+                                scenario.nominal.redundancy, alpha=alpha,
+                                budget=replace(budget, max_time=left))
+        if rep.certified:
+            done.append(rep)
+        elif level < depth:
+            pending.extend((a, b, level + 1) for a, b in _sub_cells(lo, hi))
+        else:
+            done.append(rep)
+            if not failure:
+                box = [[round(float(a), 9), round(float(b), 9)] for a, b in zip(lo, hi,
+                                                                                strict=True)]
+                failure = (f"sub-cell {box} (depth {level}) not certified: "
+                           f"{rep.message or rep.status}")
+    return _merge_cells(scenario, index, pose, half, done, failure, not pending,
+                        time.perf_counter() - t0)
+
+
+def _merge_cells(scenario: Scenario, index: int, pose: np.ndarray, half: np.ndarray,
+                 reports: list[AnalysisReport], failure: str, complete: bool,
+                 elapsed: float) -> CellResult:
+    """One :class:`CellResult` for the cell from the reports of its sub-cells: the hull
+    of their bounds (NaN where some sub-cell has none, or when sub-cells were left
+    unanalysed, ``complete`` false), certified when all are.
+    """
+    robot = scenario.robot
+    n = robot.n_cables
+    ok = [r for r in reports if r.success]
+    certified = not failure and bool(reports) and all(r.certified for r in reports)
+    status = (Status.OK if certified else
+              Status.NOT_CERTIFIED if ok else Status.FAILED)
+    if not ok:
+        cell = failed_cell((scenario, index, pose, 0.0, True, 0.0, half, 0),
+                           failure or "no sub-cell analysed", status)
+        cell.time = elapsed
+    else:
+        def hull(rows: list[list[float]], lower: bool) -> list[float]:
+            vals = np.array(rows, dtype=float)
+            if len(ok) < len(reports) or not complete:
+                return [math.nan] * vals.shape[1]
+            return (vals.min(axis=0) if lower else vals.max(axis=0)).tolist()
+
+        rep = AnalysisReport(True, status, failure, robot.name, list(robot.dof_names),
+                             list(robot.cable_names))
+        rep.lower = hull([r.lower for r in ok], True)
+        rep.upper = hull([r.upper for r in ok], False)
+        ts = [r.tensions for r in ok if r.tensions is not None]
+        assert len(ts) == len(ok)
+        rep.tensions = TensionReport(
+            list(robot.cable_names), winch_nominal=[math.nan] * n,
+            winch_min=hull([t.winch_min for t in ts], True),
+            winch_max=hull([t.winch_max for t in ts], False),
+            platform_nominal=[math.nan] * n,
+            platform_min=hull([t.platform_min for t in ts], True),
+            platform_max=hull([t.platform_max for t in ts], False))
+        rep.certified = certified
+        cell = cell_from_report(index, pose, rep, elapsed)
+    cell.cell_lower = (pose - half).tolist()
+    cell.cell_upper = (pose + half).tolist()
+    cell.subcells = len(reports)
+    return cell
 
 
 def failed_cell(job: CellJob, message: str, status: str = Status.FAILED) -> CellResult:
@@ -125,9 +243,14 @@ def failed_cell(job: CellJob, message: str, status: str = Status.FAILED) -> Cell
     analysis (NaN tensions, one per cable, as a failed analysis has).
     """
     nan = [math.nan] * job[0].robot.n_cables
-    return CellResult(job[1], [float(v) for v in job[2]], False, status, False, message,
+    cell = CellResult(job[1], [float(v) for v in job[2]], False, status, False, message,
                       winch_min=list(nan), winch_max=list(nan), platform_min=list(nan),
                       platform_max=list(nan))
+    half = job[6] if len(job) > 6 else None
+    if half is not None:
+        cell.cell_lower = (np.asarray(job[2]) - half).tolist()
+        cell.cell_upper = (np.asarray(job[2]) + half).tolist()
+    return cell
 
 
 @dataclass
@@ -146,6 +269,9 @@ class WorkspaceResult:
     executor: str
     elapsed: float
     canceled: bool = False
+    #: cells of poses (``--cells``) split up to ``max_depth`` times, not grid points
+    cells_mode: bool = False
+    max_depth: int = 0
 
     @property
     def n_failed(self) -> int:
@@ -181,6 +307,7 @@ class WorkspaceResult:
                 "cable_names": self.cable_names, "alpha": self.alpha,
                 "certify": self.certify, "executor": self.executor,
                 "elapsed": self.elapsed, "canceled": self.canceled,
+                "cells_mode": self.cells_mode, "max_depth": self.max_depth,
                 "axes": [asdict(a) for a in self.axes],
                 "cells": [asdict(c) for c in self.cells]}
 
@@ -209,6 +336,8 @@ class WorkspaceResult:
         lines = [f"robot {self.robot}: {len(self.cells)} cells over "
                  + " x ".join(f"{a.name} [{a.lower:g}, {a.upper:g}] ({a.count})"
                               for a in self.axes),
+                 (f"cells of poses (every pose of a cell certified; split up to "
+                  f"{self.max_depth} times)" if self.cells_mode else "grid points"),
                  f"executor: {self.executor}; {self.elapsed:.2f} s",
                  f"cells analysed: {len(self.cells) - self.n_failed}, failed: {self.n_failed}, "
                  f"certified to alpha = {self.alpha:g}: {self.n_certified}",
@@ -222,6 +351,9 @@ class WorkspaceResult:
             if not c.success and c.status != "canceled":
                 lines.append(f"cell {c.index} at {np.round(c.pose, 6).tolist()}: FAILED: "
                              f"{c.message}")
+            elif self.cells_mode and c.success and not c.certified:
+                lines.append(f"cell {c.index} at {np.round(c.pose, 6).tolist()}: not "
+                             f"certified: {c.message}")
         return "\n".join(lines)
 
 
@@ -231,7 +363,8 @@ def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str
                       workers: int | None = None, scheduler: Any = None,
                       progress: Callable[[int, int], None] | None = None,
                       on_cell: Callable[[CellResult, int, int], None] | None = None,
-                      cancel: Callable[[], bool] | None = None) -> WorkspaceResult:
+                      cancel: Callable[[], bool] | None = None, cells: bool = False,
+                      max_depth: int = 2) -> WorkspaceResult:
     """Analyse every cell of ``grid`` (see the module doc). ``alpha``/``certify``/
     ``max_time`` (per cell, s) default to the scenario's; ``workers``: size of the local
     process pool (default: the CPU count; 1: in this process); ``scheduler``: a Dask
@@ -243,6 +376,13 @@ def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str
 
     ``scenario`` may be a path of a scenario file (loaded; ScenarioError) and ``grid``
     the CLI's text ``"x=-0.3:0.3:7,z=-0.5:0.1:7"`` (parsed; GridError).
+
+    ``cells``: every grid point stands for the box of poses around it, half a spacing
+    to each side along the gridded axes (the cells tile the grid's box, grown by half a
+    spacing), and its bounds are certified for every pose of the box
+    (:func:`certify_pose_cell`, split up to ``max_depth`` times where needed; the
+    time budget ``max_time`` is per cell). It needs certification and an IK
+    resolution that fixes values.
     """
     if isinstance(scenario, (str, Path)):
         scenario = load_scenario(scenario)
@@ -262,14 +402,32 @@ def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str
     robot = scenario.robot
     poses = grid.poses(scenario.nominal.pose if scenario.nominal.pose is not None
                        else np.zeros(robot.dof), robot.dof_names)
-    jobs: list[CellJob] = [(scenario, k, p, alpha, certify, max_time)
+    half: np.ndarray | None = None
+    if cells:
+        from ..certify.pose_cell import CELL_RESOLUTIONS
+
+        if not certify:
+            raise ValueError("cells of poses are certified: they need certify (drop "
+                             "--no-certify)")
+        if scenario.nominal.redundancy.kind not in CELL_RESOLUTIONS:
+            raise ValueError("cells of poses need an IK resolution that fixes values "
+                             f"({', '.join(CELL_RESOLUTIONS)}), not "
+                             f"{scenario.nominal.redundancy.describe()}")
+        if isinstance(max_depth, bool) or int(max_depth) != max_depth or max_depth < 0:
+            raise ValueError(f"max_depth must be an integer >= 0, got {max_depth!r}")
+        half = np.zeros(robot.dof)
+        for a in grid.axes:
+            if a.count > 1:
+                half[list(robot.dof_names).index(a.name)] = 0.5 * (a.upper - a.lower) / (
+                    a.count - 1)
+    jobs: list[CellJob] = [(scenario, k, p, alpha, certify, max_time, half, int(max_depth))
                            for k, p in enumerate(poses)]
     total = len(jobs)
-    cells: list[CellResult | None] = [None] * total
+    results: list[CellResult | None] = [None] * total
     t0 = time.perf_counter()
 
     def done(cell: CellResult, count: int) -> None:
-        cells[cell.index] = cell
+        results[cell.index] = cell
         if progress is not None:
             progress(count, total)
         if on_cell is not None:
@@ -287,11 +445,11 @@ def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str
         else:
             executor = executors.run_pool(min(n, total), analyze_cell, jobs, done, stop,
                                           failed_cell)
-    canceled = bool(stop()) and any(c is None for c in cells)
-    _fill_missing(cells, jobs, canceled)
+    canceled = bool(stop()) and any(c is None for c in results)
+    _fill_missing(results, jobs, canceled)
     return WorkspaceResult(robot.name, list(robot.dof_names), list(robot.cable_names),
-                           list(grid.axes), alpha, certify, cells, executor,
-                           time.perf_counter() - t0, canceled)
+                           list(grid.axes), alpha, certify, results, executor,
+                           time.perf_counter() - t0, canceled, cells, int(max_depth))
 
 
 def _fill_missing(cells: list[CellResult | None], jobs: Sequence[CellJob],

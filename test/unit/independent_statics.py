@@ -28,8 +28,8 @@ from scipy.spatial.transform import Rotation
 from cdpr_accuracy.model.robot import RobotModel
 
 __all__ = ["Independent", "box_of", "branch_samples", "branch_solutions", "ea_of",
-           "embed_planar", "irvine", "length_box_samples", "rodrigues", "sample_points",
-           "solve_branch"]
+           "cell_samples", "embed_planar", "irvine", "length_box_samples", "rodrigues",
+           "sample_points", "solve_branch"]
 
 
 def irvine(fx, fz, l0, ea, w):
@@ -422,3 +422,67 @@ def length_box_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int 
         tau_a.append(np.hypot(fx, fz - ind.w * (lv[k] + d[k])))
     assert len(errs) == count and len(tau_a[0]) == n
     return np.array(errs), np.array(tau_a), np.array(tau_b)
+
+
+def _ik_fixed_fz(ind: Independent, pose, ea, fixed, values, guess):
+    """IK (rest lengths, forces at B) at a spatial ``pose`` with the vertical forces of
+    the cables ``fixed`` set to ``values`` (N), by Levenberg-Marquardt (a planar robot
+    embedded in space has identically zero rows), from ``guess`` (L0, Fx, Fz)."""
+    n = ind.n
+
+    def fun(u):
+        l0, fx, fz = u[:n], u[n:2 * n], u[2 * n:]
+        return np.concatenate([ind.equations(pose, fx, fz, l0, ea),
+                               (fz[fixed] - values) / ind.mg])
+
+    sol = root(fun, np.concatenate(guess), method="lm", options={"xtol": 1e-15,
+                                                                "ftol": 1e-15})
+    assert np.max(np.abs(fun(sol.x))) < 1e-10, sol.message
+    return sol.x[:n], sol.x[n:2 * n], sol.x[2 * n:]
+
+
+def cell_samples(robot: RobotModel, unc, rep, redundancy, count: int, rng,
+                 steps: int = 2):
+    """Pose errors ``X_r - p`` (K, dof) and the real tensions at A and B (K, n) at
+    ``count`` random poses p of a cell report's ``pose_box`` (every fourth one at a
+    corner) with random tolerances d and moduli E of ``unc``: the IK of p (its
+    ``fixed_vertical_force`` resolution) and the real pose at ``IK(p) + d``, E, both
+    by the independent statics of this module from the report's nominal state at the
+    centre of the cell. Also returns the IK rest lengths (K, n)."""
+    assert redundancy.kind == "fixed_vertical_force"
+    spatial = RobotModel.build("independent", False, robot.gravity, robot.mass,
+                               list(robot.cables))
+    ind = Independent(spatial)
+    fixed = np.array([robot.cable_index(c) for c in redundancy.cables], dtype=int)
+    values = np.asarray(redundancy.values, float)
+    box = np.asarray(rep.pose_box, float)
+    tol = np.asarray(unc.length_tolerance, float)
+    e_b = np.asarray(unc.young_modulus_bounds, float)
+    n = robot.n_cables
+    ea_n = ea_of(robot, robot.young_moduli)
+    guess = (np.asarray(rep.lengths, float), np.asarray(rep.nominal_fx, float),
+             np.asarray(rep.nominal_fz, float))
+    errs, tau_a, tau_b, lengths = [], [], [], []
+    for k in range(count):
+        u = rng.uniform(0, 1, len(box))
+        if k % 4 == 0:
+            u = np.round(u)
+        p = box[:, 0] + (box[:, 1] - box[:, 0]) * u
+        p_sp = embed_planar(p) if robot.planar else p
+        l0, fx, fz = _ik_fixed_fz(ind, p_sp, ea_n, fixed, values, guess)
+        d = tol * rng.uniform(-1, 1, n)
+        e = e_b[:, 0] + (e_b[:, 1] - e_b[:, 0]) * rng.uniform(0, 1, n)
+        real = solve_branch(ind, p_sp, fx, fz, l0, ea_n, l0 + d, ea_of(robot, e),
+                            steps=steps)
+        assert real is not None, k
+        pr, fxr, fzr = real
+        if robot.planar:
+            errs.append([pr[0] - p[0], pr[2] - p[1], -pr[4] - p[2]])
+        else:
+            rel = Rotation.from_matrix(rodrigues(pr[3:6]) @ rodrigues(p[3:6]).T)
+            errs.append(np.concatenate([pr[:3] - p[:3], rel.as_rotvec()]))
+        tau_b.append(np.hypot(fxr, fzr))
+        tau_a.append(np.hypot(fxr, fzr - ind.w * (l0 + d)))
+        lengths.append(l0)
+    assert len(errs) == count
+    return np.array(errs), np.array(tau_a), np.array(tau_b), np.array(lengths)
