@@ -481,7 +481,8 @@ def analyze_pose_cell(robot: RobotModel, uncertainty: UncertaintyModel, lo: Arra
     a box of rest lengths containing those of every pose of the cell, and
     :func:`analyze_length_box` bounds ``X_r(l + d, E) - X_n(l)`` over it on the branch
     through the IK solution at the centre of the cell. The report's ``pose_box`` is
-    the cell; ``certified`` means the bounds hold for every pose in it.
+    the cell; ``certified`` means the bounds hold for every pose in it. A cell of zero
+    width is the point analysis of its pose (:func:`analyze`).
     """
     t0 = time.perf_counter()
     lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
@@ -498,20 +499,12 @@ def analyze_pose_cell(robot: RobotModel, uncertainty: UncertaintyModel, lo: Arra
     if not ik.success:
         base.message = f"nominal state at the centre of the cell: {ik.message}"
         return base
-    # the first box of the IK: the hull of the float IK at the corners of the cell
-    wide = np.flatnonzero(hi_a > lo_a)
-    sols = [np.concatenate([ik.lengths, ik.fx, ik.fz])]
-    for k in range(1 << len(wide)):
-        corner = lo_a.copy()
-        for j, axis in enumerate(wide):
-            if k >> j & 1:
-                corner[axis] = hi_a[axis]
-        got = solve_inverse_kinematics(robot, corner, redundancy)
-        if got.success:
-            sols.append(np.concatenate([got.lengths, got.fx, got.fz]))
-    guess = np.stack([np.min(sols, axis=0), np.max(sols, axis=0)], -1)
-    cell = enclose_ik_over_cell(robot, lo_a, hi_a, redundancy, ik.lengths, ik.fx, ik.fz,
-                                guess=guess)
+    if not np.any(hi_a > lo_a):       # one pose: the point analysis
+        rep = analyze(robot, uncertainty, pose=centre, redundancy=redundancy, alpha=alpha,
+                      budget=replace(budget or Budget(), since=t0))
+        rep.pose_box = base.pose_box
+        return rep
+    cell = enclose_ik_over_cell(robot, lo_a, hi_a, redundancy, ik.lengths, ik.fx, ik.fz)
     base.timings["cell"] = time.perf_counter() - t0
     if not cell.ok:
         base.message = f"pose cell: {cell.message}"

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.inverse import solve_inverse_kinematics
 from ..kinematics.residual import Residual
 from ..model.robot import RobotModel
 from ..model.scenario import Redundancy
@@ -78,12 +79,11 @@ def _split(w: IA | np.ndarray, n: int):
 
 def enclose_ik_over_cell(robot: RobotModel, lo: np.ndarray, hi: np.ndarray,
                          redundancy: Redundancy, centre_l0: np.ndarray,
-                         centre_fx: np.ndarray, centre_fz: np.ndarray,
-                         guess: np.ndarray | None = None) -> CellIK:
+                         centre_fx: np.ndarray, centre_fz: np.ndarray) -> CellIK:
     """Prove the IK over the cell of poses ``[lo, hi]`` (dof,) (m, rad) with a
     resolution that fixes values, from the float IK at the centre (rest lengths m,
-    forces at B N); ``guess`` (3n, 2): an optional first box of (L0, Fx, Fz), e.g. the
-    hull of float IK solutions at the corners (default: the centre's, widened).
+    forces at B N). The first box is the hull of the float IK at the centre and at the
+    corners of the cell (its axes of nonzero width).
     """
     n, dof = robot.n_cables, robot.dof
     nan = np.full((n, 2), np.nan)
@@ -114,12 +114,17 @@ def enclose_ik_over_cell(robot: RobotModel, lo: np.ndarray, hi: np.ndarray,
     cmat = precond[0]
     xbox = IA(round_down(np.minimum(lo, hi)), round_up(np.maximum(lo, hi)))
     xc = IA(x_c)
-    if guess is None:
-        rad = 1e-3 * (1.0 + np.abs(z_c))
-        zbox = IA(z_c - rad, z_c + rad)
-    else:
-        g = np.asarray(guess, float)[free]
-        zbox = IA(np.minimum(g[:, 0], z_c), np.maximum(g[:, 1], z_c))
+    sols = [z_c]
+    wide = np.flatnonzero(hi > lo)
+    for k in range(1 << len(wide)):
+        corner = np.array(lo, dtype=float)
+        for j, axis in enumerate(wide):
+            if k >> j & 1:
+                corner[axis] = hi[axis]
+        got = solve_inverse_kinematics(robot, corner, redundancy)
+        if got.success:
+            sols.append(np.concatenate([got.lengths, got.fx, got.fz])[free])
+    zbox = IA(np.min(sols, axis=0), np.max(sols, axis=0))
     fixed_iv = IA(values)
     eye = np.eye(len(free))
 
@@ -138,28 +143,45 @@ def enclose_ik_over_cell(robot: RobotModel, lo: np.ndarray, hi: np.ndarray,
 
     centre_h = evaluate(xc, IA(z_c)).h[0]
     ch = matvec(cmat, centre_h)
-    why = "the Krawczyk image never fell inside its box"
-    for _ in range(_ITERATIONS):
-        zbox = _widen(zbox)
-        evb = evaluate(xbox, zbox)
+
+    def image(zb: IA) -> IA:
+        evb = evaluate(xbox, zb)
         assert evb.jac is not None
         jz = IA(np.concatenate([evb.jac_l0.lo[0], evb.jac.lo[0][:, dof:]], axis=1)[:, free],
                 np.concatenate([evb.jac_l0.hi[0], evb.jac.hi[0][:, dof:]], axis=1)[:, free])
         jx = evb.jac[0][:, :dof]
-        kimg = (z_c - ch - matvec(cmat @ jx, xbox - x_c)
-                + matvec(eye - cmat @ jz, zbox - z_c))
+        return (z_c - ch - matvec(cmat @ jx, xbox - x_c)
+                + matvec(eye - cmat @ jz, zb - z_c))
+
+    def inside(img: IA, zb: IA) -> bool:
+        return bool(np.all((zb.lo < img.lo) & (img.hi < zb.hi)))
+
+    why = "the Krawczyk image never fell inside its box"
+    proven = None
+    for _ in range(_ITERATIONS):
+        zbox = _widen(zbox)
+        kimg = image(zbox)
         if (np.any(kimg.is_nan()) or not np.all(np.isfinite(kimg.lo) & np.isfinite(kimg.hi))
                 or np.any(kimg.hi - kimg.lo > 4.0 * (zbox.hi - zbox.lo) + 1e-9)):
             why = ("the Krawczyk image of the IK diverges (a cell too large for one "
                    "enclosure, or a cable near slack in it)")
             break
-        if np.all((zbox.lo < kimg.lo) & (kimg.hi < zbox.hi)):
-            w = full(kimg)
-            l0, fx, fz = _split(w, n)
-            if np.any(l0.lo <= 0) or np.any(fx.lo <= 0):
-                return CellIK(False, "the IK over the cell reaches a non-positive rest "
-                              "length or horizontal force", nan, nan, nan)
-            return CellIK(True, "", np.stack([l0.lo, l0.hi], -1), np.stack([fx.lo, fx.hi], -1),
-                          np.stack([fz.lo, fz.hi], -1))
+        if inside(kimg, zbox):
+            proven = kimg
+            break
         zbox = zbox.hull(kimg)
-    return CellIK(False, f"IK over the cell not proven: {why}", nan, nan, nan)
+    if proven is None:
+        return CellIK(False, f"IK over the cell not proven: {why}", nan, nan, nan)
+    # tighten: K(Z) inside Z holds every solution, so does K(K(Z)) when inside K(Z)
+    for _ in range(3):
+        tighter = image(proven)
+        if not inside(tighter, proven):
+            break
+        proven = tighter
+    w = full(proven)
+    l0, fx, fz = _split(w, n)
+    if np.any(l0.lo <= 0) or np.any(fx.lo <= 0):
+        return CellIK(False, "the IK over the cell reaches a non-positive rest length or "
+                      "horizontal force", nan, nan, nan)
+    return CellIK(True, "", np.stack([l0.lo, l0.hi], -1), np.stack([fx.lo, fx.hi], -1),
+                  np.stack([fz.lo, fz.hi], -1))

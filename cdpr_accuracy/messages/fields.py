@@ -148,6 +148,10 @@ def workspace_result_fields(result: WorkspaceResult | None, dof_names: Sequence[
         orientation_error=[float(c.orientation_error) for c in cells],
         max_position_error=float(pmax), max_orientation_error=float(rmax),
         compute_time=float(compute_time or result.elapsed))
+    if result.cells_mode:
+        out.update(cell_lower=[float(v) for c in cells for v in (c.cell_lower or nan)],
+                   cell_upper=[float(v) for c in cells for v in (c.cell_upper or nan)],
+                   subcells=[int(c.subcells) for c in cells])
     return out
 
 

@@ -152,8 +152,13 @@ class WorkspaceAction:
 
         host.get_logger().info(f'analyze_workspace: {grid.size} cells '
                                f'({cfg.workspace_workers} worker(s))')
-        return analyze_workspace(
-            scenario, grid, alpha=alpha if alpha > 0 else cfg.alpha, certify=certify,
-            max_time=max_time if max_time > 0 else cfg.max_time,
-            workers=cfg.workspace_workers, on_cell=on_cell,
-            cancel=lambda: goal_handle.is_cancel_requested or host.closing)
+        depth = int(goal.max_depth) if goal.max_depth >= 0 else 2
+        try:
+            return analyze_workspace(
+                scenario, grid, alpha=alpha if alpha > 0 else cfg.alpha, certify=certify,
+                max_time=max_time if max_time > 0 else cfg.max_time,
+                workers=cfg.workspace_workers, on_cell=on_cell,
+                cancel=lambda: goal_handle.is_cancel_requested or host.closing,
+                cells=bool(goal.cells), max_depth=depth)
+        except ValueError as exc:       # a goal the library refuses (cells without an IK
+            raise mf.InputError(str(exc)) from None     # that fixes values, ...)

@@ -37,13 +37,15 @@ def start(start_node, probe, *params):
     return node, nut, client
 
 
-def goal(names, lower, upper, counts, certify=1, alpha=0.0, max_time=0.0):
+def goal(names, lower, upper, counts, certify=1, alpha=0.0, max_time=0.0, cells=False,
+         max_depth=-1):
     from cdpr_accuracy_msgs.action import AnalyzeWorkspace
 
     return AnalyzeWorkspace.Goal(axis_names=list(names), axis_lower=[float(v) for v in lower],
                                  axis_upper=[float(v) for v in upper],
                                  axis_count=[int(c) for c in counts], certify=certify,
-                                 alpha=alpha, max_time_per_cell=max_time)
+                                 alpha=alpha, max_time_per_cell=max_time, cells=cells,
+                                 max_depth=max_depth)
 
 
 class Run:
@@ -103,6 +105,36 @@ def test_workspace_goal_gives_feedback_per_cell_and_the_cli_numbers(start_node, 
     assert res.max_position_error == max(c['position_error'] for c in lib) > 0.0
     assert res.max_orientation_error == max(c['orientation_error'] for c in lib) > 0.0
     assert list(res.cell_status) == ['ok'] * 6
+
+
+def test_a_cells_goal_certifies_every_pose_of_its_cells_as_the_library(start_node, probe):
+    """Cells of poses over DDS: the node's result equals the library's cell by cell, with
+    the cells' boxes; a cells goal the library refuses fails with its reason and the
+    node keeps working."""
+    from action_msgs.msg import GoalStatus
+    from cdpr_accuracy_msgs.action import AnalyzeWorkspace
+
+    from cdpr_accuracy.model.scenario import load_scenario
+    from cdpr_accuracy.workspace import analyze_workspace
+
+    node, nut, client = start(start_node, probe)
+    run = Run(probe, client, goal(['x'], [0.049], [0.051], [2], cells=True, max_time=60.0))
+    status, res = run.result()
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    assert res.cells_total == 2 and res.cells_certified == 2, res.message
+    lib = analyze_workspace(load_scenario(SCENARIO), 'x=0.049:0.051:2', alpha=1e-5,
+                            max_time=60.0, workers=1, cells=True)
+    assert np.allclose(res.lower, [v for c in lib.cells for v in c.lower], atol=1e-9, rtol=0)
+    assert np.allclose(res.upper, [v for c in lib.cells for v in c.upper], atol=1e-9, rtol=0)
+    assert list(res.cell_lower) == [v for c in lib.cells for v in c.cell_lower]
+    assert list(res.cell_upper) == [v for c in lib.cells for v in c.cell_upper]
+    assert list(res.subcells) == [1, 1] and list(res.certified) == [True, True]
+    # refused: no certification
+    run = Run(probe, client, goal(['x'], [0.049], [0.051], [2], certify=2, cells=True))
+    status, res = run.result()
+    assert status == GoalStatus.STATUS_ABORTED
+    assert res.status == AnalyzeWorkspace.Result.STATUS_FAILED and 'certify' in res.message
+    assert node.proc.poll() is None
 
 
 @pytest.mark.parametrize('bad, text', [

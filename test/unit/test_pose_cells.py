@@ -5,6 +5,7 @@ independent statics of ``independent_statics.py``."""
 import csv
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -112,6 +113,23 @@ def test_workspace_cells_writes_the_cells_and_certifies_them(planar, tmp_path):
     assert rows[1]["subcells"] == "1" and rows[1]["certified"] == "1"
     data = json.loads((tmp_path / "w.json").read_text())
     assert data["cells_mode"] is True and data["cells"][0]["cell_upper"][0] == 0.05
+    # random poses of every certified cell, solved independently, lie in its bounds
+    reached = 0
+    for c in res.cells:
+        ik = solve_inverse_kinematics(planar.robot, c.pose, planar.nominal.redundancy)
+        view = SimpleNamespace(
+            pose_box=list(zip(c.cell_lower, c.cell_upper, strict=True)),
+            lengths=ik.lengths, nominal_fx=ik.fx, nominal_fz=ik.fz,   # guesses only
+            lower=c.lower, upper=c.upper,
+            tensions=SimpleNamespace(winch_min=c.winch_min, winch_max=c.winch_max,
+                                     platform_min=c.platform_min,
+                                     platform_max=c.platform_max))
+        err, tau_a, tau_b, _ = cell_samples(planar.robot, planar.uncertainty, view,
+                                            planar.nominal.redundancy, 12,
+                                            np.random.default_rng(c.index))
+        assert_inside(view, err, tau_a, tau_b)
+        reached += len(err)
+    assert reached == 24
 
 
 def test_a_cell_not_certified_is_split_and_its_halves_merged(planar, monkeypatch):
@@ -141,3 +159,33 @@ def test_a_cell_not_certified_is_split_and_its_halves_merged(planar, monkeypatch
     cell = workspace_run.certify_pose_cell(planar, 0, CENTRE, half, 1e-5,
                                            Budget(max_time=120), depth=0)
     assert len(calls) == 1 and not cell.certified and "withheld" in cell.message
+
+
+def test_a_certified_spatial_cell_bounds_every_sampled_pose():
+    """A CoGiRo cell of 0.2 mm (config/cogiro_cells.yaml): certified, and random poses
+    of it with random tolerances and moduli, solved independently, lie inside."""
+    sc = load_scenario(CONFIG / "cogiro_cells.yaml")
+    x = np.array(sc.nominal.pose)
+    half = np.array([1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0])
+    rep = analyze_pose_cell(sc.robot, sc.uncertainty, x - half, x + half,
+                            sc.nominal.redundancy, alpha=1e-5)
+    assert rep.certified, rep.message
+    err, tau_a, tau_b, lengths = cell_samples(sc.robot, sc.uncertainty, rep,
+                                              sc.nominal.redundancy, 16,
+                                              np.random.default_rng(4), steps=1)
+    assert err.shape == (16, 6)
+    box = np.array(rep.lengths_box)
+    assert np.all((box[:, 0] <= lengths) & (lengths <= box[:, 1]))
+    assert_inside(rep, err, tau_a, tau_b)
+
+
+def test_the_command_line_refuses_bad_cell_requests(tmp_path, capsys):
+    from cdpr_accuracy.cli import main
+
+    out = str(tmp_path / "o")
+    assert main(["workspace", str(CONFIG / "merlet2019_planar_workspace.yaml"), "--cells",
+                 "--max-depth", "-1", "--grid", "x=0:0.01:2", "--output", out]) == 2
+    assert "--max-depth must be at least 0" in capsys.readouterr().err
+    assert main(["workspace", str(CONFIG / "cogiro_load.yaml"), "--cells", "--grid",
+                 "x=0:0.01:2", "--output", out, "--quiet"]) == 2
+    assert "fixes values" in capsys.readouterr().err
