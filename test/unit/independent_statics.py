@@ -28,8 +28,8 @@ from scipy.spatial.transform import Rotation
 from cdpr_accuracy.model.robot import RobotModel
 
 __all__ = ["Independent", "box_of", "branch_samples", "branch_solutions", "ea_of",
-           "cell_samples", "embed_planar", "irvine", "length_box_samples", "rodrigues",
-           "sample_points", "solve_branch"]
+           "cell_samples", "embed_planar", "irvine", "length_box_samples", "pose_error",
+           "rodrigues", "sample_points", "solve_branch"]
 
 
 def irvine(fx, fz, l0, ea, w):
@@ -205,6 +205,18 @@ def embed_planar(p):
     return np.array([p[0], 0.0, p[1], 0.0, -p[2], 0.0])
 
 
+def pose_error(robot: RobotModel, real, reference) -> np.ndarray:
+    """The pose error of the spatial pose ``real`` against ``reference`` (both as
+    solved here; a planar robot's embedded) in the robot's dof: planar
+    ``(x, z, theta)``, spatial the position difference and the rotation vector of
+    ``R_r R_n^T``."""
+    if robot.planar:
+        return np.array([real[0] - reference[0], real[2] - reference[2],
+                         -(real[4] - reference[4])])
+    rel = Rotation.from_matrix(rodrigues(real[3:6]) @ rodrigues(reference[3:6]).T)
+    return np.concatenate([real[:3] - reference[:3], rel.as_rotvec()])
+
+
 def solve_branch(ind: Independent, pose0, fx0, fz0, l0_0, ea_0, l0, ea, steps: int = 4,
                  tol: float = 1e-10, load0=None, load=None, geometry=None):
     """The solution of the branch through ``(pose0, fx0, fz0)`` (spatial pose, forces at
@@ -358,11 +370,7 @@ def branch_solutions(robot: RobotModel, rep, ps, steps: int = 4):
                            load=(mass, force, moment), geometry=(anchors, atts, com))
         assert got is not None, p
         pose, fx, fz = got
-        if robot.planar:
-            errs.append([pose[0] - pose_n[0], pose[2] - pose_n[1], -pose[4] - pose_n[2]])
-        else:
-            rel = Rotation.from_matrix(rodrigues(pose[3:6]) @ rodrigues(pose_n[3:6]).T)
-            errs.append(np.concatenate([pose[:3] - pose_n[:3], rel.as_rotvec()]))
+        errs.append(pose_error(robot, pose, pose0))
         tau_b.append(np.hypot(fx, fz))
         tau_a.append(np.hypot(fx, fz - ind.w * l0))
     assert n == len(tau_a[0])
@@ -413,11 +421,7 @@ def length_box_samples(robot: RobotModel, unc, rep, count: int, rng, steps: int 
         nomi = solve_branch(ind, pose0, fx0, fz0, l0_c, ea_n, lv[k], ea_n, steps=steps)
         assert real is not None and nomi is not None, k
         (pr, fx, fz), pn = real, nomi[0]
-        if robot.planar:
-            errs.append([pr[0] - pn[0], pr[2] - pn[2], -(pr[4] - pn[4])])
-        else:
-            rel = Rotation.from_matrix(rodrigues(pr[3:6]) @ rodrigues(pn[3:6]).T)
-            errs.append(np.concatenate([pr[:3] - pn[:3], rel.as_rotvec()]))
+        errs.append(pose_error(robot, pr, pn))
         tau_b.append(np.hypot(fx, fz))
         tau_a.append(np.hypot(fx, fz - ind.w * (lv[k] + d[k])))
     assert len(errs) == count and len(tau_a[0]) == n
@@ -476,11 +480,7 @@ def cell_samples(robot: RobotModel, unc, rep, redundancy, count: int, rng,
                             steps=steps)
         assert real is not None, k
         pr, fxr, fzr = real
-        if robot.planar:
-            errs.append([pr[0] - p[0], pr[2] - p[1], -pr[4] - p[2]])
-        else:
-            rel = Rotation.from_matrix(rodrigues(pr[3:6]) @ rodrigues(p[3:6]).T)
-            errs.append(np.concatenate([pr[:3] - p[:3], rel.as_rotvec()]))
+        errs.append(pose_error(robot, pr, p_sp))
         tau_b.append(np.hypot(fxr, fzr))
         tau_a.append(np.hypot(fxr, fzr - ind.w * (l0 + d)))
         lengths.append(l0)
