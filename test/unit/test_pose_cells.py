@@ -189,3 +189,24 @@ def test_the_command_line_refuses_bad_cell_requests(tmp_path, capsys):
     assert main(["workspace", str(CONFIG / "cogiro_load.yaml"), "--cells", "--grid",
                  "x=0:0.01:2", "--output", out, "--quiet"]) == 2
     assert "fixes values" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_300_independent_poses_of_certified_cells(planar, cell_report):
+    """300 random poses (with tolerances and moduli) of the certified planar cell and
+    300 of a CoGiRo cell, solved independently, lie in the bounds."""
+    err, tau_a, tau_b, _ = cell_samples(planar.robot, planar.uncertainty, cell_report,
+                                        planar.nominal.redundancy, 300,
+                                        np.random.default_rng(30))
+    assert err.shape == (300, 3)
+    assert_inside(cell_report, err, tau_a, tau_b)
+    sc = load_scenario(CONFIG / "cogiro_cells.yaml")
+    x = np.array(sc.nominal.pose)
+    half = np.array([1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0])
+    rep = analyze_pose_cell(sc.robot, sc.uncertainty, x - half, x + half,
+                            sc.nominal.redundancy, alpha=1e-5)
+    assert rep.certified, rep.message
+    err, tau_a, tau_b, _ = cell_samples(sc.robot, sc.uncertainty, rep, sc.nominal.redundancy,
+                                        300, np.random.default_rng(31), steps=1)
+    assert err.shape == (300, 6)
+    assert_inside(rep, err, tau_a, tau_b)
