@@ -133,6 +133,10 @@ def analyze_cell(scenario: Scenario, index: int, pose: np.ndarray, alpha: float,
     return cell_from_report(index, pose, rep, time.perf_counter() - t0)
 
 
+#: the share of a cell's time budget an attempt that may still be split gets
+SPLIT_SHARE = 0.25
+
+
 def _sub_cells(lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """The 2^d halves of the box ``[lo, hi]`` along its d axes of nonzero width."""
     wide = np.flatnonzero(hi > lo)
@@ -156,7 +160,8 @@ def certify_pose_cell(scenario: Scenario, index: int, pose: np.ndarray, half: np
     cell (or sub-cell) that is not certified is split in two along every axis of
     nonzero width and its halves analysed, up to ``depth`` levels; the cell's bounds
     are then the hull of its sub-cells', certified when every sub-cell's is. The time
-    budget covers the whole cell; the message of a cell not certified names the first
+    budget covers the whole cell (an attempt that may still be split gets
+    ``SPLIT_SHARE`` of it); the message of a cell not certified names the first
     sub-cell that was not, with its reason.
     """
     from dataclasses import replace
@@ -175,9 +180,12 @@ def certify_pose_cell(scenario: Scenario, index: int, pose: np.ndarray, half: np
             failure = (f"time budget of the cell ({budget.max_time:g} s) spent with "
                        f"{len(pending) + 1} sub-cell(s) left")
             break
+        # a (sub-)cell that may still be split gets a quarter of the cell's budget, so
+        # that a failed attempt leaves time for its halves
+        share = left if level >= depth else min(left, SPLIT_SHARE * budget.max_time)
         rep = analyze_pose_cell(scenario.robot, scenario.uncertainty, lo, hi,
                                 scenario.nominal.redundancy, alpha=alpha,
-                                budget=replace(budget, max_time=left))
+                                budget=replace(budget, max_time=share))
         if rep.certified:
             done.append(rep)
         elif level < depth:
