@@ -25,6 +25,10 @@ from .paving import WorkItems
 
 __all__ = ["LengthBoxVerifier", "verify_length_box"]
 
+#: the half width (relative to 1 + L0) of the sliver over which a nominal rest length
+#: without width is enclosed (m/m)
+POINT_PAD = 1e-10
+
 
 def _extended_space(robot: RobotModel, full: ParameterSpace, l_lo, l_hi, tol):
     """A ParameterSpace-like object over ``(l, d, E)``: rest-length boxes, length
@@ -189,6 +193,15 @@ class LengthBoxVerifier(BranchAndBound):
         ``(l, E_n)`` of every item (K, 2).
         """
         r_lo, r_hi, n_lo, n_hi = self.full_boxes(items.lo, items.hi)
+        # a nominal rest length without width (a zero-width cable of the length box) is
+        # enclosed over a sliver around it: the tube of an exact point can be tighter
+        # than the proven box of a point proof there, which then cannot be linked to it
+        for jf, p in enumerate(self.space.parameters):
+            if p.kind == "L0":
+                flat = n_lo[:, jf] == n_hi[:, jf]
+                pad = POINT_PAD * (1.0 + np.abs(n_lo[:, jf]))
+                n_lo[:, jf] = np.where(flat, round_down(n_lo[:, jf] - pad), n_lo[:, jf])
+                n_hi[:, jf] = np.where(flat, round_up(n_hi[:, jf] + pad), n_hi[:, jf])
         e1 = self.paving.enclose(r_lo, r_hi, items.parent[:, 0])
         e2 = self.paving.enclose(n_lo, n_hi, items.parent[:, 1])
         return np.stack([e1, e2], axis=1)

@@ -223,3 +223,19 @@ def test_spatial_length_box_refusals(cogiro_box):
                            mass_bounds=np.array([90.0, 92.0]))
     rep = analyze_length_box(sc.robot, unc, box[:, 0], box[:, 1])
     assert rep.status == "failed" and "uncertain load or geometry" in rep.message
+
+
+def test_zero_width_spatial_box_equals_the_point_analysis(cogiro_box):
+    """A CoGiRo box without width (its nominal rest lengths enclosed over a sliver, so
+    that point proofs link to them) is certified and gives the point analysis."""
+    sc, _ = cogiro_box
+    centre = np.array(sc.nominal.lengths_box).mean(axis=1)
+    box = analyze_length_box(sc.robot, sc.uncertainty, centre, centre, alpha=1e-5,
+                             pose=sc.nominal.pose)
+    point = analyze(sc.robot, sc.uncertainty, lengths=centre, pose=sc.nominal.pose,
+                    alpha=1e-5)
+    assert box.certified and point.certified, (box.message, point.message)
+    np.testing.assert_allclose(box.lower, point.lower, atol=2e-5, rtol=0)
+    np.testing.assert_allclose(box.upper, point.upper, atol=2e-5, rtol=0)
+    np.testing.assert_allclose(box.tensions.winch_max, point.tensions.winch_max, atol=2e-5,
+                               rtol=0)
