@@ -161,14 +161,20 @@ def test_a_cell_not_certified_is_split_and_its_halves_merged(planar, monkeypatch
     assert len(calls) == 1 and not cell.certified and "withheld" in cell.message
 
 
-def test_a_certified_spatial_cell_bounds_every_sampled_pose():
-    """A CoGiRo cell of 0.2 mm (config/cogiro_cells.yaml): certified, and random poses
-    of it with random tolerances and moduli, solved independently, lie inside."""
+@pytest.fixture(scope="module")
+def cogiro_cell():
+    """config/cogiro_cells.yaml and the analysis of its 0.2 mm cube around the home pose."""
     sc = load_scenario(CONFIG / "cogiro_cells.yaml")
     x = np.array(sc.nominal.pose)
     half = np.array([1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0])
-    rep = analyze_pose_cell(sc.robot, sc.uncertainty, x - half, x + half,
-                            sc.nominal.redundancy, alpha=1e-5)
+    return sc, analyze_pose_cell(sc.robot, sc.uncertainty, x - half, x + half,
+                                 sc.nominal.redundancy, alpha=1e-5)
+
+
+def test_a_certified_spatial_cell_bounds_every_sampled_pose(cogiro_cell):
+    """A CoGiRo cell of 0.2 mm (config/cogiro_cells.yaml): certified, and random poses
+    of it with random tolerances and moduli, solved independently, lie inside."""
+    sc, rep = cogiro_cell
     assert rep.certified, rep.message
     err, tau_a, tau_b, lengths = cell_samples(sc.robot, sc.uncertainty, rep,
                                               sc.nominal.redundancy, 16,
@@ -192,7 +198,7 @@ def test_the_command_line_refuses_bad_cell_requests(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_300_independent_poses_of_certified_cells(planar, cell_report):
+def test_300_independent_poses_of_certified_cells(planar, cell_report, cogiro_cell):
     """300 random poses (with tolerances and moduli) of the certified planar cell and
     300 of a CoGiRo cell, solved independently, lie in the bounds."""
     err, tau_a, tau_b, _ = cell_samples(planar.robot, planar.uncertainty, cell_report,
@@ -200,11 +206,7 @@ def test_300_independent_poses_of_certified_cells(planar, cell_report):
                                         np.random.default_rng(30))
     assert err.shape == (300, 3)
     assert_inside(cell_report, err, tau_a, tau_b)
-    sc = load_scenario(CONFIG / "cogiro_cells.yaml")
-    x = np.array(sc.nominal.pose)
-    half = np.array([1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0])
-    rep = analyze_pose_cell(sc.robot, sc.uncertainty, x - half, x + half,
-                            sc.nominal.redundancy, alpha=1e-5)
+    sc, rep = cogiro_cell
     assert rep.certified, rep.message
     err, tau_a, tau_b, _ = cell_samples(sc.robot, sc.uncertainty, rep, sc.nominal.redundancy,
                                         300, np.random.default_rng(31), steps=1)
