@@ -10,8 +10,9 @@ the target, the status, the sides proven and the roots of the cover; the reason 
 not certified.
 
 Cases: the published planar robot with its moduli (E in [4e6, 5e6] Pa), anchors and
-attachments +- 1 mm, the mass +- 10 % and its rest lengths +- 0.01 m (the published
-tolerance; target 1 s) or +- 1 mm; the shipped load scenarios
+attachments +- 1 mm, the mass +- 10 % and its rest lengths as in the published moduli
+case (the IK at E = 5e6 Pa, certain; target 1 s), +- 0.01 m (the published length
+tolerance, with the moduli too; target 1 s) or +- 1 mm; the shipped load scenarios
 (``config/merlet2019_planar_load.yaml``, ``config/cogiro_load.yaml``); CoGiRo with its
 moduli, anchors +- 2 mm and rest lengths +- 0.5 mm (target 60 s), and with its
 anchors +- 0.5 mm alone.
@@ -30,6 +31,7 @@ CONFIG = ROOT / "config"
 
 # name: (what, target in s)
 CASES = {
+    "planar_all_e": ("planar: E, A and B +- 1 mm, mass +- 10 % (rest lengths certain)", 1.0),
     "planar_all_published": ("planar: E, L0 +- 10 mm, A and B +- 1 mm, mass +- 10 %", 1.0),
     "planar_all_1mm": ("planar: E, L0 +- 1 mm, A and B +- 1 mm, mass +- 10 %", 1.0),
     "planar_load": ("planar: E, mass, force, moment (merlet2019_planar_load.yaml)", None),
@@ -48,7 +50,8 @@ from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
 name, max_time, config = sys.argv[1], float(sys.argv[2]), Path(sys.argv[3])
 if name.startswith("planar_all"):
     d = parse_yaml((config / "merlet2019_planar.yaml").read_text())
-    d["uncertainty"].update({"length_tolerance": 0.01 if name.endswith("published") else 0.001,
+    lt = {"planar_all_e": 0.0, "planar_all_published": 0.01}.get(name, 0.001)
+    d["uncertainty"].update({"length_tolerance": lt,
                              "anchor_tolerance": 0.001, "attachment_tolerance": 0.001,
                              "mass": [0.9, 1.1]})
 elif name == "planar_load":

@@ -19,11 +19,11 @@ import numpy as np
 from numba import njit
 
 from ..model import kernel_cache
-from .interval.pairs import neg, pmul, point, sqr, zadd, zmul, zsub
+from .interval.pairs import neg, pmul, point, zadd, zmul, zsqr, zsub
 
 kernel_cache.refresh()   # before any kernel is loaded (stale callee caches)
 
-__all__ = ["enclosure_terms", "point_krawczyk_image"]
+__all__ = ["enclosure_terms", "point_krawczyk_image", "sparsity"]
 
 _J = {"cache": True, "error_model": "numpy"}
 
@@ -39,9 +39,18 @@ def _acc2(x, i, j, v):
     x[i, j, 0], x[i, j, 1] = zadd((x[i, j, 0], x[i, j, 1]), v)
 
 
+@njit(**_J)
+def _any_nan(x):
+    """True when the array ``x`` holds a NaN."""
+    for v in x.ravel():
+        if v != v:
+            return True
+    return False
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
-def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c, ej_c,
-           emat, kimg, mout, cdout):
+def _terms(hs, triples, pairs, col_a, wptr, widx, act, cnt, cmat, wmat, z, d, h_c, d_c, ch,
+           cd_c, cj_c, ej_c, emat, kimg, mout, cdout):
     nb, nn, nv = hs.shape[0], hs.shape[1], hs.shape[2]
     m = wmat.shape[2]
     nt, npair, na = triples.shape[0], pairs.shape[0], col_a.shape[0]
@@ -63,11 +72,13 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
         cr[:] = 0.0
         hz[:] = 0.0
         chz[:] = 0.0
-        # H W over the nonzero entries (n, a, c) of H
+        ab = act[b, :cnt[b]]
+        # H W over the nonzero entries (n, a, c) of H and the pattern of W
         for t in range(nt):
             n, a, c = triples[t, 0], triples[t, 1], triples[t, 2]
             h = (hs[b, n, a, c, 0], hs[b, n, a, c, 1])
-            for q in range(m):
+            for iq in range(wptr[c], wptr[c + 1]):
+                q = widx[iq]
                 _acc3(hw, n, a, q, pmul(wmat[b, c, q], h))
         # C (H W) over the (k, a) of the pattern; W' (H W); W' C H W
         for t in range(nt):
@@ -78,13 +89,15 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
                 cnk = cmat[b, n, k]
                 for q in range(m):
                     _acc3(chw, n, a, q, pmul(cnk, (hw[k, a, q, 0], hw[k, a, q, 1])))
-            for j in range(m):
+            for ij in range(wptr[a], wptr[a + 1]):
+                j = widx[ij]
                 waj = wmat[b, a, j]
                 for q in range(m):
                     _acc3(rr, k, j, q, pmul(waj, (hw[k, a, q, 0], hw[k, a, q, 1])))
         for ia in range(na):
             a = col_a[ia]
-            for j in range(m):
+            for ij in range(wptr[a], wptr[a + 1]):
+                j = widx[ij]
                 waj = wmat[b, a, j]
                 for n in range(nn):
                     for q in range(m):
@@ -104,35 +117,35 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
         for n in range(nn):
             v = (h_c[b, n, 0], h_c[b, n, 1])
             w = (ch[b, n, 0], ch[b, n, 1])
-            s1 = _dot_d(d_c[b, n], d, b)
-            s2 = _dot_d(cd_c[b, n], d, b)
-            g0[n, 0], g0[n, 1] = zadd(zadd(v, s1), _quadratic(rr, n, d, b))
-            cg[n, 0], cg[n, 1] = zadd(zadd(w, s2), _quadratic(cr, n, d, b))
+            s1 = _dot_d(d_c[b, n], d, b, ab)
+            s2 = _dot_d(cd_c[b, n], d, b, ab)
+            g0[n, 0], g0[n, 1] = zadd(zadd(v, s1), _quadratic(rr, n, d, b, ab))
+            cg[n, 0], cg[n, 1] = zadd(zadd(w, s2), _quadratic(cr, n, d, b, ab))
         g0c = g0.reshape(nn, 1, 2)
         for n in range(nn):
-            cg[n, 0], cg[n, 1] = zadd((cg[n, 0], cg[n, 1]), _e_term(emat, b, n, g0c, 0, d))
+            cg[n, 0], cg[n, 1] = zadd((cg[n, 0], cg[n, 1]), _e_term(emat, b, n, g0c, 0, d, ab))
         # J(w) - J_c = sum_l (H W)_l d_l + H z; C(q) J and M = I - C(q) J
         for n in range(nn):
             for a in range(nn):
-                djb[n, a, 0], djb[n, a, 1] = zadd(_dot_d(hw[n, a], d, b),
+                djb[n, a, 0], djb[n, a, 1] = zadd(_dot_d(hw[n, a], d, b, ab),
                                                   (hz[n, a, 0], hz[n, a, 1]))
         for n in range(nn):
             for a in range(nn):
                 s1 = (0.0, 0.0)
-                for q in range(m):
+                for q in ab:
                     f = zadd((chw[n, a, q, 0], chw[n, a, q, 1]),
                              (ej_c[b, n, a, q, 0], ej_c[b, n, a, q, 1]))
                     s1 = zadd(s1, zmul(f, (d[b, q, 0], d[b, q, 1])))
                 v = zadd(zadd((cj_c[b, n, a, 0], cj_c[b, n, a, 1]), s1),
                          (chz[n, a, 0], chz[n, a, 1]))
-                cj = zadd(v, _e_term(emat, b, n, djb, a, d))
+                cj = zadd(v, _e_term(emat, b, n, djb, a, d, ab))
                 mv = zsub((1.0, 1.0) if n == a else (0.0, 0.0), cj)
                 mout[b, n, a, 0], mout[b, n, a, 1] = mv
         # D over the box and C(q) D
         for n in range(nn):
             for j in range(m):
-                s1 = _dot_d(rr[n, j], d, b)
-                s2 = _dot_d(cr[n, j], d, b)
+                s1 = _dot_d(rr[n, j], d, b, ab)
+                s2 = _dot_d(cr[n, j], d, b, ab)
                 s3 = (0.0, 0.0)
                 s4 = (0.0, 0.0)
                 for a in range(nn):
@@ -146,7 +159,7 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
         for n in range(nn):
             for j in range(m):
                 cdout[b, n, j, 0], cdout[b, n, j, 1] = zadd(
-                    (cdout[b, n, j, 0], cdout[b, n, j, 1]), _e_term(emat, b, n, dbox, j, d))
+                    (cdout[b, n, j, 0], cdout[b, n, j, 1]), _e_term(emat, b, n, dbox, j, d, ab))
         # the Krawczyk image -cg + M z
         for n in range(nn):
             s1 = neg((cg[n, 0], cg[n, 1]))
@@ -154,26 +167,41 @@ def _terms(hs, triples, pairs, col_a, cmat, wmat, z, d, h_c, d_c, ch, cd_c, cj_c
                 s1 = zadd(s1, zmul((mout[b, n, a, 0], mout[b, n, a, 1]),
                                    (z[b, a, 0], z[b, a, 1])))
             kimg[b, n, 0], kimg[b, n, 1] = s1
+        # the products skipped above have an exact zero factor (an entry of W outside its
+        # pattern, a parameter offset (0, 0)): exact zeros unless the other factor is
+        # NaN. A NaN in the box's operands or intermediates makes the whole box NaN (its
+        # enclosure fails, as a NaN reaching the image made it fail before).
+        if (_any_nan(hs[b]) or _any_nan(wmat[b]) or _any_nan(cmat[b]) or _any_nan(z[b])
+                or _any_nan(d[b]) or _any_nan(h_c[b]) or _any_nan(d_c[b]) or _any_nan(ch[b])
+                or _any_nan(cd_c[b]) or _any_nan(cj_c[b]) or _any_nan(ej_c[b])
+                or _any_nan(emat[b]) or _any_nan(hw) or _any_nan(chw) or _any_nan(rr)
+                or _any_nan(cr) or _any_nan(hz) or _any_nan(chz) or _any_nan(g0)
+                or _any_nan(djb) or _any_nan(dbox)):
+            kimg[b] = np.nan
+            mout[b] = np.nan
+            cdout[b] = np.nan
 
 
 @njit(**_J)
-def _dot_d(row, d, b):
-    """``sum_q row[q] d_q`` for bounds ``row`` (m, 2) and the offsets ``d[b]``."""
+def _dot_d(row, d, b, ab):
+    """``sum_q row[q] d_q`` for bounds ``row`` (m, 2) and the offsets ``d[b]``, ``q`` over
+    ``ab`` (the parameters whose offset is not the exact zero).
+    """
     acc = (0.0, 0.0)
-    for q in range(row.shape[0]):
+    for q in ab:
         acc = zadd(acc, zmul((row[q, 0], row[q, 1]), (d[b, q, 0], d[b, q, 1])))
     return acc
 
 
 @njit(**_J)
-def _e_term(emat, b, n, x, col, d):
+def _e_term(emat, b, n, x, col, d, ab):
     """Row ``n``, column ``col`` of ``sum_q (E_q x) d_q`` (``E_q = emat[b, q]`` float
-    (N, N), ``x`` (N, C, 2) bounds, ``d`` the parameter offsets): ``E_q x`` is formed
-    before it meets ``d_q``, as in the numpy ``e_term``.
+    (N, N), ``x`` (N, C, 2) bounds, ``d`` the parameter offsets, ``q`` over ``ab``):
+    ``E_q x`` is formed before it meets ``d_q``, as in the numpy ``e_term``.
     """
     nn = x.shape[0]
     e = (0.0, 0.0)
-    for q in range(emat.shape[1]):
+    for q in ab:
         pr = (0.0, 0.0)
         for k in range(nn):
             pr = zadd(pr, pmul(emat[b, q, n, k], (x[k, col, 0], x[k, col, 1])))
@@ -182,17 +210,18 @@ def _e_term(emat, b, n, x, col, d):
 
 
 @njit(**_J)
-def _quadratic(cr, n, d, b):
+def _quadratic(cr, n, d, b, ab):
     """``1/2 sum_jl cr[n, j, q] d_j d_l`` with ``d_j^2`` for the diagonal
-    (``_quadratic_form`` of :mod:`~.enclosure`).
+    (``_quadratic_form`` of :mod:`~.enclosure`), ``j, l`` over ``ab``.
     """
-    m = d.shape[1]
     half = point(0.5)
     acc = (0.0, 0.0)
-    for j in range(m):
+    for ij in range(ab.shape[0]):
+        j = ab[ij]
         dj = (d[b, j, 0], d[b, j, 1])
-        term = zmul(zmul((cr[n, j, j, 0], cr[n, j, j, 1]), sqr(dj)), half)
-        for k in range(j + 1, m):
+        term = zmul(zmul((cr[n, j, j, 0], cr[n, j, j, 1]), zsqr(dj)), half)
+        for ik in range(ij + 1, ab.shape[0]):
+            k = ab[ik]
             dk = (d[b, k, 0], d[b, k, 1])
             both = zadd((cr[n, j, k, 0], cr[n, j, k, 1]), (cr[n, k, j, 0], cr[n, k, j, 1]))
             term = zadd(term, zmul(zmul(both, half), zmul(dj, dk)))
@@ -200,14 +229,34 @@ def _quadratic(cr, n, d, b):
     return acc
 
 
+def sparsity(wmat: np.ndarray, d, dense: bool = False) -> tuple[np.ndarray, ...]:
+    """The patterns :func:`enclosure_terms` visits: the rows of ``W`` (b, V, m) as CSR
+    (``wptr`` (V + 1,), ``widx``: the columns nonzero in some box of the chunk), and per
+    box the parameters whose offset ``d`` (b, m) is not the exact zero (``act`` (b, m),
+    the first ``cnt`` (b,) of each row, ascending). ``dense``: every entry (the loops
+    over every index, the reference of the tests).
+    """
+    nb, nv, m = wmat.shape
+    wnz = np.ones((nv, m), bool) if dense else np.any(wmat != 0.0, axis=0)
+    wptr = np.concatenate([[0], np.cumsum(wnz.sum(axis=1))]).astype(np.int64)
+    widx = np.ascontiguousarray(np.nonzero(wnz)[1], dtype=np.int64)
+    live = np.ones((nb, m), bool) if dense else ~((d.lo == 0.0) & (d.hi == 0.0))
+    cnt = live.sum(axis=1).astype(np.int64)
+    act = np.ascontiguousarray(np.argsort(~live, axis=1, kind="stable"), dtype=np.int64)
+    return wptr, widx, act, cnt
+
+
 def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, ch, cd_c,
-                    cj_c, ej_c, emat: np.ndarray) -> tuple[np.ndarray, ...]:
+                    cj_c, ej_c, emat: np.ndarray, dense: bool = False
+                    ) -> tuple[np.ndarray, ...]:
     """One Krawczyk round of the affine enclosure for a chunk of b boxes: the image
     (b, N), ``M = I - C(q) J`` (b, N, N) and ``C(q) D`` (b, N, m) as bounds arrays
     (..., 2), from the interval arrays ``hs`` (the slope Hessian over the tube, (b, N,
     V, V)), ``z`` (b, N), ``d = q - q_c`` (b, m), ``h_c``, ``ch`` (b, N), ``d_c``,
     ``cd_c`` (b, N, m), ``cj_c`` (b, N, N), ``ej_c`` (b, N, N, m) and the float
-    matrices ``precond`` (b, N, N), ``wmat`` (b, V, m), ``emat`` (b, m, N, N).
+    matrices ``precond`` (b, N, N), ``wmat`` (b, V, m), ``emat`` (b, m, N, N). The loops
+    skip the products with an exact zero factor (:func:`sparsity`; ``dense``: none):
+    the result is the same, bit for bit, and a box with a NaN operand is NaN.
     """
     nb, nn = hs.shape[0], hs.shape[1]
     m = wmat.shape[-1]
@@ -219,8 +268,11 @@ def enclosure_terms(hs, precond: np.ndarray, wmat: np.ndarray, z, d, h_c, d_c, c
     kimg = np.empty((nb, nn, 2))
     mout = np.empty((nb, nn, nn, 2))
     cdout = np.empty((nb, nn, m, 2))
-    _terms(hs.pairs(), triples, pairs, col_a, np.ascontiguousarray(precond, dtype=float),
-           np.ascontiguousarray(wmat, dtype=float), z.pairs(), d.pairs(), h_c.pairs(),
+    wmat = np.ascontiguousarray(wmat, dtype=float)
+    wptr, widx, act, cnt = sparsity(wmat, d, dense)
+    _terms(hs.pairs(), triples, pairs, col_a, wptr, widx, act, cnt,
+           np.ascontiguousarray(precond, dtype=float),
+           wmat, z.pairs(), d.pairs(), h_c.pairs(),
            d_c.pairs(), ch.pairs(), cd_c.pairs(), cj_c.pairs(), ej_c.pairs(),
            np.ascontiguousarray(emat, dtype=float), kimg, mout, cdout)
     return kimg, mout, cdout

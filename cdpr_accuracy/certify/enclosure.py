@@ -265,7 +265,11 @@ def _enclose_chunk(space: ParameterSpace, y_c: np.ndarray, p_lo: np.ndarray,
                    v_c[:, dof + n:] - 0.5 * ires.weight.mid() * l0_p_c / fx_c, 0.0)
     precond = precond.copy()
     precond[:, :, n:2 * n] -= precond[:, :, :n] * tau[:, None, :]
+    # q - q_c, the exact zero where the box is the point q_c (a parameter fixed in the
+    # box: the compiled round then skips its products)
     dq = qb - q_c
+    at_c = (qb.lo == q_c) & (qb.hi == q_c)
+    dq = IA(np.where(at_c, 0.0, dq.lo), np.where(at_c, 0.0, dq.hi))
     y0 = v_c + (sens @ dq[..., None])[..., 0]                     # v_c + S (Q - q_c)
     l0_b, e_b = cable_boxes(space, qb)
     l0_c, e_c = cable_boxes(space, IA(q_c))

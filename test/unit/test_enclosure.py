@@ -487,3 +487,61 @@ def test_compiled_krawczyk_rounds_in_every_rounding_mode(case, mode, monkeypatch
     ys, conv, _ = newton_batch(res, space, np.repeat(yc, len(ps), axis=0), ps, 1e-14, 20)
     assert conv.all()
     assert np.all(got.y.lo[0] <= ys) and np.all(ys <= got.y.hi[0])
+
+
+def test_compiled_round_skips_only_exact_zeros(monkeypatch):
+    """The compiled round visits only the nonzero pattern of W and the parameters whose
+    offset is not the exact zero (compiled_enclosure.sparsity): on real chunks of the
+    planar robot with every geometry source, over full boxes and boxes fixed in all but
+    two parameters, its bounds equal those of the loops over every index bit for bit;
+    a NaN operand makes its box NaN and leaves the other boxes as they were."""
+    import cdpr_accuracy.certify.compiled_enclosure as ce
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+
+    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
+    d["uncertainty"].update({"anchor_tolerance": 0.001, "attachment_tolerance": 0.001,
+                             "mass": [0.9, 1.1]})
+    sc = scenario_from_dict(d, "geometry")
+    ik = solve_inverse_kinematics(sc.robot, sc.nominal.pose, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, ik.lengths, sc.nominal_moduli)
+    res = Residual(sc.robot)
+    calls = []
+    real = ce.enclosure_terms
+
+    def record(*args, **kw):
+        calls.append(args)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(ce, "enclosure_terms", record)
+    rng = np.random.default_rng(5)
+    lo, hi = sub_box(space, 0.5)
+    lo = np.stack([lo, space.lower])
+    hi = np.stack([hi, space.upper])
+    fixed = lo.copy()
+    fixed_hi = lo.copy()
+    free = rng.choice(space.m, 2, replace=False)
+    fixed_hi[:, free] = hi[:, free]
+    boxes_lo, boxes_hi = np.concatenate([lo, fixed]), np.concatenate([hi, fixed_hi])
+    yc = np.concatenate([centre_solution(space, res, ik, boxes_lo[k], boxes_hi[k])
+                         for k in range(4)])
+    enclose_branch(space, yc, boxes_lo, boxes_hi)
+    assert calls
+    skipped_w = skipped_d = 0
+    for args in calls:
+        wptr, _, _, cnt = ce.sparsity(args[2], args[4])
+        skipped_w += args[2].shape[1] * args[2].shape[2] - int(wptr[-1])
+        skipped_d += int((args[4].shape[1] - cnt).sum())
+        sparse = real(*args)
+        dense = real(*args, dense=True)
+        for a, b in zip(sparse, dense, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert skipped_w > 0 and skipped_d > 0          # both patterns were exercised
+    args = list(calls[0])
+    ref = real(*args)
+    bad_lo = args[0].lo.copy()
+    bad_lo[0, 0, 0, 0] = np.nan
+    args[0] = IA(bad_lo, args[0].hi.copy())
+    out = real(*args)
+    for a, b in zip(out, ref, strict=True):
+        assert np.isnan(a[0]).all()
+        np.testing.assert_array_equal(a[1:], b[1:])
