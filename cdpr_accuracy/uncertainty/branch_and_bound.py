@@ -26,7 +26,7 @@ from ..model.parameters import ParameterSpace
 from ..model.resources import peak_mib, resident_mib
 from .boxes import bisect, region_text, split_widest
 from .objectives import Objective
-from .paving import LINK_BYTES_PER_PAIR, Paving, WorkItems
+from .paving import LINK_BYTES_PER_PAIR, Paving, WorkItems, paced
 
 #: the reason of a verification stopped by an allocation the system refused
 OUT_OF_MEMORY = "out of memory: the system refused an allocation"
@@ -274,6 +274,10 @@ class BranchAndBound:
             return f"budget exhausted: {self.boxes} boxes (limit {self.budget.max_boxes})"
         return self.over_time(self.budget.max_time) or self.over_memory()
 
+    def time_left(self) -> float:
+        """Seconds left of ``max_time`` (negative past it)."""
+        return self.budget.max_time - (time.perf_counter() - self.clock0)
+
     def over_time(self, limit: float) -> str:
         """'' before ``limit`` seconds since the budget's start (``clock0``), else the
         reason (which names ``max_time``, the budget the limit derives from).
@@ -332,10 +336,7 @@ class BranchAndBound:
             # at most CHUNK items per round (the budget is checked between rounds), and
             # near the end of max_time only as many as the last round's pace lets end
             # in time (a run that ends well within its budget is not changed)
-            size = CHUNK
-            left = self.budget.max_time - (time.perf_counter() - self.clock0)
-            if per_item * min(CHUNK, len(items)) > left:
-                size = max(1, int(left / per_item))
+            size = paced(min(CHUNK, len(items)), per_item, self.time_left())
             batch, rest = items.select(slice(None, size)), items.select(slice(size, None))
             t_round = time.perf_counter()
             eids = self.enclose_items(batch)

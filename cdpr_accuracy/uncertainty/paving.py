@@ -11,6 +11,7 @@ each other and to the start of the branch, so that all enclosures carry one bran
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -92,6 +93,18 @@ class WorkItems:
         """The items of ``parts`` one after the other."""
         return WorkItems(*(np.concatenate([getattr(p, f) for p in parts])
                            for f in ("obj", "side", "lo", "hi", "parent", "reuse")))
+
+
+
+def paced(size: int, per_item: float, left: float) -> int:
+    """How many of ``size`` items to take in the next call of a loop whose budget is
+    checked between calls: all of them, unless the last call's pace ``per_item`` (s per
+    item; 0 when unknown) says they would not end within ``left`` seconds; then as many
+    as would, at least one (a run that ends well within its budget is not changed).
+    """
+    if per_item > 0.0 and per_item * size > left:
+        return max(1, int(left / per_item))
+    return size
 
 
 class Paving:
@@ -332,14 +345,17 @@ class Paving:
             pass                                 # the summary is a courtesy: keep the reason
         return text
 
-    def cover(self, over_budget: Callable[[], str]) -> tuple[list[int], str]:
+    def cover(self, over_budget: Callable[[], str],
+              time_left: Callable[[], float] | None = None) -> tuple[list[int], str]:
         """Partition the parameter box into boxes whose enclosures succeed (the roots,
         shared by every side; no enclosed ancestor, so :meth:`link_roots` links them).
         A failed box is bisected in the dimensions of largest effect (:meth:`effects`;
         the widest ones where it is not available): the full box in up to
         ``ROOT_SPLIT`` of them at once (a failure there usually means that every width
         must shrink), later boxes in two. ``over_budget()`` ('' or the reason) is
-        checked between calls of ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS`` boxes. Returns
+        checked between calls of ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS`` boxes, fewer
+        near the end of the budget: ``time_left()`` (s) and the pace of the last call
+        (:func:`paced`). Returns
         the root ids and '' or the reason why the cover is incomplete (budget; a point
         that cannot be enclosed).
         """
@@ -347,13 +363,18 @@ class Paving:
         lo, hi = sp.lower[None].copy(), sp.upper[None].copy()
         roots: list[int] = []
         first = True
+        per_box = 0.0                      # seconds per box of the last call
         while len(lo):
             reason = over_budget()
             if reason:
                 return roots, reason + self.describe_open(lo, hi, len(roots))
             # a few enclosure chunks per call: the budget is checked between calls (an
-            # enclosure of a 16-dimensional box takes ~15 ms)
+            # enclosure of a 16-dimensional box takes ~15 ms, of a 40-dimensional one of
+            # CoGiRo ~50 ms)
             step = ENCLOSURE_CHUNK * ENCLOSURE_THREADS
+            if time_left is not None:
+                step = paced(step, per_box, time_left())
+            t_call = time.perf_counter()
             blo, bhi, lo, hi = lo[:step], hi[:step], lo[step:], hi[step:]
             eids = self.enclose(blo, bhi, np.full(len(blo), -1))
             roots += [int(e) for e in eids if e >= 0]
@@ -367,6 +388,7 @@ class Paving:
                     return roots, "a parameter point could not be enclosed on the branch"
                 split += halves
             first = False
+            per_box = (time.perf_counter() - t_call) / len(blo)
             if split:
                 lo = np.concatenate([np.array([a for a, _ in split]), lo])
                 hi = np.concatenate([np.array([b for _, b in split]), hi])

@@ -139,7 +139,7 @@ class ExtremaVerifier(BranchAndBound):
         """The cover (roots shared by every side), the vertex candidates, then per side
         the roots cut by the faces of global monotonicity.
         """
-        roots, reason = self.paving.cover(self.over_budget)
+        roots, reason = self.paving.cover(self.over_budget, self.time_left)
         self.best, self.best_pt = vertex_candidates(self.paving, self.objs, self.value,
                                                     self.vertex_y, self.vertex_ok, roots,
                                                     self.vertex_codes)

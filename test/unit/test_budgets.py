@@ -281,3 +281,52 @@ def test_budget_since_is_the_start_of_the_clock():
     fresh = verify.verify_extrema(space, nom.pose, vy, vok, 1e-5, Budget(max_time=5.0),
                                   nominal_y=nom.y)
     assert fresh.certified
+
+
+def test_the_cover_takes_fewer_boxes_near_the_end_of_its_budget(monkeypatch):
+    """The cover's calls hold at most as many boxes as the last call's pace lets end
+    within the time left (``paving.paced``): with every enclosure failing, a clock
+    that moves 0.1 s per box and 1.0 s left, the calls after the first hold 10 boxes;
+    with plenty of time they hold up to ``ENCLOSURE_CHUNK * ENCLOSURE_THREADS``. (A
+    40-parameter CoGiRo cover overran a 60 s budget by a whole call, about 4 s.)"""
+    from cdpr_accuracy.analysis import nominal_state
+    from cdpr_accuracy.certify.interval_residual import IntervalResidual
+    from cdpr_accuracy.kinematics.residual import Residual
+    from cdpr_accuracy.model.parameters import ParameterSpace
+
+    assert paving.paced(128, 0.0, 0.5) == 128             # pace unknown: all
+    assert paving.paced(128, 0.1, 100.0) == 128
+    assert paving.paced(128, 0.1, 1.0) == 10
+    assert paving.paced(128, 0.1, -3.0) == 1                # at least one
+    sc = load_scenario(CONFIG / "merlet2019_planar.yaml")
+    nom = nominal_state(sc.robot, sc.nominal.pose, None, sc.nominal.redundancy)
+    space = ParameterSpace(sc.robot, sc.uncertainty, nom.lengths, sc.robot.young_moduli)
+    pav = paving.Paving(space, Residual(sc.robot), IntervalResidual(sc.robot),
+                        lambda p: np.repeat(nom.y[None], len(p), axis=0))
+    clock = {"t": 0.0}
+    sizes = []
+
+    def failing(self, lo, hi, parent, reuse=None):
+        sizes.append(len(lo))
+        clock["t"] += 0.1 * len(lo)
+        return np.full(len(lo), -1)
+
+    class Clock:
+        @staticmethod
+        def perf_counter():
+            return clock["t"]
+
+    monkeypatch.setattr(paving.Paving, "enclose", failing)
+    monkeypatch.setattr(paving.Paving, "effects", lambda self, lo, hi: None)
+    monkeypatch.setattr(paving, "time", Clock)
+    checks = itertools.count()
+    roots, reason = pav.cover(lambda: "stop" if next(checks) >= 4 else "", lambda: 1.0)
+    assert roots == [] and reason.startswith("stop")
+    step = paving.ENCLOSURE_CHUNK * paving.ENCLOSURE_THREADS
+    # the whole box, then its 2^4 halves, paced: 10 of them per call
+    assert sizes == [1, 10, 10, 10]
+    sizes.clear()
+    checks = itertools.count()
+    pav.cover(lambda: "stop" if next(checks) >= 3 else "", lambda: 1e9)
+    # with time to spare: the 16 halves, then up to a full call of their quarters
+    assert sizes == [1, 16, min(step, 64)]
