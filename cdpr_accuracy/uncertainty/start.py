@@ -20,6 +20,10 @@ from .paving import Paving, WorkItems
 
 __all__ = ["in_end_box", "vertex_candidates", "face_items"]
 
+# vertex solutions proven per side: the best few by their float values (a candidate
+# only raises the proven lower bound ``best``; the others would not be used)
+CANDIDATES_PER_SIDE = 4
+
 
 def in_end_box(t: IA, y_walk: np.ndarray) -> np.ndarray:
     """The proven boxes ``t`` (K, N) lie in the step-1 end boxes around ``y_walk``
@@ -42,19 +46,57 @@ def vertex_candidates(paving: Paving, objectives: list[Objective],
     are linked into one branch at the end) or in the step-1 end box of a certified
     walk. ``value(obj, t, p)`` encloses an objective at proven solutions.
     ``vertex_codes`` (K,): the code of each row (None: row = code).
+
+    Only the ``CANDIDATES_PER_SIDE`` best vertices of each side by their float values
+    are proven (the point proofs of every visited vertex dominated step 2's start with
+    many parameters); when some side then has no proven candidate, all are.
     """
     sp, n_obj = paving.space, len(objectives)
-    best = np.full((n_obj, 2), -np.inf)
-    best_pt: list[list] = [[None, None] for _ in range(n_obj)]
     good_v = np.all(np.isfinite(vertex_y), axis=1)
     if not roots:
         good_v &= vertex_ok          # no tube: only a certified end box counts
-    if not good_v.any():
-        return best, best_pt
     gi = np.flatnonzero(good_v)
+    if not gi.size:
+        return np.full((n_obj, 2), -np.inf), [[None, None] for _ in range(n_obj)]
     pv = sp.values_at_codes(gi if vertex_codes is None else np.asarray(vertex_codes)[gi])
-    _, okp, t = paving.prove(vertex_y[gi], pv)
-    on_branch = vertex_ok[gi] & in_end_box(t, vertex_y[gi])
+    if len(gi) > 2 * n_obj * CANDIDATES_PER_SIDE:
+        top = _best_vertices(objectives, value, IA(vertex_y[gi]), pv)
+        if top.size:
+            best, best_pt = _proven_candidates(paving, objectives, value,
+                                               vertex_y[gi[top]], vertex_ok[gi[top]],
+                                               pv[top], roots)
+            if np.all(np.isfinite(best)):
+                return best, best_pt
+    return _proven_candidates(paving, objectives, value, vertex_y[gi], vertex_ok[gi], pv,
+                              roots)
+
+
+def _best_vertices(objectives: list[Objective], value: Callable[[Objective, IA, np.ndarray], IA],
+                   y: IA, pv: np.ndarray) -> np.ndarray:
+    """Rows of the ``CANDIDATES_PER_SIDE`` largest float values of ``s f`` per side, at
+    the float solutions ``y`` (K, N) (point intervals) and parameters ``pv`` (K, m).
+    """
+    keep = np.zeros(len(pv), dtype=bool)
+    for obj in objectives:
+        v = value(obj, y, pv).mid()
+        for s in (-1.0, 1.0):
+            sv = np.where(np.isfinite(v), s * v, -np.inf)
+            keep[np.argsort(-sv, kind="stable")[:CANDIDATES_PER_SIDE]] = True
+    return np.flatnonzero(keep)
+
+
+def _proven_candidates(paving: Paving, objectives: list[Objective],
+                       value: Callable[[Objective, IA, np.ndarray], IA], vertex_y: np.ndarray,
+                       vertex_ok: np.ndarray, pv: np.ndarray, roots: list[int]
+                       ) -> tuple[np.ndarray, list[list]]:
+    """``best`` and ``best_pt`` of :func:`vertex_candidates` from the vertex solutions
+    ``vertex_y`` (K, N) at the parameters ``pv`` (K, m), all proven.
+    """
+    n_obj = len(objectives)
+    best = np.full((n_obj, 2), -np.inf)
+    best_pt: list[list] = [[None, None] for _ in range(n_obj)]
+    _, okp, t = paving.prove(vertex_y, pv)
+    on_branch = vertex_ok & in_end_box(t, vertex_y)
     if roots:
         r_lo, r_hi = paving.boxes_of(roots)
         home = np.array([int(np.argmax(np.all((r_lo <= x) & (x <= r_hi), axis=1)))

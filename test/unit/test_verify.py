@@ -316,3 +316,62 @@ def test_verification_stats_in_the_report_json(published):
     step1 = analyze(sc.robot, sc.uncertainty, pose=sc.nominal.pose,
                     redundancy=sc.nominal.redundancy, certify=False)
     assert step1.verification_stats is None and step1.to_dict()["verification_stats"] == {}
+
+
+def test_only_the_best_vertices_of_each_side_are_proven(monkeypatch):
+    """Step 2 proves the few best step-1 vertices of each side by their float values
+    (``start.CANDIDATES_PER_SIDE``), not every visited vertex: on the planar robot with
+    rest lengths +- 10 mm, anchors, attachments and the mass (21 parameters, about
+    1 900 visited codes) it proves far fewer points and reports the same certified
+    bounds as when every vertex is proven; with no candidate per side, or a side whose
+    candidates are not proven, it falls back to all of them, with the same bounds."""
+    from cdpr_accuracy.model.scenario import parse_yaml, scenario_from_dict
+    from cdpr_accuracy.uncertainty import start
+
+    d = parse_yaml((CONFIG / "merlet2019_planar.yaml").read_text())
+    d["uncertainty"].update({"young_modulus": [5.0e6, 5.0e6], "length_tolerance": 0.01,
+                             "anchor_tolerance": 0.001, "attachment_tolerance": 0.001,
+                             "mass": [0.9, 1.1]})
+    sc = scenario_from_dict(d, "geometry and lengths")
+    proven = []
+    real = start._proven_candidates
+
+    def counted(paving_, objectives, value, vertex_y, vertex_ok, pv, roots):
+        proven.append(len(pv))
+        return real(paving_, objectives, value, vertex_y, vertex_ok, pv, roots)
+
+    monkeypatch.setattr(start, "_proven_candidates", counted)
+    default = start.CANDIDATES_PER_SIDE
+    runs = {}
+    for per_side in (default, 10**6, 0):
+        monkeypatch.setattr(start, "CANDIDATES_PER_SIDE", per_side)
+        proven.clear()
+        rep = analyze_scenario(sc)
+        assert rep.certified, rep.message
+        runs[per_side] = (rep, list(proven))
+    # the best vertices of some side not proven: all of them are
+    monkeypatch.setattr(start, "CANDIDATES_PER_SIDE", default)
+
+    def unproven(paving_, objectives, value, vertex_y, vertex_ok, pv, roots):
+        best, pts = counted(paving_, objectives, value, vertex_y, vertex_ok, pv, roots)
+        if len(proven) == 1:
+            best[0, 0] = -np.inf
+        return best, pts
+
+    monkeypatch.setattr(start, "_proven_candidates", unproven)
+    proven.clear()
+    rep = analyze_scenario(sc)
+    assert rep.certified, rep.message
+    runs["fallback"] = (rep, list(proven))
+    few, every, none = runs[default], runs[10**6], runs[0]
+    assert len(few[0].per_code) > 1000
+    assert runs["fallback"][1] == [few[1][0], len(few[0].per_code)]
+    # 22 sides (x, z, theta and 2 tensions of 4 cables, min and max)
+    assert len(few[1]) == 1 and few[1][0] <= 2 * 22 * default
+    assert every[1] == none[1] == [len(few[0].per_code)]
+    for rep, _ in (every, none, runs["fallback"]):
+        np.testing.assert_array_equal(rep.lower, few[0].lower)
+        np.testing.assert_array_equal(rep.upper, few[0].upper)
+        np.testing.assert_array_equal(rep.tensions.winch_min, few[0].tensions.winch_min)
+        np.testing.assert_array_equal(rep.tensions.platform_max,
+                                      few[0].tensions.platform_max)
