@@ -6,6 +6,7 @@ from pathlib import Path
 import flint
 import numpy as np
 import pytest
+from numpy_libm import in_child, matches_libm, rerun
 from test_interval import MODES, rounding
 from test_interval_model import MU, D, G, arb_cable, inside
 
@@ -50,7 +51,14 @@ def reference(fx, fz, l0, e, area, w):
 
 @pytest.mark.parametrize("seed,slack,massless", [(1, False, False), (2, True, False),
                                                  (3, False, True)])
-def test_bit_identical_to_the_numpy_cable(seed, slack, massless):
+def test_bit_identical_to_the_numpy_cable(seed, slack, massless, request):
+    """Bit for bit the numpy cable in round-to-nearest; where numpy's own SIMD versions
+    of arcsinh and log1p differ from libm, in a child process whose numpy uses libm
+    (numpy_libm; the arb tests below hold in this process)."""
+    if not matches_libm():
+        assert not in_child()                # the child's numpy must be libm's
+        rerun(request.node.nodeid)
+        return
     fx, fz, l0, e = boxes(seed, 24, slack=slack)         # 2 x 96 elements: nextafter path
     area, w = cable_data(4, massless=massless)
     out = cc.cable_with_partials(fx, fz, l0, e, area, w)

@@ -9,6 +9,7 @@ import pytest
 
 flint = pytest.importorskip("flint")
 from flint import arb, ctx  # noqa: E402
+from numpy_libm import in_child, matches_libm, rerun  # noqa: E402
 from test_interval import MODES, rounding  # noqa: E402  (the IEEE mode switch)
 
 from cdpr_accuracy.certify.interval import IntervalArray as IA  # noqa: E402
@@ -150,8 +151,13 @@ UNARY = {
 
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("op", sorted(UNARY))
-def test_unary_operations(op, mode):
+def test_unary_operations(op, mode, request):
+    """Each unary operation against the numpy core (bit for bit in round-to-nearest,
+    in a child process whose numpy uses libm where numpy's own SIMD versions of the
+    transcendental functions differ: numpy_libm) and against arb."""
     fn, ia_fn, exact, lo_min = UNARY[op]
+    strict = mode != "nearest" or op not in ("asinh", "log1p_over_x") or matches_libm()
+    assert strict or not in_child()          # the child's numpy must be libm's
     xs = intervals(7 + len(op), lo_min=lo_min)
     # values where the series and the direct formula of log1p(x)/x meet, near -1
     xs += [(-1e-8, 1e-8), (-1.0000001e-8, -0.99999e-8), (1e-8, 1e-8), (-1.0, -0.5),
@@ -162,13 +168,16 @@ def test_unary_operations(op, mode):
             with rounding(mode):
                 got = fn(al, ah)
                 ref = ia_fn(IA(np.array([al]), np.array([ah])))
-            assert same(got, (ref.lo[0], ref.hi[0]), mode), (op, mode, (al, ah), got, ref)
+            assert not strict or same(got, (ref.lo[0], ref.hi[0]), mode), \
+                (op, mode, (al, ah), got, ref)
             for x in points(al, ah):
                 if (op == "log1p_over_x" and x <= -1.0) or (op == "sqrt" and x < 0.0):
                     continue                   # outside the domain
                 assert encloses(*got, lambda x=x: exact(arb(x))), (op, mode, x, got)
                 checked += 1
     assert checked > 300
+    if not strict:
+        rerun(request.node.nodeid)
 
 
 @pytest.mark.parametrize("mode", MODES)
