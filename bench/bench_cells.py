@@ -16,10 +16,9 @@ Usage: python bench/bench_cells.py [--max-time S] [--case NAME ...]
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from child_runs import run_child
+from child_runs import case_parser, print_header, run_child
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -53,16 +52,13 @@ print(json.dumps({"base": base, "time": el, "n": len(cells.cells),
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--max-time", type=float, default=60.0, help="budget per cell (s)")
-    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
-    args = ap.parse_args()
+    args = case_parser(__doc__, CASES, "budget per cell (s)").parse_args()
     print(f"one worker, max_time {args.max_time:g} s per cell; baseline: the map of the "
           "grid points (each certified) of the same grid")
-    print("| Case | cells | grid points (baseline) | cells of poses | / baseline | "
-          "certified (points / cells) | sub-cells | max position error mm (points / "
-          "cells) | max orientation error mrad | peak MiB |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print_header(["Case", "cells", "grid points (baseline)", "cells of poses", "/ baseline",
+                  "certified (points / cells)", "sub-cells",
+                  "max position error mm (points / cells)", "max orientation error mrad",
+                  "peak MiB"])
     for name in args.case or list(CASES):
         scenario, grid = CASES[name]
         r = run_child(CHILD, str(CONFIG / scenario), grid, str(args.max_time),

@@ -21,10 +21,16 @@ Usage: python bench/bench_hard.py [--max-time S] [--grid N] [--case NAME ...]
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from child_runs import print_reasons, result_columns, run_child
+from child_runs import (
+    case_parser,
+    print_header,
+    print_reasons,
+    result_columns,
+    run_child,
+    target_text,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -83,16 +89,13 @@ print(json.dumps({"base": base, "time": el, "status": str(rep.status),
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--max-time", type=float, default=60.0, help="budget of each analysis (s)")
+    ap = case_parser(__doc__, CASES, "budget of each analysis (s)")
     ap.add_argument("--grid", type=int, default=9, help="grid points per parameter (baseline)")
-    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
     args = ap.parse_args()
     print(f"certified analyses with max_time {args.max_time:g} s, the default memory budget; "
           f"baseline: dense sampling, {args.grid} points per parameter")
-    print("| Case | Dense sampling (baseline) | Certified analysis | / baseline | target | "
-          "peak MiB | status | sides proven | roots |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print_header(["Case", "Dense sampling (baseline)", "Certified analysis", "/ baseline",
+                  "target", "peak MiB", "status", "sides proven", "roots"])
     reasons = []
     for name in args.case or list(CASES):
         what, target = CASES[name]
@@ -102,8 +105,7 @@ def main() -> None:
         btext = (f"{base['time']:.2f} s ({base['points']} points)" if base
                  else "- (12 parameters)")
         ratio = f"{r['time'] / base['time']:.1f}x" if base else "-"
-        met = "met" if r["status"] == "ok" and r["time"] <= target else "not met"
-        print(f"| {what} | {btext} | {r['time']:.1f} s | {ratio} | {target:g} s: {met} | "
+        print(f"| {what} | {btext} | {r['time']:.1f} s | {ratio} | {target_text(r, target)} | "
               f"{result_columns(r)}", flush=True)
         if r["status"] != "ok":
             reasons.append(f"{what}: {r['message']}")

@@ -23,10 +23,16 @@ Usage: python bench/bench_sources.py [--max-time S] [--case NAME ...]
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from child_runs import print_reasons, result_columns, run_child
+from child_runs import (
+    case_parser,
+    print_header,
+    print_reasons,
+    result_columns,
+    run_child,
+    target_text,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -89,24 +95,18 @@ print(json.dumps({"base": base, "base_status": str(est.status), "time": el,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--max-time", type=float, default=60.0, help="budget of each analysis (s)")
-    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
-    args = ap.parse_args()
+    args = case_parser(__doc__, CASES, "budget of each analysis (s)").parse_args()
     print(f"certified analyses with max_time {args.max_time:g} s; baseline: the float walk "
           "(step-1 estimate) of the same scenario")
-    print("| Case | parameters | float walk (baseline) | certified | / baseline | target | "
-          "peak MiB | status | sides proven | roots |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print_header(["Case", "parameters", "float walk (baseline)", "certified", "/ baseline",
+                  "target", "peak MiB", "status", "sides proven", "roots"])
     reasons = []
     for name in args.case or list(CASES):
         what, target = CASES[name]
         r = run_child(CHILD, name, str(args.max_time), str(CONFIG),
                       timeout=10 * args.max_time + 600)
-        ok = target is not None and r["status"] == "ok" and r["time"] <= target
-        met = "-" if target is None else f"{target:g} s: {'met' if ok else 'not met'}"
         print(f"| {what} | {r['m']} | {r['base']:.2f} s ({r['base_status']}) | "
-              f"{r['time']:.2f} s | {r['time'] / r['base']:.1f}x | {met} | "
+              f"{r['time']:.2f} s | {r['time'] / r['base']:.1f}x | {target_text(r, target)} | "
               f"{result_columns(r)}", flush=True)
         if r["status"] != "ok":
             reasons.append(f"{what}: {r['message']}")
