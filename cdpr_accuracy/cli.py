@@ -223,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cdpr-accuracy",
         description="Guaranteed pose-error and tension bounds of cable-driven parallel "
                     "robots with uncertain cable modulus and rest lengths.")
+    from .model import defaults
     from .model.version import __version__
 
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -281,9 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="certify every pose of each grid cell (the box half a spacing "
                         "around each grid point), not only the grid points; needs an IK "
                         "resolution that fixes values")
-    w.add_argument("--max-depth", type=int, default=2,
+    w.add_argument("--max-depth", type=int, default=defaults.CELL_MAX_DEPTH,
                    help="with --cells: split a cell not certified in 2 along each gridded "
-                        "axis up to this many times (default 2)")
+                        f"axis up to this many times (default {defaults.CELL_MAX_DEPTH})")
     _batch_options(w, "cell")
     w.set_defaults(func=_cmd_workspace)
     k = sub.add_parser("warmup", help="compile (first run after an install, about 40 s) or "

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Final
 
-__all__ = ["ALPHA", "CERTIFY", "MAX_BOXES", "MAX_MEMORY", "MAX_TIME", "WALK"]
+__all__ = ["ALPHA", "CELL_MAX_DEPTH", "CERTIFY", "MAX_BOXES", "MAX_MEMORY", "MAX_TIME", "WALK"]
 
 #: accuracy of the certified bounds, in the unit of each bound (m, rad, N)
 ALPHA: Final[float] = 1e-5
@@ -24,3 +24,6 @@ MAX_MEMORY: Final[float] = 2048.0
 MAX_BOXES: Final[int] = 2_000_000
 #: the step-1 strategy: every code up to 2^12, the predicted extremal ones beyond
 WALK: Final[str] = "auto"
+#: times a cell of poses not certified is split in 2 along each gridded axis (maps with
+#: ``--cells``, docs/method.md §13)
+CELL_MAX_DEPTH: Final[int] = 2

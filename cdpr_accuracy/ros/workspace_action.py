@@ -19,6 +19,7 @@ from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 
 from .. import messages as mf
+from ..model import defaults
 from ..workspace import WorkspaceResult, analyze_workspace
 from .config import NodeConfig
 from .helper_nodes import helper_node
@@ -152,7 +153,7 @@ class WorkspaceAction:
 
         host.get_logger().info(f'analyze_workspace: {grid.size} cells '
                                f'({cfg.workspace_workers} worker(s))')
-        depth = int(goal.max_depth) if goal.max_depth >= 0 else 2
+        depth = int(goal.max_depth) if goal.max_depth >= 0 else defaults.CELL_MAX_DEPTH
         try:
             return analyze_workspace(
                 scenario, grid, alpha=alpha if alpha > 0 else cfg.alpha, certify=certify,

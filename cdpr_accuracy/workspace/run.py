@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model import defaults
 from ..model.scenario import Scenario, load_scenario
 from ..report import AnalysisReport, Status, TensionReport
 from . import executors, output
@@ -372,7 +373,7 @@ def analyze_workspace(scenario: Scenario | str | Path, grid: WorkspaceGrid | str
                       progress: Callable[[int, int], None] | None = None,
                       on_cell: Callable[[CellResult, int, int], None] | None = None,
                       cancel: Callable[[], bool] | None = None, cells: bool = False,
-                      max_depth: int = 2) -> WorkspaceResult:
+                      max_depth: int = defaults.CELL_MAX_DEPTH) -> WorkspaceResult:
     """Analyse every cell of ``grid`` (see the module doc). ``alpha``/``certify``/
     ``max_time`` (per cell, s) default to the scenario's; ``workers``: size of the local
     process pool (default: the CPU count; 1: in this process); ``scheduler``: a Dask
