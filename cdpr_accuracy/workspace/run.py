@@ -255,7 +255,7 @@ def failed_cell(job: CellJob, message: str, status: str = Status.FAILED) -> Cell
     cell = CellResult(job[1], [float(v) for v in job[2]], False, status, False, message,
                       winch_min=list(nan), winch_max=list(nan), platform_min=list(nan),
                       platform_max=list(nan))
-    half = job[6] if len(job) > 6 else None
+    half = job[6]
     if half is not None:
         cell.cell_lower = (np.asarray(job[2]) - half).tolist()
         cell.cell_upper = (np.asarray(job[2]) + half).tolist()
