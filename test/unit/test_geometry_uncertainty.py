@@ -331,3 +331,22 @@ def test_slope_hessian_geometry_terms_match_finite_differences(case, spatial_dic
     hpt = slope_hessian(ires, IA(v0)[None], IA(l0), IA(e), qvars, None,
                         geometry_box(space, IA(space.nominal_vector()[None])), qgeo)
     assert np.all(hbox.lo <= hpt.lo) and np.all(hpt.hi <= hbox.hi)
+
+
+def test_the_shipped_geometry_config_holds_300_independent_solutions(config_dir):
+    """config/merlet2019_planar_geometry.yaml (rest lengths +- 0.01 m, every A and B
+    +- 1 mm, the mass +- 10 %): certified, and 300 random parameter vectors of its box,
+    solved by the independent statics, lie inside the bounds."""
+    from certified_checks import assert_inside
+
+    from cdpr_accuracy.model.scenario import load_scenario
+
+    sc = load_scenario(config_dir / "merlet2019_planar_geometry.yaml")
+    rep = analyze_scenario(sc)
+    assert rep.success and rep.certified, rep.message
+    names = set(rep.parameter_names)
+    assert {"Ax_cable_1", "Bz_cable_4", "mass", "L0_cable_3"} <= names and len(names) == 21
+    err, tau_a, tau_b = branch_samples(sc.robot, sc.uncertainty, rep, 300,
+                                       np.random.default_rng(29), vertices=False)
+    assert len(err) == 300          # every sample reached the check (or the test failed)
+    assert_inside(rep, err, tau_a, tau_b, slack=1e-9)
